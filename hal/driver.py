@@ -1,0 +1,188 @@
+"""The driver base class: lifecycle, validation and clamping around backend hooks.
+
+Lifecycle (ros2_control style), and what each state allows::
+
+    CLOSED --open()--> OPEN --enable()--> ENABLED --disable()--> OPEN --close()--> CLOSED
+                                              \\-- fault --> FAULTED --close()--> CLOSED
+
+- ``read_state()``: OPEN, ENABLED, FAULTED.
+- ``write_targets()``: ENABLED only; non-finite targets are refused, the rest clamped to the joint
+  limits and the rate limit, counted, and only then passed to the backend's ``_write``.
+- ``close()``: from any state, idempotent; disables torque first when it is on.
+
+Backends implement the underscore hooks and never see an unclamped target.
+"""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from hal.clamp import JointClamp
+from hal.errors import DriverIOError, HalError, LifecycleError, ServoFaultError
+from hal.robot import RobotDescription, load_robot
+from hal.types import ClampCounters, DriverState, JointState
+
+log = logging.getLogger(__name__)
+
+
+class Driver(ABC):
+    """One robot's joints behind one interface; subclasses talk to a bus or a simulator."""
+
+    #: registry name of the backend (set by subclasses)
+    name: str = "base"
+
+    def __init__(self, robot: RobotDescription | str = "salamander", period: float = 0.005,
+                 **_: Any) -> None:
+        self.robot = robot if isinstance(robot, RobotDescription) else load_robot(robot)
+        if not period > 0.0:
+            raise ValueError(f"control period must be positive, got {period}")
+        self.period = float(period)
+        self.joint_names = self.robot.joint_names
+        self.clamp = JointClamp(self.joint_names, self.robot.lower, self.robot.upper,
+                                self.robot.max_speed)
+        self.counters = ClampCounters(per_joint={n: 0 for n in self.joint_names})
+        self.state = DriverState.CLOSED
+        self.faults: tuple[str, ...] = ()
+        self._last_target: np.ndarray | None = None
+
+    # --- lifecycle -------------------------------------------------------------------------
+    def open(self) -> None:
+        """Connect to the servos (or start the simulation); torque stays off."""
+        self._require(DriverState.CLOSED, "open")
+        self._guard(self._open)
+        self.state = DriverState.OPEN
+
+    def enable(self) -> None:
+        """Turn torque on, holding the current measured position."""
+        self._require(DriverState.OPEN, "enable")
+        current = self._guard(self._read).position
+        self._guard(self._enable)
+        # Rate limiting starts from where the joints are, so the first write cannot jump.
+        self._last_target = np.clip(current, self.clamp.lower, self.clamp.upper)
+        self.state = DriverState.ENABLED
+
+    def disable(self) -> None:
+        """Turn torque off; the joints go limp."""
+        self._require(DriverState.ENABLED, "disable")
+        self._guard(self._disable)
+        self.state = DriverState.OPEN
+
+    def close(self) -> None:
+        """Disable torque if needed and disconnect; safe to call in any state, more than once."""
+        if self.state is DriverState.CLOSED:
+            return
+        try:
+            if self.state in (DriverState.ENABLED, DriverState.FAULTED):
+                try:
+                    self._disable()
+                except HalError as exc:
+                    log.warning("%s: disabling torque on close failed: %s", self.name, exc)
+        finally:
+            try:
+                self._close()
+            finally:
+                self.state = DriverState.CLOSED
+                self._last_target = None
+
+    def __enter__(self) -> Driver:
+        if self.state is DriverState.CLOSED:
+            self.open()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # --- I/O -------------------------------------------------------------------------------
+    def write_targets(self, targets: np.ndarray) -> np.ndarray:
+        """Validate, clamp and send joint position targets (rad, joint order); returns what was sent."""
+        self._require(DriverState.ENABLED, "write_targets")
+        arr = self.clamp.check_finite(targets)
+        result = self.clamp.apply(arr, self._last_target, self.period)
+        changed = result.position_clamped | result.rate_clamped
+        if changed.any():
+            self.counters.position += int(result.position_clamped.sum())
+            self.counters.rate += int(result.rate_clamped.sum())
+            for i in np.flatnonzero(changed):
+                self.counters.per_joint[self.joint_names[i]] += 1
+        self._guard(self._write, result.targets)
+        self._last_target = result.targets
+        return result.targets
+
+    def read_state(self) -> JointState:
+        """Measured joint positions and velocities; faults reported by the servos."""
+        if self.state is DriverState.CLOSED:
+            raise LifecycleError(f"{self.name} driver: read_state() needs open(); it is closed")
+        js = self._guard(self._read) if self.state is not DriverState.FAULTED else self._read()
+        if js.faults and self.state is DriverState.ENABLED:
+            self._fault(ServoFaultError(js.faults[0].split(":")[0], "; ".join(js.faults)))
+        return js
+
+    @property
+    def last_target(self) -> np.ndarray | None:
+        """The last target sent to the backend (after clamping), or None before the first."""
+        return None if self._last_target is None else self._last_target.copy()
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _require(self, state: DriverState, action: str) -> None:
+        if self.state is not state:
+            hint = {
+                DriverState.CLOSED: "call open() first",
+                DriverState.OPEN: "call enable() first" if state is DriverState.ENABLED
+                else "it is already open",
+                DriverState.ENABLED: "call disable() first" if state is DriverState.OPEN
+                else "it is already enabled",
+                DriverState.FAULTED: "the driver faulted; close() and open() again",
+            }[self.state]
+            raise LifecycleError(
+                f"{self.name} driver: {action}() needs state {state.value}, "
+                f"but it is {self.state.value}; {hint}"
+            )
+
+    def _guard(self, fn: Any, *args: Any) -> Any:
+        try:
+            return fn(*args)
+        except (ServoFaultError, DriverIOError) as exc:
+            self._fault(exc)
+            raise
+
+    def _fault(self, exc: HalError) -> None:
+        """Latch a fault: record it, try to drop torque, refuse further writes."""
+        self.faults = (*self.faults, str(exc))
+        if self.state is DriverState.ENABLED:
+            try:
+                self._disable()
+            except HalError as err:
+                log.error("%s: could not disable torque after fault: %s", self.name, err)
+        if self.state is not DriverState.CLOSED:
+            self.state = DriverState.FAULTED
+
+    # --- backend hooks ---------------------------------------------------------------------
+    @abstractmethod
+    def _open(self) -> None:
+        """Connect; raise DriverIOError on failure."""
+
+    @abstractmethod
+    def _enable(self) -> None:
+        """Torque on."""
+
+    @abstractmethod
+    def _disable(self) -> None:
+        """Torque off."""
+
+    @abstractmethod
+    def _close(self) -> None:
+        """Disconnect and release resources."""
+
+    @abstractmethod
+    def _write(self, targets: np.ndarray) -> None:
+        """Send clamped targets (rad, joint order)."""
+
+    @abstractmethod
+    def _read(self) -> JointState:
+        """Return measured joint state (rad, rad/s, joint order)."""

@@ -1,0 +1,56 @@
+"""Plain data types exchanged across the driver interface."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+
+class DriverState(Enum):
+    """Lifecycle states of a driver (see :class:`hal.driver.Driver`)."""
+
+    CLOSED = "closed"  # not connected; open() allowed
+    OPEN = "open"  # connected, torque off; read_state(), enable(), close() allowed
+    ENABLED = "enabled"  # torque on; write_targets(), read_state(), disable(), close() allowed
+    FAULTED = "faulted"  # a fault was detected; torque was disabled; only read_state()/close()
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Measured joint positions (rad) and velocities (rad/s) in YAML joint order, with faults."""
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    faults: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid-body pose in the world frame: position (m) and unit quaternion (w, x, y, z)."""
+
+    t: float
+    position: np.ndarray
+    quaternion: np.ndarray
+
+    @property
+    def yaw(self) -> float:
+        """Heading about world z (rad)."""
+        w, x, y, z = self.quaternion
+        return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+@dataclass
+class ClampCounters:
+    """How many joint targets the clamp changed, by cause, since the driver was opened."""
+
+    position: int = 0
+    rate: int = 0
+    per_joint: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def total(self) -> int:
+        """Targets changed for any reason (a target clamped for both causes counts once)."""
+        return sum(self.per_joint.values())

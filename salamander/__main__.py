@@ -1,0 +1,7 @@
+"""Allow ``python -m salamander``."""
+
+import sys
+
+from salamander.cli import main
+
+sys.exit(main())
