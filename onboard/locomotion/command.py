@@ -40,9 +40,10 @@ class CommandLimits:
 
 @dataclass(frozen=True)
 class LocomotionCommand:
-    """Left/right stride lengths (m) and spine offset phi (rad, + bends the body to the left).
+    """Left/right stride lengths (m) and spine offset phi (rad).
 
-    ``left > right`` turns the robot right, as in the paper.
+    ``left > right`` turns the robot right, as in the paper. A positive ``spine`` bends every spine
+    joint to the left (+z), which on this robot also turns it right (measured by `salamander walk`).
     """
 
     left: float = 0.0

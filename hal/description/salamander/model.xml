@@ -8,7 +8,7 @@
   <default>
     <default class="servo">
       <joint type="hinge" damping="0.65" armature="0.0125" frictionloss="0.06"/>
-      <position kp="30" forcerange="-4.1 4.1" inheritrange="0"/>
+      <position kp="30" forcerange="-3.0 3.0" inheritrange="0"/>
     </default>
     <default class="link">
       <geom contype="2" conaffinity="1" rgba="0.25 0.45 0.3 1" friction="0.8 0.01 0.001"/>

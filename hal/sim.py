@@ -1,0 +1,351 @@
+"""The simulation core of the ``mujoco`` driver: model, servo loop, command delay line, randomization.
+
+No threads and no wall clock here: time is the simulation's own (``data.time``), advanced in whole
+physics steps by the caller. The driver adds the lifecycle, pacing, locking and calibration errors.
+All model arrays are addressed through index arrays resolved once by name (dm_control pattern).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from hal.errors import ConfigError, DriverIOError
+from hal.robot import RobotDescription
+from hal.types import Pose
+
+#: A scale factor given as a fixed value or as a (low, high) range sampled uniformly on each reset.
+Scale = float | tuple[float, float]
+
+_QPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_QVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_BAD_STATE = (
+    (_QPOS, "mjWARN_BADQPOS (NaN, Inf or huge joint position)"),
+    (_QVEL, "mjWARN_BADQVEL (NaN, Inf or huge joint velocity)"),
+    (_QACC, "mjWARN_BADQACC (NaN, Inf or huge acceleration)"),
+)
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Domain-randomization settings applied on every reset; each scale multiplies a nominal value."""
+
+    friction_scale: Scale = 1.0
+    mass_scale: Scale = 1.0
+    kp_scale: Scale = 1.0
+    latency: Scale | None = None  # None keeps the configured command latency
+
+
+def _sample(value: Scale, rng: np.random.Generator, name: str, lo_ok: float) -> float:
+    if isinstance(value, tuple | list):
+        if len(value) != 2:
+            raise ValueError(f"{name}: give a number or a (low, high) range, got {value!r}")
+        lo, hi = (float(v) for v in value)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo_ok <= lo <= hi):
+            raise ValueError(f"{name}: range {value!r} must be finite with {lo_ok} <= low <= high")
+        return float(rng.uniform(lo, hi))
+    v = float(value)
+    if not (math.isfinite(v) and v >= lo_ok):
+        raise ValueError(f"{name}: {value!r} must be a finite number >= {lo_ok}")
+    return v
+
+
+class Simulation:
+    """MuJoCo model of one robot with servo-like position actuators and a command delay line."""
+
+    def __init__(
+        self,
+        robot: RobotDescription,
+        latency: float = 0.0,
+        scene_overrides: Mapping[str, Any] | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.robot = robot
+        self.model = robot.load_model(scene=True)
+        _apply_overrides(self.model, scene_overrides or {})
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.timestep = float(m.opt.timestep)
+        self.joint_names = robot.joint_names
+
+        def ident(kind: Any, name: str) -> int:
+            i = mujoco.mj_name2id(m, kind, name)
+            if i < 0:
+                raise ConfigError(
+                    robot.source, name, f"{kind.name} {name!r} not in {robot.scene_path}"
+                )
+            return i
+
+        J = mujoco.mjtObj.mjOBJ_JOINT
+        jids = np.array([ident(J, n) for n in self.joint_names])
+        self.qpos_adr = m.jnt_qposadr[jids].copy()
+        self.dof_adr = m.jnt_dofadr[jids].copy()
+        self.actuator_ids = np.array(
+            [ident(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in self.joint_names]
+        )
+        self.trunk_body = ident(mujoco.mjtObj.mjOBJ_BODY, robot.spec.trunk_body)
+        self.trunk_site = ident(mujoco.mjtObj.mjOBJ_SITE, robot.spec.trunk_site)
+        self.legs = tuple(robot.spec.legs)
+        self.foot_sites = np.array(
+            [ident(mujoco.mjtObj.mjOBJ_SITE, robot.spec.legs[leg].foot_site) for leg in self.legs]
+        )
+        # Each foot is the geom of the foot site's body closest to the site; floor = world geoms.
+        self._geom_leg = np.full(m.ngeom, -1)
+        for k, sid in enumerate(self.foot_sites):
+            body = m.site_bodyid[sid]
+            geoms = np.flatnonzero(m.geom_bodyid == body)
+            if geoms.size == 0:
+                raise ConfigError(
+                    robot.source, f"legs.{self.legs[k]}", "foot site body has no geom"
+                )
+            dist = np.linalg.norm(m.geom_pos[geoms] - m.site_pos[sid], axis=1)
+            self._geom_leg[geoms[np.argmin(dist)]] = k
+        self._geom_world = m.geom_bodyid == 0
+
+        # Nominal values that randomization scales and torque-off zeroes.
+        self._gain0 = m.actuator_gainprm.copy()
+        self._bias0 = m.actuator_biasprm.copy()
+        self._friction0 = m.geom_friction.copy()
+        self._mass0 = m.body_mass.copy()
+        self._inertia0 = m.body_inertia.copy()
+        self._kp_scale = 1.0
+        self._torque = False
+
+        self._rng = np.random.default_rng(seed)
+        self.randomization = Randomization()
+        self.nominal_latency = self._check_latency(latency)
+        self.latency = self.nominal_latency
+        self._latency_steps = self._steps_for(self.latency)
+        self._pending: deque[tuple[int, np.ndarray]] = deque()
+        self._step = 0
+        self._kin_stale = True
+        # Live views into MjData (its buffers never move), to save attribute look-ups per tick.
+        self._warn = self.data.warning.number
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self.reset()
+
+    # --- configuration ---------------------------------------------------------------------
+    def substeps(self, period: float) -> int:
+        """Physics steps per control period; refuses a period that is not a whole multiple."""
+        n = round(period / self.timestep)
+        if n < 1 or abs(n * self.timestep - period) > 1e-9 * max(period, 1.0):
+            raise ConfigError(
+                str(self.robot.scene_path),
+                "period",
+                f"control period {period} s is not an integer multiple of the MuJoCo timestep "
+                f"{self.timestep} s; use k * {self.timestep} s",
+            )
+        return n
+
+    def _check_latency(self, latency: float) -> float:
+        lat = float(latency)
+        if not (math.isfinite(lat) and lat >= 0.0):
+            raise ValueError(f"command latency must be a finite number >= 0 s, got {latency!r}")
+        return lat
+
+    def _steps_for(self, latency: float) -> int:
+        # A command can only act from a physics step boundary: round up, forgiving float noise.
+        return math.ceil(latency / self.timestep - 1e-9)
+
+    def randomize(
+        self,
+        friction_scale: Scale = 1.0,
+        mass_scale: Scale = 1.0,
+        kp_scale: Scale = 1.0,
+        latency: Scale | None = None,
+    ) -> None:
+        """Set domain randomization for the next resets (values, or (low, high) ranges)."""
+        settings = Randomization(friction_scale, mass_scale, kp_scale, latency)
+        probe = np.random.default_rng(0)  # validate now, so a bad value fails here, not at reset
+        _sample(settings.friction_scale, probe, "friction_scale", 0.0)
+        _sample(settings.mass_scale, probe, "mass_scale", 1e-6)
+        _sample(settings.kp_scale, probe, "kp_scale", 0.0)
+        if settings.latency is not None:
+            _sample(settings.latency, probe, "latency", 0.0)
+        self.randomization = settings
+
+    def _apply_randomization(self) -> None:
+        r, m = self.randomization, self.model
+        m.geom_friction[:] = self._friction0 * _sample(r.friction_scale, self._rng, "friction", 0.0)
+        mass = _sample(r.mass_scale, self._rng, "mass_scale", 1e-6)
+        m.body_mass[:] = self._mass0 * mass
+        m.body_inertia[:] = self._inertia0 * mass
+        self._kp_scale = _sample(r.kp_scale, self._rng, "kp_scale", 0.0)
+        self.latency = (
+            self.nominal_latency
+            if r.latency is None
+            else _sample(r.latency, self._rng, "latency", 0.0)
+        )
+        self._latency_steps = self._steps_for(self.latency)
+        mujoco.mj_setConst(m, self.data)
+
+    # --- state -----------------------------------------------------------------------------
+    def reset(self, keyframe: str | None = None) -> None:
+        """Reset to a keyframe (default: the robot's), re-drawing any randomization."""
+        name = keyframe or self.robot.spec.keyframe
+        key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, name)
+        if key < 0:
+            raise ConfigError(str(self.robot.scene_path), "keyframe", f"no keyframe named {name!r}")
+        self._apply_randomization()
+        mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+        self._apply_gains()
+        self._pending.clear()
+        self._step = 0
+        mujoco.mj_forward(self.model, self.data)
+        self._kin_stale = False
+
+    def set_torque(self, on: bool) -> None:
+        """Servo torque on (position loop active) or off (zero actuator force; joints limp)."""
+        self._torque = bool(on)
+        self._apply_gains()
+
+    @property
+    def torque(self) -> bool:
+        """Whether the servo position loops are active."""
+        return self._torque
+
+    def _apply_gains(self) -> None:
+        m, ids = self.model, self.actuator_ids
+        if self._torque:
+            gain, bias = self._gain0[ids].copy(), self._bias0[ids].copy()
+            gain[:, 0] *= self._kp_scale
+            bias[:, 1] *= self._kp_scale
+        else:
+            # Position actuator force = gain*ctrl + bias1*q + bias2*qdot: zero them all.
+            gain, bias = np.zeros_like(self._gain0[ids]), np.zeros_like(self._bias0[ids])
+        m.actuator_gainprm[ids] = gain
+        m.actuator_biasprm[ids] = bias
+
+    def hold(self) -> None:
+        """Make the servos hold where the joints are now, dropping queued commands."""
+        self._pending.clear()
+        self._ctrl[self.actuator_ids] = self._qpos[self.qpos_adr]
+
+    def command(self, targets: np.ndarray) -> None:
+        """Queue joint targets (true joint angles, joint order) to act after the latency."""
+        if self._latency_steps == 0:
+            self._ctrl[self.actuator_ids] = targets
+        else:
+            self._pending.append((self._step + self._latency_steps, np.array(targets, dtype=float)))
+
+    def advance(self, nsteps: int) -> None:
+        """Step the physics ``nsteps`` times, applying queued commands when they fall due."""
+        m, d, q = self.model, self.data, self._pending
+        remaining = nsteps
+        while remaining > 0:
+            while q and q[0][0] <= self._step:
+                self._ctrl[self.actuator_ids] = q.popleft()[1]
+            chunk = min(remaining, q[0][0] - self._step) if q else remaining
+            mujoco.mj_step(m, d, chunk)
+            self._step += chunk
+            remaining -= chunk
+        self._kin_stale = True
+        w = self._warn  # mj_step resets a diverged state, so its warning counters are the evidence
+        if w[_QPOS] or w[_QVEL] or w[_QACC]:
+            self._diverged()
+
+    def check(self) -> None:
+        """Raise DriverIOError if the physics state is not finite (MuJoCo warnings or NaN)."""
+        w, q = self._warn, self._qpos
+        # q.dot(q) is finite exactly when every entry is finite and not huge (one fast call)
+        if w[_QPOS] or w[_QVEL] or w[_QACC] or not math.isfinite(q.dot(q)):
+            self._diverged()
+
+    def _diverged(self) -> None:
+        for idx, what in _BAD_STATE:
+            if self._warn[idx]:
+                raise DriverIOError(
+                    f"mujoco simulation diverged: {what} near sim time {self.data.time:.4f} s; "
+                    "close() and open() the driver (that resets it) and check gains, timestep, "
+                    "targets and scene overrides"
+                )
+        q = self.data.qpos
+        bad = int(np.argmax(~np.isfinite(q) | (np.abs(q) > 1e100)))
+        raise DriverIOError(
+            f"mujoco simulation state is not finite: qpos[{bad}] is {q[bad]} at "
+            f"sim time {self.data.time:.4f} s; close() and open() the driver (that resets it)"
+        )
+
+    @property
+    def time(self) -> float:
+        """Simulation time (s) since the last reset."""
+        return float(self.data.time)
+
+    def positions(self) -> np.ndarray:
+        """True joint angles (rad), joint order."""
+        return self._qpos[self.qpos_adr]
+
+    def velocities(self) -> np.ndarray:
+        """True joint velocities (rad/s), joint order."""
+        return self._qvel[self.dof_adr]
+
+    # --- world quantities ------------------------------------------------------------------
+    def _kinematics(self) -> None:
+        # mj_step leaves positions derived from the state before its last integration; refresh.
+        if self._kin_stale:
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_comPos(self.model, self.data)
+            self._kin_stale = False
+
+    def trunk_pose(self) -> Pose:
+        """World pose of the trunk site."""
+        self._kinematics()
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self.trunk_site])
+        return Pose(self.time, self.data.site_xpos[self.trunk_site].copy(), quat)
+
+    def com(self) -> np.ndarray:
+        """World centre of mass of the whole robot (the trunk's subtree)."""
+        self._kinematics()
+        return self.data.subtree_com[self.trunk_body].copy()
+
+    def foot_positions(self) -> dict[str, np.ndarray]:
+        """World position of each leg's foot site."""
+        self._kinematics()
+        xpos = self.data.site_xpos[self.foot_sites]
+        return {leg: xpos[k].copy() for k, leg in enumerate(self.legs)}
+
+    def foot_contacts(self) -> dict[str, bool]:
+        """Whether each foot touches the floor (contacts of the last physics step)."""
+        touching = np.zeros(len(self.legs), dtype=bool)
+        n = self.data.ncon
+        if n:
+            g = self.data.contact.geom[:n]
+            for a, b in ((0, 1), (1, 0)):
+                legs = self._geom_leg[g[:, a]]
+                hit = (legs >= 0) & self._geom_world[g[:, b]]
+                touching[legs[hit]] = True
+        return {leg: bool(touching[k]) for k, leg in enumerate(self.legs)}
+
+
+def _apply_overrides(model: Any, overrides: Mapping[str, Any]) -> None:
+    """Set compiled-model fields by dotted name, e.g. ``{"opt.timestep": 0.002}``."""
+    for key, value in overrides.items():
+        obj: Any = model
+        parts = str(key).split(".")
+        try:
+            for part in parts[:-1]:
+                obj = getattr(obj, part)
+            current = getattr(obj, parts[-1])
+        except AttributeError:
+            raise ConfigError(
+                "scene_overrides",
+                str(key),
+                "no such MjModel field (e.g. opt.timestep, geom_friction)",
+            ) from None
+        try:
+            if isinstance(current, np.ndarray):
+                current[...] = np.asarray(value, dtype=current.dtype)
+            else:
+                setattr(obj, parts[-1], value)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(
+                "scene_overrides", str(key), f"cannot set to {value!r}: {exc}"
+            ) from exc

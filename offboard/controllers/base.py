@@ -1,0 +1,91 @@
+"""The one interface of the high-level controllers (PI, pure pursuit, learned policies)."""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from offboard.geometry import Pose2D
+from offboard.paths import Path2D
+from onboard.locomotion.command import CommandLimits, LocomotionCommand
+
+# Segments searched behind / ahead of the window's first point when projecting the robot onto the
+# path: local, so a self-crossing path (figure-8) never snaps to the other branch. The robot has
+# passed or reached point index - 1 and not passed point index, so its projection is normally on
+# segment index - 1 or index.
+SEARCH_BEHIND = 3
+SEARCH_AHEAD = 3
+
+
+@dataclass(frozen=True)
+class ControlInput:
+    """Everything a controller may use at one high-level step (time ``t`` and ``dt`` in s)."""
+
+    t: float
+    pose: Pose2D
+    window_robot: np.ndarray  # (n, 2), robot frame (eq. 2-3)
+    observation: np.ndarray  # the ObservationBuilder output, float32
+    path: Path2D
+    path_index: int  # the window's first point
+    dt: float
+
+
+class Controller(ABC):
+    """Maps a :class:`ControlInput` to a command that is finite and inside ``limits``."""
+
+    #: The config dataclass the registry builds this controller from (None: takes no config).
+    config_class: ClassVar[type | None] = None
+
+    def __init__(self, cfg: Any, limits: CommandLimits) -> None:
+        self.cfg = cfg
+        self.limits = limits
+
+    def reset(self) -> None:  # noqa: B027 - stateless controllers need nothing
+        """Forget internal state (integrators, filters) before a new run."""
+
+    @abstractmethod
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """The command (l_left, l_right, phi) for this step, inside ``limits``."""
+
+
+def local_projection(inp: ControlInput):  # -> paths.Projection
+    """The robot's projection onto the path segments around the window's first point."""
+    last = len(inp.path) - 1
+    i = min(max(int(inp.path_index), 0), last)
+    return inp.path.project((inp.pose.x, inp.pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD)
+
+
+def differential_command(
+    base: float, turn: float, spine: float, limits: CommandLimits
+) -> LocomotionCommand:
+    """Strides ``base -/+ turn/2`` (left/right; turn > 0 turns left) and spine, inside ``limits``.
+
+    When one stride would leave its range both are shifted together, so the stride difference (the
+    turn) is kept where the range allows it.
+    """
+    if not (math.isfinite(base) and math.isfinite(turn) and math.isfinite(spine)):
+        base = base if math.isfinite(base) else 0.0
+        turn = turn if math.isfinite(turn) else 0.0
+        spine = spine if math.isfinite(spine) else 0.0
+    span = limits.stride_max - limits.stride_min
+    turn = min(max(turn, -span), span)
+    left = base - 0.5 * turn
+    right = base + 0.5 * turn
+    high = max(left, right) - limits.stride_max
+    if high > 0.0:
+        left -= high
+        right -= high
+    low = limits.stride_min - min(left, right)
+    if low > 0.0:
+        left += low
+        right += low
+    lo, hi, sm = limits.stride_min, limits.stride_max, limits.spine_max
+    # One final clip in floats (cheaper than limits.clip): the result is inside limits whatever
+    # rounding the shifts above left.
+    return LocomotionCommand(
+        min(max(left, lo), hi), min(max(right, lo), hi), min(max(spine, -sm), sm)
+    )

@@ -1,0 +1,58 @@
+"""The paper's baseline: PI on cross-track error plus a heading term, as a stride difference."""
+
+from __future__ import annotations
+
+import math
+
+from offboard.controllers.base import (
+    ControlInput,
+    Controller,
+    differential_command,
+    local_projection,
+)
+from offboard.geometry import wrap_angle
+from offboard.highlevel_config import PIConfig
+from onboard.locomotion.command import CommandLimits, LocomotionCommand
+
+
+class PIController(Controller):
+    """u = -(kp e + ki ∫e dt + kh h), e cross-track (m, left +), h heading error (rad).
+
+    u (m) is the stride difference right minus left (u > 0 turns left): left = base - u/2,
+    right = base + u/2, spine phi = spine_gain * u (the sign of spine_gain sets which way the spine
+    offset turns the robot; see PIConfig).
+    The integral is clamped to ±integral_max and frozen while u saturates (anti-windup).
+    """
+
+    config_class = PIConfig
+
+    def __init__(self, cfg: PIConfig | None, limits: CommandLimits) -> None:
+        super().__init__(cfg if cfg is not None else PIConfig(), limits)
+        self._integral = 0.0
+
+    def reset(self) -> None:
+        """Clear the integral."""
+        self._integral = 0.0
+
+    @property
+    def integral(self) -> float:
+        """The current ∫e dt (m s)."""
+        return self._integral
+
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """Command for the robot's cross-track and heading error against the local path tangent."""
+        c = self.cfg
+        proj = local_projection(inp)
+        e = proj.cross_track
+        h = wrap_angle(inp.pose.yaw - proj.heading) if math.isfinite(inp.pose.yaw) else 0.0
+        if not math.isfinite(e):
+            e = 0.0
+        dt = inp.dt if math.isfinite(inp.dt) and inp.dt > 0.0 else 0.0
+        u_free = -(c.kp * e + c.ki * self._integral + c.kh * h)
+        saturated = abs(u_free) >= c.turn_max and (u_free * e < 0.0)
+        if not saturated:
+            # Integrate only while the output is free, or when integrating unwinds it.
+            self._integral = min(max(self._integral + e * dt, -c.integral_max), c.integral_max)
+        u = -(c.kp * e + c.ki * self._integral + c.kh * h)
+        u = min(max(u, -c.turn_max), c.turn_max)
+        return differential_command(c.base_stride, u, c.spine_gain * u, self.limits)

@@ -1,0 +1,58 @@
+"""Pure pursuit: steer on the arc through a look-ahead point on the path."""
+
+from __future__ import annotations
+
+import math
+
+from offboard.controllers.base import (
+    ControlInput,
+    Controller,
+    differential_command,
+    local_projection,
+)
+from offboard.highlevel_config import PurePursuitConfig
+from onboard.locomotion.command import CommandLimits, LocomotionCommand
+
+
+class PurePursuitController(Controller):
+    """Look-ahead point at arc length s_proj + L_d; κ = 2 y_L / (x_L² + y_L²) in the robot frame.
+
+    Stride difference (right minus left) = stride_per_curvature κ, spine = spine_per_curvature κ,
+    base stride / (1 + slowdown |κ|). A look-ahead point behind the robot gives the largest
+    curvature towards its side.
+    """
+
+    config_class = PurePursuitConfig
+
+    def __init__(self, cfg: PurePursuitConfig | None, limits: CommandLimits) -> None:
+        super().__init__(cfg if cfg is not None else PurePursuitConfig(), limits)
+
+    def curvature(self, inp: ControlInput) -> float:
+        """The commanded curvature (1/m, + turns left), clipped to ±curvature_max."""
+        c = self.cfg
+        proj = local_projection(inp)
+        tx, ty = inp.path.point_xy(proj.s + c.lookahead)
+        pose = inp.pose
+        dx, dy = tx - pose.x, ty - pose.y
+        cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
+        xl = cy * dx + sy * dy  # the look-ahead point in the robot frame
+        yl = cy * dy - sy * dx
+        d2 = xl * xl + yl * yl
+        if not math.isfinite(d2):
+            return 0.0
+        if xl <= 0.0:
+            kappa = math.copysign(c.curvature_max, yl) if yl != 0.0 else c.curvature_max
+        elif d2 < 1e-12:
+            kappa = 0.0
+        else:
+            kappa = 2.0 * yl / d2
+        return min(max(kappa, -c.curvature_max), c.curvature_max)
+
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """Command steering towards the look-ahead point."""
+        c = self.cfg
+        kappa = self.curvature(inp)
+        base = c.base_stride / (1.0 + c.slowdown * abs(kappa))
+        return differential_command(
+            base, c.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits
+        )

@@ -1,0 +1,52 @@
+"""Planar geometry: robot poses in the world (mocap) frame and the world-to-robot transform.
+
+World frame: the mocap's, z up. Robot frame: x forward, y left, z up (REP 103).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose in the world frame: position (m) and heading yaw about z (rad, CCW from +x)."""
+
+    x: float
+    y: float
+    yaw: float
+
+    @classmethod
+    def from_pose(cls, pose: object) -> Pose2D:
+        """Project a 3-D :class:`hal.types.Pose` (position, quaternion) onto the ground plane."""
+        position = pose.position  # type: ignore[attr-defined]
+        return cls(float(position[0]), float(position[1]), float(pose.yaw))  # type: ignore[attr-defined]
+
+
+def wrap_angle(angle: float) -> float:
+    """The angle in [-pi, pi) equivalent to ``angle`` (rad)."""
+    wrapped = math.fmod(angle + math.pi, _TWO_PI)
+    if wrapped < 0.0:
+        wrapped += _TWO_PI
+    return wrapped - math.pi
+
+
+def world_to_robot(pose: Pose2D, points: np.ndarray) -> np.ndarray:
+    """World-frame points (N, 2) expressed in the robot frame of ``pose`` (N, 2)."""
+    c = math.cos(pose.yaw)
+    s = math.sin(pose.yaw)
+    d = np.asarray(points, dtype=float) - (pose.x, pose.y)
+    # Rows times R(yaw) = R(-yaw) applied to each column vector.
+    return d @ np.array(((c, -s), (s, c)))
+
+
+def robot_to_world(pose: Pose2D, points: np.ndarray) -> np.ndarray:
+    """Robot-frame points (N, 2) of ``pose`` expressed in the world frame (N, 2)."""
+    c = math.cos(pose.yaw)
+    s = math.sin(pose.yaw)
+    return np.asarray(points, dtype=float) @ np.array(((c, s), (-s, c))) + (pose.x, pose.y)

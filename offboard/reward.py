@@ -1,0 +1,43 @@
+"""The high-level reward, paper eq. 7: r = -sum_i k_i (x_i^2 + y_i^2) over the robot-frame window."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hal.errors import ConfigError
+from offboard.highlevel_config import RewardConfig
+
+
+def reward_weights(cfg: RewardConfig, n_points: int, source: str = "reward") -> np.ndarray:
+    """The weights k_1..k_n (n,): positive and non-increasing; a ConfigError names a bad one."""
+    if cfg.weights:
+        k = np.array(cfg.weights, dtype=float)
+        if len(k) != n_points:
+            raise ConfigError(
+                source, "weights", f"needs one weight per window point: {n_points}, got {len(k)}"
+            )
+    else:
+        k = cfg.k1 * cfg.decay ** np.arange(n_points, dtype=float)
+    for i, ki in enumerate(k):
+        if not (np.isfinite(ki) and ki > 0.0):
+            raise ConfigError(source, f"weights[{i}]", f"must be finite and > 0, got {ki!r}")
+        if i and ki > k[i - 1]:
+            raise ConfigError(
+                source,
+                f"weights[{i}]",
+                f"must not exceed weights[{i - 1}] = {k[i - 1]!r} (far points weigh less)",
+            )
+    k.setflags(write=False)
+    return k
+
+
+class Reward:
+    """Eq. 7 with the validated weights of ``cfg`` for a window of ``n_points``."""
+
+    def __init__(self, cfg: RewardConfig | None = None, n_points: int = 5) -> None:
+        self.weights = reward_weights(cfg if cfg is not None else RewardConfig(), n_points)
+
+    def __call__(self, window_robot: np.ndarray) -> float:
+        """The reward (<= 0) of the robot-frame window (n, 2)."""
+        w = np.asarray(window_robot, dtype=float)
+        return -float(self.weights @ (w * w).sum(axis=1))

@@ -1,0 +1,113 @@
+"""The low-level locomotion controller: (t, command) -> 19 joint targets (paper Section IV).
+
+Pure: time is an argument and nothing here does I/O. The applied command ramps toward the
+requested one at bounded rates, and the gait starts and stops through an activity blend, so a
+command change never makes the joint targets jump.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.robot import RobotDescription
+from onboard.locomotion.command import LocomotionCommand
+from onboard.locomotion.config import LocomotionConfig, load_locomotion_config
+from onboard.locomotion.gait import IS_LEFT, BodyShift, foot_offset, leg_phases
+from onboard.locomotion.ik import LegIK
+from onboard.locomotion.kinematics import LegKinematics
+from onboard.locomotion.spine import SpineOscillator
+
+
+def _toward(current: float, target: float, max_delta: float) -> float:
+    return current + min(max(target - current, -max_delta), max_delta)
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """What the last tick did: gait phase, blend, applied command, IK flags."""
+
+    phase: float
+    activity: float
+    applied: LocomotionCommand
+    stance: np.ndarray
+    ik_error_m: np.ndarray
+    unreachable: np.ndarray
+
+
+class LocomotionController:
+    """Gait + foot trajectories + DLS IK + spine oscillator, for one robot description."""
+
+    def __init__(self, robot: RobotDescription, cfg: LocomotionConfig | None = None,
+                 kinematics: LegKinematics | None = None) -> None:
+        self.robot = robot
+        self.cfg = cfg if cfg is not None else load_locomotion_config(robot)
+        self.kin = kinematics if kinematics is not None else LegKinematics(robot)
+        self.ik = LegIK(self.kin, self.cfg.ik)
+        self.spine = SpineOscillator(self.cfg.spine)
+        self.spine_idx = np.array([robot.index(n) for n in robot.spec.spine])
+        self.leg_idx = self.kin.index.joint_idx
+        self.q_home = robot.home_qpos(self.kin.model)
+        self.home_legs = self.kin.home_legs()
+        self.nominal_feet, _ = self.kin.forward(self.home_legs, jacobian=False)
+        self.nominal_feet = self.nominal_feet.copy()
+        feet_trunk = (self.nominal_feet + self.kin._girdle_pos)[:, :2]
+        self.body_shift = BodyShift([tuple(p) for p in feet_trunk.tolist()], self.cfg.gait)
+        self._nominal = self.nominal_feet.tolist()
+        self.reset()
+
+    @property
+    def limits(self):  # noqa: ANN201 - CommandLimits, re-exported for callers
+        """The command ranges this controller accepts."""
+        return self.cfg.limits
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Forget the applied command and gait blend; warm-start the IK from ``q`` (19,) or home."""
+        self._applied = LocomotionCommand()
+        self._activity = 0.0
+        self._t_last: float | None = None
+        self._q_legs = (self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]).copy()
+        self.status = ControllerStatus(0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4),
+                                       np.zeros(4, bool))
+
+    def _ramp(self, cmd: LocomotionCommand, dt: float) -> None:
+        r = self.cfg.ramp
+        a = self._applied
+        self._applied = LocomotionCommand(
+            _toward(a.left, cmd.left, r.stride_rate_mps * dt),
+            _toward(a.right, cmd.right, r.stride_rate_mps * dt),
+            _toward(a.spine, cmd.spine, r.spine_rate_radps * dt),
+        )
+        a = self._applied
+        moving = max(abs(a.left), abs(a.right)) > 1e-6
+        want = 1.0 if (not cmd.is_stop or moving) else 0.0
+        self._activity = _toward(self._activity, want, r.activity_rate * dt)
+
+    def step(self, t: float, cmd: LocomotionCommand) -> np.ndarray:
+        """Joint targets (19,) in robot.yaml order for time ``t`` (s) and ``cmd`` (clipped)."""
+        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
+        self._t_last = t
+        self._ramp(self.cfg.limits.clip(cmd), dt)
+        g = self.cfg.gait
+        phase = g.frequency_hz * t
+        lp = leg_phases(phase, g)
+        a = self._applied
+        lift = g.lift_height_m * self._activity
+        sx, sy = self.body_shift(phase)
+        sx, sy = sx * self._activity, sy * self._activity
+        rows, stance = [], []
+        for k in range(4):
+            dx, dz, st = foot_offset(lp[k], a.left if IS_LEFT[k] else a.right, lift, g.duty_factor)
+            nx, ny, nz = self._nominal[k]
+            rows.append((nx + dx - sx, ny - sy, nz + dz))
+            stance.append(st)
+        target = np.array(rows)
+        res = self.ik.solve(self._q_legs, target)
+        self._q_legs = res.q
+        q = self.q_home.copy()
+        q[self.leg_idx] = res.q
+        q[self.spine_idx] = self.spine.angles(phase, a.spine, self._activity)
+        self.status = ControllerStatus(phase % 1.0, self._activity, a, np.array(stance), res.error_m,
+                                       res.unreachable)
+        return q

@@ -1,0 +1,166 @@
+"""Protocol messages: frozen dataclasses with SI units, each carrying a :class:`Header`.
+
+The wire layout of every message is in ``docs/protocol.md``; :mod:`onboard.protocol.codec`
+implements it.
+"""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+from onboard.locomotion.command import STOP as STOP_COMMAND
+from onboard.locomotion.command import LocomotionCommand
+
+MAGIC = b"SLMD"
+PROTOCOL_VERSION = 1
+
+
+class MsgType(IntEnum):
+    """Message type byte of the header."""
+
+    COMMAND = 1
+    STATE = 2
+    HEARTBEAT = 3
+    ESTOP = 4
+    MOCAP_POSE = 5
+
+
+class Mode(IntEnum):
+    """Onboard mode as sent in :class:`State` (names match :class:`onboard.modes.Mode`)."""
+
+    STAND = 0
+    WALK = 1
+    SAFE_STOP = 2
+    ESTOP = 3
+    FAULT = 4
+
+
+class Role(IntEnum):
+    """Which process sends a heartbeat."""
+
+    ONBOARD = 1
+    OFFBOARD = 2
+
+
+class EStopAction(IntEnum):
+    """E-stop request: latch the e-stop, or reset the latch."""
+
+    ESTOP = 1
+    RESET = 2
+
+
+#: Command flag bits; all other bits are reserved and must be zero.
+FLAG_STOP = 1 << 0
+KNOWN_FLAGS = FLAG_STOP
+
+
+def new_session_id() -> int:
+    """A random non-zero 64-bit sender session id, chosen once per process start."""
+    while True:
+        sid = secrets.randbits(64)
+        if sid:
+            return sid
+
+
+@dataclass(frozen=True)
+class Header:
+    """Sender session id, per-sender sequence number and send time (ns, sender wall clock)."""
+
+    session: int = 0
+    seq: int = 0
+    stamp_ns: int = 0
+
+
+@dataclass(frozen=True)
+class Command:
+    """The paper's action: stride lengths (m), spine offset (rad) and flags (``FLAG_STOP``)."""
+
+    left_m: float
+    right_m: float
+    spine_rad: float
+    flags: int = 0
+    header: Header = field(default_factory=Header)
+
+    @property
+    def stop(self) -> bool:
+        """True when the sender asks the robot to stop (the STOP flag)."""
+        return bool(self.flags & FLAG_STOP)
+
+    def to_locomotion(self) -> LocomotionCommand:
+        """The locomotion command to apply; a STOP command is the standing command."""
+        if self.stop:
+            return STOP_COMMAND
+        return LocomotionCommand(self.left_m, self.right_m, self.spine_rad)
+
+
+@dataclass(frozen=True)
+class State:
+    """Onboard state, published at >= 50 Hz.
+
+    Ages and periods in s; joint positions in rad in the robot YAML's joint order; ``sim_time_s``
+    is None on hardware; ``last_cmd_seq``/``last_cmd_age_s`` are None until a command is accepted.
+    """
+
+    mode: Mode
+    mode_reason: str
+    last_cmd_seq: int | None
+    last_cmd_age_s: float | None
+    measured: tuple[float, ...]
+    applied: tuple[float, ...]
+    clamp_count: int
+    rejections: Mapping[str, int]
+    period_p50_s: float
+    period_p99_s: float
+    period_max_s: float
+    overruns: int
+    faults: tuple[str, ...]
+    driver: str
+    sim_time_s: float | None = None
+    header: Header = field(default_factory=Header)
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """Liveness of one process: its role and uptime (s since its start)."""
+
+    role: Role
+    uptime_s: float
+    header: Header = field(default_factory=Header)
+
+
+@dataclass(frozen=True)
+class EStop:
+    """Latch the e-stop or reset it."""
+
+    action: EStopAction
+    header: Header = field(default_factory=Header)
+
+
+@dataclass(frozen=True)
+class MocapPose:
+    """One rigid body's pose in the world frame: position (m), unit quaternion (w, x, y, z).
+
+    ``capture_ns`` is when the frame was captured (sender wall clock, ns); untracked frames carry
+    the last pose (or zeros and the identity) with ``tracked`` false.
+    """
+
+    body: str
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    capture_ns: int
+    tracked: bool = True
+    header: Header = field(default_factory=Header)
+
+
+Message = Command | State | Heartbeat | EStop | MocapPose
+
+MESSAGE_TYPES: dict[type, MsgType] = {
+    Command: MsgType.COMMAND,
+    State: MsgType.STATE,
+    Heartbeat: MsgType.HEARTBEAT,
+    EStop: MsgType.ESTOP,
+    MocapPose: MsgType.MOCAP_POSE,
+}

@@ -1,0 +1,133 @@
+"""Metrics of an open-loop walk, computed from a recorded trajectory (pure functions)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (monotone chain) of 2-D ``points`` (N, 2)."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def support_margin(com_xy: np.ndarray, contacts_xy: np.ndarray) -> float:
+    """Signed distance (m) of the CoM projection inside the support polygon (negative outside).
+
+    Fewer than three feet on the ground give no polygon with area: the margin is -inf.
+    """
+    if len(contacts_xy) < 3:
+        return -math.inf
+    hull = convex_hull(contacts_xy)
+    if len(hull) < 3:
+        return -math.inf
+    margin = math.inf
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        edge = b - a
+        n = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # inward normal for CCW
+        margin = min(margin, float(np.dot(com_xy - a, n)))
+    return margin
+
+
+def quat_to_rpy(q: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+@dataclass(frozen=True)
+class WalkMetrics:
+    """What `salamander walk` reports."""
+
+    distance_m: float
+    lateral_m: float
+    yaw_rad: float
+    speed_mps: float
+    fell: bool
+    sway_rms_m: float
+    com_in_support: float
+    min_support_margin_m: float
+    turn_radius_m: float
+    clamped: int
+    seconds: float
+    rtf: float
+
+
+def walk_metrics(
+    t: np.ndarray, xy: np.ndarray, quat: np.ndarray, margins: np.ndarray, clamped: int,
+    wall_s: float, gait_period_s: float, fall_angle: float = math.radians(30.0),
+) -> WalkMetrics:
+    """Metrics from trunk positions ``xy`` (N, 2), orientations (N, 4) and support margins (N,).
+
+    Distances are in the start heading's frame; sway is the RMS lateral deviation of the trunk
+    centre about its moving average over one gait cycle (its mean path).
+    """
+    rpy = np.array([quat_to_rpy(q) for q in quat])
+    yaw0 = rpy[0, 2]
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    d = xy - xy[0]
+    fwd = d[:, 0] * c + d[:, 1] * s
+    lat = -d[:, 0] * s + d[:, 1] * c
+    yaw = np.unwrap(rpy[:, 2]) - yaw0
+    fell = bool(np.any(np.abs(rpy[:, 0]) > fall_angle) or np.any(np.abs(rpy[:, 1]) > fall_angle))
+    duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    path_len = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+    dt = duration / (len(t) - 1) if len(t) > 1 else 1.0
+    sway = _sway_rms(xy, int(round(gait_period_s / dt)))
+    turn = abs(path_len / yaw[-1]) if abs(yaw[-1]) > 1e-3 else math.inf
+    return WalkMetrics(
+        distance_m=float(fwd[-1]),
+        lateral_m=float(lat[-1]),
+        yaw_rad=float(yaw[-1]),
+        speed_mps=float(np.hypot(d[-1, 0], d[-1, 1]) / duration) if duration > 0 else 0.0,
+        fell=fell,
+        sway_rms_m=sway,
+        com_in_support=float(np.mean(margins > 0.0)) if len(margins) else 0.0,
+        min_support_margin_m=float(np.min(margins)) if len(margins) else -math.inf,
+        turn_radius_m=turn,
+        clamped=int(clamped),
+        seconds=duration,
+        rtf=duration / wall_s if wall_s > 0 else math.inf,
+    )
+
+
+def _sway_rms(xy: np.ndarray, window: int) -> float:
+    """RMS lateral distance of the points from their moving average over ``window`` samples."""
+    if len(xy) < 2 * window + 2 or window < 1:
+        return 0.0
+    kernel = np.ones(window) / window
+    mean = np.column_stack([np.convolve(xy[:, i], kernel, mode="valid") for i in range(2)])
+    half = window // 2
+    pts = xy[half : half + len(mean)]
+    tangent = np.gradient(mean, axis=0)
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    ok = norm[:, 0] > 1e-9
+    if not ok.any():
+        return float(np.sqrt(np.mean(np.sum((pts - mean) ** 2, axis=1))))
+    tangent = tangent[ok] / norm[ok]
+    dev = pts[ok] - mean[ok]
+    lateral = dev[:, 0] * -tangent[:, 1] + dev[:, 1] * tangent[:, 0]
+    return float(np.sqrt(np.mean(lateral**2)))

@@ -1,0 +1,96 @@
+"""`salamander walk`: open-loop walking on the simulated robot, in lockstep, with metrics."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from salamander.common import add_rate_arg, add_robot_args, bounded_float
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `salamander walk`."""
+    parser.add_argument("--left", type=bounded_float("--left"), default=None,
+                        help="left stride length in m (default: robot.yaml default_stride_m)")
+    parser.add_argument("--right", type=bounded_float("--right"), default=None,
+                        help="right stride length in m (default: robot.yaml default_stride_m)")
+    parser.add_argument("--spine", type=bounded_float("--spine"), default=0.0,
+                        help="spine offset phi in rad (default 0)")
+    parser.add_argument("--seconds", type=bounded_float("--seconds", 0.0, 3600.0, lo_open=True),
+                        default=20.0, help="simulated seconds to walk (default 20)")
+    add_rate_arg(parser)
+    add_robot_args(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Walk, measure and print."""
+    from hal.robot import load_robot
+    from onboard.locomotion.command import LocomotionCommand
+    from onboard.locomotion.config import load_locomotion_config
+    from onboard.lockstep import LockstepRobot
+    from onboard.walk_metrics import walk_metrics
+
+    robot = load_robot(args.robot)
+    cfg = load_locomotion_config(robot)
+    lim = cfg.limits
+    left = cfg.default_stride_m if args.left is None else args.left
+    right = cfg.default_stride_m if args.right is None else args.right
+    for flag, v in (("--left", left), ("--right", right)):
+        if not lim.stride_min <= v <= lim.stride_max:
+            raise SystemExit(
+                f"salamander walk: error: {flag} = {v:g} m is out of range; allowed "
+                f"[{lim.stride_min:g}, {lim.stride_max:g}] m (robot.yaml locomotion.limits)"
+            )
+    if abs(args.spine) > lim.spine_max:
+        raise SystemExit(
+            f"salamander walk: error: --spine = {args.spine:g} rad is out of range; allowed "
+            f"[{-lim.spine_max:g}, {lim.spine_max:g}] rad (robot.yaml locomotion.limits)"
+        )
+    cmd = LocomotionCommand(left, right, args.spine)
+    ticks = int(round(args.seconds * args.rate))
+    t = np.empty(ticks)
+    xy = np.empty((ticks, 2))
+    quat = np.empty((ticks, 4))
+    stance_margin = np.empty(ticks)
+    contact_margin = np.empty(ticks)
+    with LockstepRobot(robot, args.rate, cfg, viewer=args.viewer) as sim:
+        sim.reset()
+        wall0 = time.perf_counter()
+        for k in range(ticks):
+            sim.tick(cmd)
+            pose = sim.trunk_pose()
+            t[k], xy[k], quat[k] = pose.t, pose.position[:2], pose.quaternion
+            stance_margin[k] = sim.support_margin()
+            contact_margin[k] = sim.contact_margin()
+        wall = time.perf_counter() - wall0
+        clamped = sim.driver.counters.total
+    m = walk_metrics(t, xy, quat, stance_margin, clamped, wall, 1.0 / cfg.gait.frequency_hz)
+    out = {
+        "distance_m": m.distance_m,
+        "lateral_m": m.lateral_m,
+        "yaw_rad": m.yaw_rad,
+        "speed_mps": m.speed_mps,
+        "fell": m.fell,
+        "sway_rms_m": m.sway_rms_m,
+        "com_in_support": m.com_in_support,
+        "com_in_contact_support": float(np.mean(contact_margin > 0.0)),
+        "min_support_margin_m": m.min_support_margin_m,
+        "turn_radius_m": m.turn_radius_m if math.isfinite(m.turn_radius_m) else None,
+        "clamped": m.clamped,
+        "rtf": m.rtf,
+        "seconds": args.seconds,
+        "rate_hz": args.rate,
+        "command": {"left_m": left, "right_m": right, "spine_rad": args.spine},
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:24s} {v}")
+    return 0

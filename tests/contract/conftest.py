@@ -1,0 +1,46 @@
+"""Fixtures of the driver contract suite: a rig factory whose teardown checks for leaks.
+
+Teardown closes every driver and emulator, then asserts that no thread is left running and that
+the emulators' pty fds are closed.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from hal.robot import RobotDescription, load_robot
+from tests.contract.rigs import BUILDERS, Rig
+
+
+@pytest.fixture(scope="session")
+def robot() -> RobotDescription:
+    """The salamander description, loaded once."""
+    return load_robot("salamander")
+
+
+@pytest.fixture
+def make_rig(robot: RobotDescription) -> Iterator[Callable[[str], Rig]]:
+    """Factory of rigs by driver name; tears them down and checks for leaks afterwards."""
+    before = set(threading.enumerate())
+    rigs: list[Rig] = []
+
+    def make(name: str) -> Rig:
+        rig = BUILDERS[name](robot)
+        rigs.append(rig)
+        return rig
+
+    yield make
+    for rig in rigs:
+        rig.driver.close()
+        for stop in rig.teardown:
+            stop()
+    leaked = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
+    assert not leaked, f"rig left threads running: {leaked}"
+    for rig in rigs:
+        for fd in rig.fds:
+            with pytest.raises(OSError):
+                os.fstat(fd)

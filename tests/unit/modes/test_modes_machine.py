@@ -1,0 +1,212 @@
+"""The onboard mode machine: transitions with reasons, latches, outputs and config."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pytest
+
+from hal.config import load_section
+from hal.errors import ConfigError
+from onboard.locomotion.command import STOP, LocomotionCommand
+from onboard.modes import Mode, ModeConfig, ModeMachine
+
+WALK_CMD = LocomotionCommand(0.05, 0.04, 0.1)
+
+
+@dataclass(frozen=True)
+class In:
+    """One tick's inputs (defaults: a fresh walking command, nothing else)."""
+
+    fresh: bool = True
+    command: LocomotionCommand | None = WALK_CMD
+    estop: bool = False
+    reset: bool = False
+    fault: str | None = None
+    link_lost: bool = False
+
+
+STALE = In(fresh=False)
+NOTHING = In(fresh=False, command=None)
+STOP_IN = In(command=STOP)
+
+# How to bring a fresh machine into each mode.
+SETUP: dict[Mode, list[In]] = {
+    Mode.STAND: [],
+    Mode.WALK: [In()],
+    Mode.SAFE_STOP: [In(), STALE],
+    Mode.ESTOP: [In(estop=True)],
+    Mode.FAULT: [In(fault="bus timeout"), In(fault=None)],  # latched, fault already cleared
+}
+
+
+def drive(machine: ModeMachine, inputs: list[In], t0: float = 0.0):
+    decision = None
+    for k, i in enumerate(inputs):
+        decision = machine.update(
+            t0 + 0.005 * k, i.fresh, i.command, i.estop, i.reset, i.fault, link_lost=i.link_lost
+        )
+    return decision
+
+
+def machine_in(mode: Mode, cfg: ModeConfig | None = None) -> ModeMachine:
+    m = ModeMachine(cfg)
+    drive(m, SETUP[mode])
+    assert m.mode == mode
+    return m
+
+
+TABLE = [
+    # (from, input, to, reason of the mode after the tick)
+    (Mode.STAND, In(), Mode.WALK, "fresh command"),
+    (Mode.STAND, STALE, Mode.STAND, "start-up"),
+    (Mode.STAND, NOTHING, Mode.STAND, "start-up"),
+    (Mode.STAND, STOP_IN, Mode.STAND, "start-up"),
+    (Mode.STAND, In(reset=True), Mode.WALK, "fresh command"),
+    (Mode.WALK, In(), Mode.WALK, "fresh command"),
+    (Mode.WALK, STALE, Mode.SAFE_STOP, "command stale"),
+    (Mode.WALK, NOTHING, Mode.SAFE_STOP, "command stale"),
+    (Mode.WALK, In(link_lost=True), Mode.SAFE_STOP, "link lost"),
+    (Mode.WALK, STOP_IN, Mode.SAFE_STOP, "stop command"),
+    (
+        Mode.WALK,
+        In(command=LocomotionCommand(math.nan, 0, 0)),
+        Mode.SAFE_STOP,
+        "command not finite",
+    ),
+    (Mode.WALK, In(estop=True), Mode.ESTOP, "e-stop"),
+    (Mode.WALK, In(fault="servo 13 overload"), Mode.FAULT, "fault: servo 13 overload"),
+    (Mode.SAFE_STOP, In(), Mode.WALK, "fresh command"),
+    (Mode.SAFE_STOP, STALE, Mode.SAFE_STOP, "command stale"),
+    (Mode.SAFE_STOP, STOP_IN, Mode.SAFE_STOP, "command stale"),
+    (Mode.SAFE_STOP, In(estop=True), Mode.ESTOP, "e-stop"),
+    (Mode.SAFE_STOP, In(fault="x"), Mode.FAULT, "fault: x"),
+    (Mode.ESTOP, In(), Mode.ESTOP, "e-stop"),
+    (Mode.ESTOP, STALE, Mode.ESTOP, "e-stop"),
+    (Mode.ESTOP, In(reset=True), Mode.STAND, "reset after e-stop"),
+    (Mode.ESTOP, In(reset=True, estop=True), Mode.ESTOP, "e-stop"),
+    (Mode.ESTOP, In(fault="x"), Mode.FAULT, "fault: x"),
+    (Mode.FAULT, In(), Mode.FAULT, "fault: bus timeout"),
+    (Mode.FAULT, In(estop=True), Mode.FAULT, "fault: bus timeout"),
+    (Mode.FAULT, In(reset=True, fault="still there"), Mode.FAULT, "fault: bus timeout"),
+    (Mode.FAULT, In(reset=True), Mode.STAND, "reset after the fault cleared"),
+    (Mode.FAULT, In(reset=True, estop=True), Mode.ESTOP, "e-stop"),
+]
+
+
+@pytest.mark.parametrize(("start", "tick", "end", "reason"), TABLE)
+def test_transition(start: Mode, tick: In, end: Mode, reason: str) -> None:
+    m = machine_in(start)
+    d = drive(m, [tick], t0=10.0)
+    assert (d.mode, d.reason) == (end, reason)
+    assert (m.mode, m.reason) == (end, reason)
+    assert (d.event is not None) == (start != end)
+
+
+def test_starts_standing_with_torque_on() -> None:
+    m = ModeMachine()
+    assert (m.mode, m.reason) == (Mode.STAND, "start-up")
+    d = drive(m, [NOTHING])
+    assert (d.command_to_apply, d.torque_on, d.hold_position) == (STOP, True, False)
+
+
+def test_walk_passes_the_command_through() -> None:
+    d = drive(ModeMachine(), [In()])
+    assert (d.command_to_apply, d.torque_on, d.hold_position) == (WALK_CMD, True, False)
+
+
+@pytest.mark.parametrize("mode", [Mode.SAFE_STOP, Mode.STAND])
+def test_stopped_modes_apply_the_stop_command_with_torque(mode: Mode) -> None:
+    d = drive(machine_in(mode), [STALE])
+    assert (d.command_to_apply, d.torque_on, d.hold_position) == (STOP, True, False)
+
+
+def test_estop_holds_position_with_torque_by_default() -> None:
+    d = drive(machine_in(Mode.ESTOP), [In()])
+    assert (d.command_to_apply, d.torque_on, d.hold_position) == (STOP, True, True)
+
+
+def test_estop_torque_off_policy() -> None:
+    d = drive(machine_in(Mode.ESTOP, ModeConfig(estop_torque_off=True)), [In()])
+    assert (d.torque_on, d.hold_position) == (False, True)
+
+
+def test_fault_turns_torque_off() -> None:
+    d = drive(ModeMachine(), [In(), In(fault="x")])
+    assert (d.command_to_apply, d.torque_on) == (STOP, False)
+
+
+def test_estop_is_latched_until_reset_even_with_fresh_commands() -> None:
+    m = machine_in(Mode.ESTOP)
+    drive(m, [In()] * 100)
+    assert m.mode == Mode.ESTOP
+
+
+def test_walking_after_estop_needs_reset_then_a_fresh_command() -> None:
+    m = machine_in(Mode.ESTOP)
+    assert drive(m, [In(reset=True)]).mode == Mode.STAND  # a reset alone does not walk
+    assert drive(m, [STALE]).mode == Mode.STAND
+    assert drive(m, [In()]).mode == Mode.WALK
+
+
+def test_fault_is_latched_after_it_clears_until_reset() -> None:
+    m = ModeMachine()
+    drive(m, [In(), In(fault="overload")] + [In()] * 50)
+    assert m.mode == Mode.FAULT
+    assert drive(m, [In(reset=True)]).mode == Mode.STAND
+
+
+def test_safe_stop_resumes_walk_on_fresh_commands() -> None:
+    m = machine_in(Mode.SAFE_STOP)
+    assert drive(m, [In()]).mode == Mode.WALK
+
+
+def test_mode_changes_are_recorded_as_events_with_times_and_reasons() -> None:
+    m = ModeMachine()
+    drive(m, [In(), In(), STALE, STALE, In(), In(estop=True), In(reset=True)])
+    assert [(e.t, e.previous, e.mode, e.reason) for e in m.events] == [
+        (0.0, Mode.STAND, Mode.WALK, "fresh command"),
+        (0.01, Mode.WALK, Mode.SAFE_STOP, "command stale"),
+        (0.02, Mode.SAFE_STOP, Mode.WALK, "fresh command"),
+        (0.025, Mode.WALK, Mode.ESTOP, "e-stop"),
+        (0.03, Mode.ESTOP, Mode.STAND, "reset after e-stop"),
+    ]
+
+
+def test_event_history_is_bounded() -> None:
+    m = ModeMachine(ModeConfig(history=3))
+    drive(m, [In(), STALE] * 10)
+    assert len(m.events) == 3
+
+
+def test_time_in_mode_counts_from_the_last_change() -> None:
+    m = ModeMachine()
+    m.update(1.0, True, WALK_CMD, False, False, None)
+    m.update(1.5, True, WALK_CMD, False, False, None)
+    assert m.time_in_mode(2.0) == pytest.approx(1.0)
+
+
+def test_freshness_uses_cmd_timeout_inclusive() -> None:
+    m = ModeMachine(ModeConfig(cmd_timeout=0.25))
+    assert m.is_fresh(10.25, 10.0)
+    assert not m.is_fresh(10.2501, 10.0)
+    assert not m.is_fresh(10.0, None)
+
+
+def test_mode_config_defaults() -> None:
+    cfg = ModeConfig()
+    assert (cfg.cmd_timeout, cfg.estop_torque_off) == (0.25, False)
+
+
+def test_mode_config_out_of_range_names_key_and_range() -> None:
+    with pytest.raises(
+        ConfigError,
+        match=r"onboard.yaml: modes.cmd_timeout: 9.0 is out of range; allowed \[0.01, 5.0\]",
+    ):
+        load_section({"cmd_timeout": 9.0}, ModeConfig, "onboard.yaml", "modes")
+
+
+def test_mode_config_wrong_type_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"modes\.estop_torque_off: must be true or false"):
+        load_section({"estop_torque_off": "yes"}, ModeConfig, "onboard.yaml", "modes")

@@ -1,0 +1,45 @@
+"""Reward eq. 7: r = -sum_i k_i (x_i^2 + y_i^2), weights positive and non-increasing."""
+
+import numpy as np
+import pytest
+
+from hal.errors import ConfigError
+from offboard.highlevel_config import RewardConfig
+from offboard.reward import Reward, reward_weights
+
+
+def test_reward_with_explicit_weights_matches_hand_computation():
+    reward = Reward(RewardConfig(weights=[1.0, 0.5, 0.25]), n_points=3)
+    window = np.array([[0.1, 0.0], [0.2, 0.1], [0.0, -0.3]])
+    # -(1 * 0.01 + 0.5 * (0.04 + 0.01) + 0.25 * 0.09) = -(0.01 + 0.025 + 0.0225)
+    assert reward(window) == pytest.approx(-0.0575)
+
+
+def test_reward_is_zero_when_every_point_is_at_the_robot():
+    assert Reward(n_points=4)(np.zeros((4, 2))) == 0.0
+
+
+def test_geometric_weights_decay_from_k1():
+    k = reward_weights(RewardConfig(k1=2.0, decay=0.5), 4)
+    np.testing.assert_allclose(k, [2.0, 1.0, 0.5, 0.25])
+
+
+def test_default_reward_matches_geometric_formula_by_hand():
+    window = np.array([[0.1, 0.1], [0.2, 0.0]])
+    # k = (1, 0.7): -(1 * 0.02 + 0.7 * 0.04)
+    assert Reward(n_points=2)(window) == pytest.approx(-0.048)
+
+
+def test_increasing_weights_are_refused():
+    with pytest.raises(ConfigError, match=r"weights\[2\]"):
+        reward_weights(RewardConfig(weights=[1.0, 0.5, 0.6]), 3)
+
+
+def test_non_positive_weights_are_refused():
+    with pytest.raises(ConfigError, match=r"weights\[1\].*> 0"):
+        reward_weights(RewardConfig(weights=[1.0, 0.0]), 2)
+
+
+def test_weights_must_match_the_window_size():
+    with pytest.raises(ConfigError, match="one weight per window point: 5, got 2"):
+        reward_weights(RewardConfig(weights=[1.0, 0.5]), 5)

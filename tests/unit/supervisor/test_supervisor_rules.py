@@ -1,0 +1,149 @@
+"""The offboard supervisor: stop rules, which ones latch, and its config."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hal.config import load_section
+from hal.errors import ConfigError
+from offboard.supervisor import Supervisor, SupervisorConfig
+
+GOOD = {"pose_age_s": 0.01, "heartbeat_age_s": 0.05, "cross_track_m": 0.1, "path_completed": False}
+
+
+def check(s: Supervisor, t: float = 0.0, **changes: object):
+    return s.check(t, **{**GOOD, **changes})  # type: ignore[arg-type]
+
+
+def test_all_fresh_and_inside_the_corridor_is_ok() -> None:
+    v = check(Supervisor())
+    assert (v.ok, v.reason, v.latched) == (True, "ok", False)
+
+
+def test_stale_pose_stops_and_resumes_when_poses_return() -> None:
+    s = Supervisor()
+    v = check(s, pose_age_s=0.15)
+    assert not v.ok
+    assert v.reason == "pose stale (0.150 s old; timeout 0.1 s)"
+    assert not v.latched
+    assert check(s, pose_age_s=0.02).ok
+
+
+def test_pose_at_exactly_the_timeout_is_still_fresh() -> None:
+    assert check(Supervisor(), pose_age_s=0.1).ok
+
+
+@pytest.mark.parametrize("age", [None, math.nan, math.inf])
+def test_missing_or_non_finite_pose_age_is_stale(age: float | None) -> None:
+    v = check(Supervisor(), pose_age_s=age)
+    assert not v.ok
+    assert v.reason.startswith("pose stale")
+
+
+def test_lost_heartbeat_stops_and_resumes_when_it_returns() -> None:
+    s = Supervisor()
+    v = check(s, heartbeat_age_s=0.6)
+    assert (v.ok, v.reason) == (False, "onboard heartbeat lost (0.600 s old; timeout 0.5 s)")
+    assert check(s).ok
+
+
+def test_never_received_heartbeat_is_lost() -> None:
+    v = check(Supervisor(), heartbeat_age_s=None)
+    assert v.reason == "onboard heartbeat lost (never received; timeout 0.5 s)"
+
+
+@pytest.mark.parametrize("e", [0.51, -0.51, math.nan])
+def test_leaving_the_corridor_stops_and_latches(e: float) -> None:
+    s = Supervisor()
+    v = check(s, 1.0, cross_track_m=e)
+    assert (v.ok, v.latched) == (False, True)
+    assert v.reason.startswith("left the corridor")
+    assert "> 0.5 m" in v.reason
+    again = check(s, 2.0)
+    assert (again.ok, again.reason) == (False, v.reason)
+    assert s.latched_at == 1.0
+
+
+def test_reset_clears_the_corridor_latch() -> None:
+    s = Supervisor()
+    check(s, cross_track_m=0.8)
+    s.reset()
+    assert check(s).ok
+    assert s.latched_at is None
+
+
+def test_corridor_exit_without_latch_resumes_when_back_inside() -> None:
+    s = Supervisor(SupervisorConfig(latch_corridor=False))
+    v = check(s, cross_track_m=0.8)
+    assert (v.ok, v.latched) == (False, False)
+    assert check(s, cross_track_m=0.2).ok
+
+
+def test_unknown_cross_track_does_not_trip_the_corridor() -> None:
+    assert check(Supervisor(), cross_track_m=None).ok
+
+
+def test_path_completion_stops_and_latches() -> None:
+    s = Supervisor()
+    v = check(s, path_completed=True)
+    assert (v.ok, v.reason, v.latched) == (False, "path complete", True)
+    assert check(s, path_completed=False).reason == "path complete"
+
+
+def test_first_latch_is_kept_as_the_reason() -> None:
+    s = Supervisor()
+    check(s, path_completed=True)
+    assert check(s, cross_track_m=2.0).reason == "path complete"
+
+
+def test_latch_is_reported_over_transient_causes() -> None:
+    s = Supervisor()
+    check(s, cross_track_m=0.9)
+    v = check(s, pose_age_s=None, heartbeat_age_s=None)
+    assert v.reason.startswith("left the corridor")
+
+
+def test_heartbeat_loss_is_reported_before_a_stale_pose() -> None:
+    v = check(Supervisor(), pose_age_s=1.0, heartbeat_age_s=1.0)
+    assert v.reason.startswith("onboard heartbeat lost")
+
+
+def test_changed_flags_a_new_cause_not_a_new_age() -> None:
+    s = Supervisor()
+    assert not check(s).changed
+    assert check(s, pose_age_s=0.5).changed
+    assert not check(s, pose_age_s=0.6).changed
+    assert check(s, pose_age_s=0.6, heartbeat_age_s=0.9).changed
+    assert check(s).changed
+    assert not check(s).changed
+
+
+@pytest.mark.parametrize(
+    ("changes", "cause"),
+    [
+        ({}, "ok"),
+        ({"pose_age_s": 1.0}, "pose"),
+        ({"heartbeat_age_s": 1.0}, "heartbeat"),
+        ({"cross_track_m": 1.0}, "corridor"),
+        ({"path_completed": True}, "complete"),
+    ],
+)
+def test_each_rule_has_a_stable_cause_code(changes: dict, cause: str) -> None:
+    assert check(Supervisor(), **changes).cause == cause
+
+
+def test_supervisor_config_defaults_match_the_issue() -> None:
+    cfg = SupervisorConfig()
+    assert (cfg.mocap_timeout, cfg.heartbeat_timeout, cfg.corridor_m) == (0.1, 0.5, 0.5)
+
+
+def test_supervisor_config_out_of_range_names_key_and_range() -> None:
+    with pytest.raises(ConfigError, match=r"off.yaml: supervisor.corridor_m: -1.0 is out of range"):
+        load_section({"corridor_m": -1.0}, SupervisorConfig, "off.yaml", "supervisor")
+
+
+def test_supervisor_config_unknown_key_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"supervisor\.corridor: unknown key"):
+        load_section({"corridor": 1.0}, SupervisorConfig, "off.yaml", "supervisor")
