@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,21 +47,20 @@ class JointClamp:
             raise TargetError(
                 f"expected {len(self.names)} joint targets in robot.yaml order, got shape {arr.shape}"
             )
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            names = [self.names[i] for i in np.flatnonzero(bad)]
+        # One dot product is finite iff every entry is (cheap); only then find the culprits.
+        if not math.isfinite(float(arr @ arr)):
+            names = [self.names[i] for i in np.flatnonzero(~np.isfinite(arr))]
             raise TargetError(f"non-finite target for joint(s) {', '.join(names)}; nothing sent")
         return arr
 
     def apply(self, targets: np.ndarray, previous: np.ndarray | None, dt: float) -> ClampResult:
         """Clamp finite ``targets`` to the limits, then to the rate limit from ``previous``."""
-        lim = np.clip(targets, self.lower, self.upper)
+        lim = np.minimum(np.maximum(targets, self.lower), self.upper)
         pos_mask = lim != targets
         if previous is None or dt <= 0.0:
             return ClampResult(lim, pos_mask, np.zeros_like(pos_mask))
         step = self.max_speed * dt
-        out = np.clip(lim, previous - step, previous + step)
-        # The previous target is inside the limits, so the rate clamp cannot leave them.
-        out = np.clip(out, self.lower, self.upper)
-        rate_mask = np.abs(out - lim) > 1e-12
+        # previous is inside the limits, so clamping toward it cannot leave them.
+        out = np.minimum(np.maximum(lim, previous - step), previous + step)
+        rate_mask = out != lim
         return ClampResult(out, pos_mask, rate_mask)

@@ -60,8 +60,20 @@ class Driver(ABC):
     def enable(self) -> None:
         """Turn torque on, holding the current measured position."""
         self._require(DriverState.OPEN, "enable")
-        current = self._guard(self._read).position
-        self._guard(self._enable)
+        js = self._guard(self._read)
+        if js.faults:
+            # A servo that reports an error at start-up must not get torque.
+            fault = ServoFaultError(js.faults[0].split(":")[0], "; ".join(js.faults))
+            self._fault(fault)
+            raise fault
+        current = js.position
+        try:
+            self._enable()
+        except (ServoFaultError, DriverIOError) as exc:
+            # Some servos may already be on: drop torque on all of them before reporting.
+            self.state = DriverState.ENABLED
+            self._fault(exc)
+            raise
         # Rate limiting starts from where the joints are, so the first write cannot jump.
         self._last_target = np.clip(current, self.clamp.lower, self.clamp.upper)
         self.state = DriverState.ENABLED
@@ -135,8 +147,8 @@ class Driver(ABC):
                 DriverState.CLOSED: "call open() first",
                 DriverState.OPEN: "call enable() first" if state is DriverState.ENABLED
                 else "it is already open",
-                DriverState.ENABLED: "call disable() first" if state is DriverState.OPEN
-                else "it is already enabled",
+                DriverState.ENABLED: "it is already enabled" if action == "enable"
+                else "call disable() first",
                 DriverState.FAULTED: "the driver faulted; close() and open() again",
             }[self.state]
             raise LifecycleError(

@@ -166,7 +166,7 @@ def _check_against_model(desc: RobotDescription, model: Any, path: Path) -> None
         raise ConfigError(
             desc.source,
             "joints",
-            f"joint names do not match {path}: in robot.yaml only {missing or '[]'}, "
+            f"joint names do not match {desc.model_path}: in robot.yaml only {missing or '[]'}, "
             f"in the MJCF only {extra or '[]'}",
         )
     actuators = names(mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)

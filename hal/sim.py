@@ -187,14 +187,27 @@ class Simulation:
         mujoco.mj_setConst(m, self.data)
 
     # --- state -----------------------------------------------------------------------------
-    def reset(self, keyframe: str | None = None) -> None:
-        """Reset to a keyframe (default: the robot's), re-drawing any randomization."""
+    def reset(
+        self, keyframe: str | None = None, pose: tuple[float, float, float] | None = None
+    ) -> None:
+        """Reset to a keyframe (default: the robot's), re-drawing any randomization.
+
+        ``pose`` (x m, y m, yaw rad) places the trunk on the floor plane; the keyframe gives the rest.
+        """
         name = keyframe or self.robot.spec.keyframe
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, name)
         if key < 0:
             raise ConfigError(str(self.robot.scene_path), "keyframe", f"no keyframe named {name!r}")
         self._apply_randomization()
         mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+        if pose is not None:
+            x, y, yaw = (float(v) for v in pose)
+            if not all(math.isfinite(v) for v in (x, y, yaw)):
+                raise ValueError(f"start pose must be finite, got {pose!r}")
+            body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.robot.spec.trunk_body)
+            adr = self.model.jnt_qposadr[self.model.body_jntadr[body]]
+            self.data.qpos[adr : adr + 2] = (x, y)
+            self.data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         self._apply_gains()
         self._pending.clear()
         self._step = 0

@@ -19,7 +19,10 @@ class DriverState(Enum):
 
 @dataclass(frozen=True)
 class JointState:
-    """Measured joint positions (rad) and velocities (rad/s) in YAML joint order, with faults."""
+    """Measured joint positions (rad) and velocities (rad/s) in YAML joint order, with faults.
+
+    ``t`` is the driver's clock: simulation time for ``mujoco``, ``time.monotonic()`` for buses.
+    """
 
     t: float
     position: np.ndarray

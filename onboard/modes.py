@@ -108,8 +108,7 @@ class ModeMachine:
         if fault is not None:
             return current if self.mode == Mode.FAULT else (Mode.FAULT, f"fault: {fault}")
         if self.mode == Mode.FAULT:
-            # Leaving FAULT needs a reset; an e-stop pending then takes over (torque stays off
-            # unless ESTOP's policy says otherwise, which is the operator's choice).
+            # Only a reset leaves FAULT; an e-stop requested at the same time must not be lost.
             if not reset:
                 return current
             return (

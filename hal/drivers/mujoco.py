@@ -154,10 +154,12 @@ class MujocoDriver(Driver):
             return self._sim.foot_positions()
 
     # --- simulation control ------------------------------------------------------------------
-    def reset(self, keyframe: str = "home") -> None:
-        """Reset the simulation to a keyframe, applying randomization; enabled servos hold it."""
+    def reset(
+        self, keyframe: str = "home", pose: tuple[float, float, float] | None = None
+    ) -> None:
+        """Reset to a keyframe (trunk at ``pose`` = x, y, yaw if given), applying randomization."""
         with self._lock:
-            self._sim.reset(keyframe)
+            self._sim.reset(keyframe, pose)
             self._faults.clear()
             if self._sim.torque:
                 self._sim.hold()

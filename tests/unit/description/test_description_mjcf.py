@@ -89,12 +89,13 @@ def test_a_renamed_joint_is_a_config_error_naming_both_files(
     yaml_path = copy_description(robot, tmp_path)
     yaml_path.write_text(yaml_path.read_text().replace("spine_2", "spine_two"))
     renamed = load_robot(yaml_path)
-    for scene, mjcf in ((True, "scene.xml"), (False, "model.xml")):
+    # Joints are defined in model.xml, so that is the file named, whichever MJCF was compiled.
+    for scene in (True, False):
         with pytest.raises(ConfigError) as info:
             renamed.load_model(scene=scene)
         message = str(info.value)
         assert str(yaml_path) in message
-        assert str(tmp_path / mjcf) in message
+        assert str(tmp_path / "model.xml") in message
         assert "spine_two" in message and "spine_2" in message
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -99,9 +100,12 @@ def test_nineteen_servos_fit_a_5_ms_tick_only_above_1_mbaud():
 
 def test_failed_enable_leaves_no_servo_with_torque_on(robot, chain):
     with DynamixelDriver(robot, port=chain.port) as driver:
-        chain.servos[2].set_hardware_error(1 << 2)
-        chain.servos[2].table[dx.HARDWARE_ERROR_STATUS[0]] = 1 << 2
-        with pytest.raises(ServoFaultError):
+        driver.read_state()
+        chain.servos[2].missing = True  # hears the broadcasts, never answers
+        with pytest.raises(DriverIOError, match="spine_2"):
             driver.enable()
-        driver.read_state()  # a round trip: the torque-off broadcast has been processed
+        # The torque-off broadcast has no reply; wait (bounded) for the emulator to apply it.
+        deadline = time.monotonic() + 2.0
+        while any(s.torque_on for s in chain.servos.values()) and time.monotonic() < deadline:
+            time.sleep(0.005)
         assert not any(s.torque_on for s in chain.servos.values())

@@ -1,0 +1,17 @@
+# Offboard planner defaults. Every key is validated on load (offboard/planner_config.py and the
+# modules named below); an unknown key or an out-of-range value is an error naming this file.
+highlevel:            # offboard/highlevel_config.py
+  path: {spacing: 0.1}
+  window: {n: 5, advance_distance: 0.08}
+  observation: {integral: true}
+  reward: {k1: 1.0, decay: 0.7}
+loop:
+  control_period_s: 0.1
+  seconds_max: 600.0
+  corridor_m: 0.5
+sim_mocap:
+  noise_m: 0.0
+  noise_rad: 0.0
+  latency_s: 0.0
+  rate_hz: 100.0
+  dropout_prob: 0.0
