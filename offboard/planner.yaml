@@ -5,6 +5,9 @@ highlevel:            # offboard/highlevel_config.py
   window: {n: 5, advance_distance: 0.08}
   observation: {integral: true}
   reward: {k1: 1.0, decay: 0.7}
+  # PI tuned on the straight path (settles from a 0.2 m offset without overshoot), then used
+  # unchanged on every path, as the paper does with its baseline.
+  pi: {kp: 1.0, kh: 0.5, ki: 0.05, turn_max: 0.16}
 loop:
   control_period_s: 0.1
   seconds_max: 600.0

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from hal.config import bounded, load_file, load_section
 from offboard.highlevel_config import HighLevelConfig
+from onboard.sim_mocap import SimMocapConfig
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "planner.yaml"
 
@@ -18,17 +19,6 @@ class LoopConfig:
     control_period_s: float = bounded(0.1, 0.005, 2.0)
     seconds_max: float = bounded(600.0, 1.0, 36000.0)
     corridor_m: float = bounded(0.5, 0.05, 10.0)
-
-
-@dataclass(frozen=True)
-class SimMocapConfig:
-    """How the simulated mocap degrades the true trunk pose (eval, training, the sim stream)."""
-
-    noise_m: float = bounded(0.0, 0.0, 0.1)
-    noise_rad: float = bounded(0.0, 0.0, 0.2)
-    latency_s: float = bounded(0.0, 0.0, 0.5)
-    rate_hz: float = bounded(100.0, 1.0, 1000.0)
-    dropout_prob: float = bounded(0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from onboard.link import LinkConfig
 
 
 def bounded_float(name: str, lo: float | None = None, hi: float | None = None,
@@ -40,3 +44,68 @@ def add_rate_arg(parser: argparse.ArgumentParser, default: float = 200.0) -> Non
     """--rate: the onboard control rate."""
     parser.add_argument("--rate", type=bounded_float("--rate", 10.0, 1000.0), default=default,
                         help=f"control rate in Hz (default {default:g})")
+
+
+def add_robot_id_arg(parser: argparse.ArgumentParser) -> None:
+    """--robot-id: the id under which the robot's zenoh keys live (default: robot.yaml's)."""
+    parser.add_argument("--robot-id", default=None,
+                        help="robot id in the zenoh keys salamander/<id>/... "
+                             "(default: the config's robot_id, else robot.yaml's)")
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
+    """--zenoh-listen / --zenoh-connect / --zenoh-mode: the robot link's zenoh session."""
+    group = parser.add_argument_group("zenoh link (loopback by default, multicast scouting off)")
+    group.add_argument("--zenoh-listen", action="append", default=None, metavar="EP",
+                       help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; "
+                            "replaces the config's list)")
+    group.add_argument("--zenoh-connect", action="append", default=None, metavar="EP",
+                       help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; "
+                            "replaces the config's list)")
+    group.add_argument("--zenoh-mode", choices=("peer", "client"), default=None,
+                       help="zenoh session mode (default: the config's, else peer)")
+
+
+def link_config_from_args(args: argparse.Namespace, base: LinkConfig | None = None,
+                          default_connect: tuple[str, ...] = ()) -> LinkConfig:
+    """A LinkConfig from ``base`` (or defaults) with the zenoh flags of ``args`` applied.
+
+    With no ``base``, the session listens nowhere and connects to ``default_connect``.
+    Endpoints are checked to be ``<proto>/<host>:<port>``; a bad one raises ConfigError.
+    """
+    import dataclasses
+
+    from hal.errors import ConfigError
+    from onboard.link import LinkConfig
+
+    cfg = base if base is not None else LinkConfig(connect=list(default_connect))
+    changes: dict[str, object] = {}
+    for flag, attr in (("--zenoh-listen", "zenoh_listen"), ("--zenoh-connect", "zenoh_connect")):
+        eps = getattr(args, attr, None)
+        if eps is None:
+            continue
+        for ep in eps:
+            proto, _, rest = ep.partition("/")
+            host, _, port = rest.rpartition(":")
+            if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ConfigError(flag, "", f"{ep!r} is not an endpoint; use e.g. "
+                                            "tcp/127.0.0.1:7447 (port 1..65535)")
+        changes[attr.removeprefix("zenoh_")] = list(eps)
+    mode = getattr(args, "zenoh_mode", None)
+    if mode is not None:
+        changes["mode"] = mode
+    return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujoco") -> None:
+    """--driver NAME and --realtime/--lockstep (the fake driver's clock mode)."""
+    from hal.registry import DRIVERS
+
+    parser.add_argument("--driver", choices=sorted(DRIVERS), default=default,
+                        help=f"HAL driver (default: {default or 'the config file'})")
+    clock = parser.add_mutually_exclusive_group()
+    clock.add_argument("--realtime", dest="clock_mode", action="store_const", const="realtime",
+                       default=None, help="run in real time (default for every driver)")
+    clock.add_argument("--lockstep", dest="clock_mode", action="store_const", const="lockstep",
+                       help="mujoco only: advance the simulation one period per tick, "
+                            "as fast as the CPU allows")

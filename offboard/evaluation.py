@@ -1,0 +1,175 @@
+"""Closed-loop path following in one process, in lockstep (`salamander eval`, training, results).
+
+The paper's Fig. 2 loop without processes or zenoh: the simulated trunk pose goes through the
+mocap mock (noise, latency, dropouts), the path tracker builds the window and observation, the
+controller picks a command every high-level period, and the onboard controller walks the MuJoCo
+robot for that period. Cross-track error is measured on the true trunk position at every tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from offboard.controllers import make_controller
+from offboard.controllers.base import ControlInput, Controller
+from offboard.geometry import Pose2D
+from offboard.metrics import TrackingMetrics, tracking_metrics
+from offboard.paths import Path2D, make_path
+from offboard.planner_config import PlannerConfig
+from offboard.tracker import PathTracker
+from onboard.lockstep import LockstepRobot, StartPose
+from onboard.locomotion.command import LocomotionCommand
+from onboard.sim_mocap import MocapMock
+from onboard.walk_metrics import quat_to_rpy
+
+FALL_ANGLE = math.radians(30.0)
+
+
+@dataclass
+class EpisodeResult:
+    """Metrics and the recorded run (true trunk xy at every tick, commands per high-level step)."""
+
+    metrics: TrackingMetrics
+    path: Path2D
+    xy: np.ndarray
+    commands: np.ndarray
+    wall_s: float
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The JSON object `salamander eval --json` prints."""
+        out = self.metrics.as_dict()
+        out["wall_s"] = self.wall_s
+        out.update(self.extra)
+        return out
+
+
+def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:  # noqa: ANN001
+    """Build controller ``name`` with its section of the planner config."""
+    hl = cfg.highlevel
+    section = {"pi": hl.pi, "pure-pursuit": hl.pure_pursuit}.get(name)
+    return make_controller(name, section, limits)
+
+
+def run_episode(
+    sim: LockstepRobot,
+    path: Path2D,
+    controller: Controller,
+    cfg: PlannerConfig,
+    seed: int = 0,
+    start: StartPose | None = None,
+    seconds_max: float | None = None,
+    integral: bool | None = None,
+) -> EpisodeResult:
+    """Follow ``path`` with ``controller`` from ``start`` until completion, exit or timeout."""
+    rng = np.random.default_rng(seed)
+    mocap = MocapMock(cfg.sim_mocap, rng)
+    want_ic = getattr(controller, "integral", None)
+    tracker = PathTracker(path, cfg.highlevel, want_ic if integral is None else integral)
+    if start is None:
+        sp = path.start_pose
+        start = StartPose(sp.x, sp.y, sp.yaw)
+    sim.reset(start)
+    tracker.reset()
+    controller.reset()
+    mocap.reset(0.0)
+    period = cfg.loop.control_period_s
+    n_ll = max(1, int(round(period / sim.period)))
+    limit = cfg.loop.seconds_max if seconds_max is None else seconds_max
+    xy: list[tuple[float, float]] = []
+    cmds: list[tuple[float, float, float]] = []
+    measured: Pose2D | None = None
+    cmd = LocomotionCommand()
+    reason = "timeout"
+    completed = False
+    wall0 = time.perf_counter()
+    while sim.t < limit:
+        for frame in mocap.ready(sim.t):
+            if frame.tracked:
+                w, x, y, z = frame.quaternion
+                yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+                measured = Pose2D(float(frame.position[0]), float(frame.position[1]), yaw)
+        if measured is None:  # no pose yet: stand
+            cmd = LocomotionCommand()
+        else:
+            step = tracker.step(measured)
+            if step.completed:
+                completed, reason = True, "completed"
+                break
+            cmd = controller.act(ControlInput(sim.t, measured, step.window_robot,
+                                              step.observation, path, step.index, period))
+        cmds.append((cmd.left, cmd.right, cmd.spine))
+        for _ in range(n_ll):
+            sim.tick(cmd)
+            pose = sim.trunk_pose()
+            xy.append((float(pose.position[0]), float(pose.position[1])))
+            mocap.capture(sim.t, pose)
+        roll, pitch, _ = quat_to_rpy(pose.quaternion)
+        if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
+            reason = "fell"
+            break
+        if abs(path.cross_track(np.array(xy[-1]))) > cfg.loop.corridor_m:
+            reason = "left the corridor"
+            break
+    wall = time.perf_counter() - wall0
+    arr = np.array(xy) if xy else np.zeros((0, 2))
+    metrics = tracking_metrics(path, arr, sim.t, completed, reason)
+    return EpisodeResult(metrics, path, arr, np.array(cmds), wall,
+                         {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall})
+
+
+def evaluate(
+    path_spec: str,
+    controller_name: str,
+    cfg: PlannerConfig,
+    seed: int = 0,
+    seconds_max: float | None = None,
+    start_offset_m: float = 0.0,
+    start_yaw_rad: float = 0.0,
+    robot: str = "salamander",
+    driver_kwargs: dict | None = None,
+) -> EpisodeResult:
+    """Build the path, controller and simulation, and run one episode."""
+    path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
+    sim = LockstepRobot(robot, **(driver_kwargs or {}))
+    try:
+        controller = controller_for(controller_name, cfg, sim.controller.limits)
+        sp = path.start_pose
+        # Offsets are to the left of the path's start heading, as in the paper's Fig. 5.
+        start = StartPose(
+            sp.x - math.sin(sp.yaw) * start_offset_m,
+            sp.y + math.cos(sp.yaw) * start_offset_m,
+            sp.yaw + start_yaw_rad,
+        )
+        return run_episode(sim, path, controller, cfg, seed, start, seconds_max)
+    finally:
+        sim.close()
+
+
+def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") -> None:
+    """Target path and trajectories in the style of the paper's Fig. 5-9."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    path = runs[0][1].path
+    ax.plot(path.points[:, 0], path.points[:, 1], "g--", lw=2, label="target path")
+    for label, res in runs:
+        ax.plot(res.xy[:, 0], res.xy[:, 1], lw=1.4,
+                label=f"{label} (rms {res.metrics.rms_cross_track_m * 100:.1f} cm)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,152 @@
+"""The onboard service's configuration file (``onboard/onboard.yaml`` is the shipped default).
+
+One YAML mapping with a section per component; every section is a typed dataclass loaded with
+:mod:`hal.config`, so an unknown key, a wrong type or an out-of-range value is a ConfigError that
+names the file, the dotted key and the allowed range. Reference: ``docs/onboard.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hal.config import bounded, choice, load_file
+from hal.errors import ConfigError
+from onboard.link import DEFAULT_ENDPOINT, LinkConfig
+from onboard.modes import ModeConfig
+from onboard.protocol.keys import validate_name
+from onboard.protocol.validator import ValidatorConfig
+from onboard.sim_mocap import SimMocapConfig
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent / "onboard.yaml"
+DRIVER_NAMES = ("mujoco", "can", "dynamixel")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Loop rates (Hz), the offboard-heartbeat timeout (s) and the timing-statistics window."""
+
+    rate_hz: float = bounded(200.0, 10.0, 1000.0)
+    state_rate_hz: float = bounded(50.0, 1.0, 1000.0)
+    heartbeat_rate_hz: float = bounded(20.0, 1.0, 1000.0)
+    # The offboard heartbeat older than this -> link lost -> SAFE_STOP (only once one was heard).
+    link_timeout_s: float = bounded(0.5, 0.02, 60.0)
+    stats_window: int = bounded(1000, 10, 1_000_000)  # loop periods kept for p50/p99/max
+
+
+@dataclass(frozen=True)
+class OnboardLinkConfig(LinkConfig):
+    """The onboard's zenoh session: listens on loopback port 7447 unless configured."""
+
+    listen: list[str] = field(default_factory=lambda: [DEFAULT_ENDPOINT])
+
+
+@dataclass(frozen=True)
+class OnboardMocapConfig(SimMocapConfig):
+    """The simulated mocap stream (mujoco driver only): degradation, body name, on/off, seed."""
+
+    body: str = "trunk"
+    enabled: bool = True
+    seed: int = bounded(0, 0, 2**32 - 1)
+
+
+@dataclass(frozen=True)
+class TelemetryConfig:
+    """Where the MCAP log goes (a new file per run in ``log_dir``); none when null."""
+
+    log_dir: str | None = None
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """HAL driver by registry name, and keyword arguments for its constructor."""
+
+    name: str = choice("mujoco", DRIVER_NAMES)
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class OnboardConfig:
+    """Everything ``salamander onboard`` reads from its config file."""
+
+    robot: str = "salamander"  # robot description name or path to robot.yaml
+    robot_id: str | None = None  # None: robot.yaml's robot_id
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    modes: ModeConfig = field(default_factory=ModeConfig)
+    validator: ValidatorConfig = field(default_factory=ValidatorConfig)
+    link: OnboardLinkConfig = field(default_factory=OnboardLinkConfig)
+    sim_mocap: OnboardMocapConfig = field(default_factory=OnboardMocapConfig)
+    telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
+    driver: DriverConfig = field(default_factory=DriverConfig)
+
+    @property
+    def period(self) -> float:
+        """Control period (s)."""
+        return 1.0 / self.loop.rate_hz
+
+
+def check_config(cfg: OnboardConfig, source: str) -> OnboardConfig:
+    """Cross-field checks the per-field ranges cannot express; raises ConfigError."""
+    if cfg.robot_id is not None:
+        try:
+            validate_name(cfg.robot_id)
+        except ValueError as exc:
+            raise ConfigError(source, "robot_id", str(exc)) from None
+    try:
+        validate_name(cfg.sim_mocap.body, "mocap body name")
+    except ValueError as exc:
+        raise ConfigError(source, "sim_mocap.body", str(exc)) from None
+    for key in ("state_rate_hz", "heartbeat_rate_hz"):
+        value = getattr(cfg.loop, key)
+        if value > cfg.loop.rate_hz:
+            raise ConfigError(
+                source,
+                f"loop.{key}",
+                f"{value!r} is above loop.rate_hz ({cfg.loop.rate_hz!r}); allowed [1, rate_hz]",
+            )
+    if cfg.modes.cmd_timeout < 2.0 / cfg.loop.rate_hz:
+        raise ConfigError(
+            source,
+            "modes.cmd_timeout",
+            f"{cfg.modes.cmd_timeout!r} s is shorter than two loop periods "
+            f"({2.0 / cfg.loop.rate_hz:g} s); allowed [2 / rate_hz, 5]",
+        )
+    check_driver_kwargs(cfg.driver, source)
+    return cfg
+
+
+def check_driver_kwargs(driver: DriverConfig, source: str) -> None:
+    """Refuse keyword arguments the driver's constructor does not name (it would ignore them)."""
+    from hal.registry import driver_class
+
+    cls = driver_class(driver.name)
+    params = {
+        name
+        for klass in cls.__mro__
+        if "__init__" in vars(klass)
+        for name, p in inspect.signature(klass.__init__).parameters.items()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
+    # The service passes these itself.
+    allowed = sorted(params - {"self", "robot", "period"})
+    for key in driver.kwargs:
+        if key not in allowed:
+            raise ConfigError(
+                source,
+                f"driver.kwargs.{key}",
+                f"unknown argument of the {driver.name} driver; allowed: {', '.join(allowed)}",
+            )
+
+
+def load_onboard_config(path: str | Path | None = None) -> OnboardConfig:
+    """Load and check the onboard config (the shipped default when ``path`` is None)."""
+    p = Path(path) if path is not None else DEFAULT_CONFIG
+    return check_config(load_file(p, OnboardConfig), str(p))
+
+
+def with_changes(cfg: OnboardConfig, **sections: Any) -> OnboardConfig:
+    """``cfg`` with whole sections or top-level values replaced (None leaves one as it is)."""
+    return dataclasses.replace(cfg, **{k: v for k, v in sections.items() if v is not None})

@@ -1,0 +1,95 @@
+"""A zenoh session configured for the robot link (used by every process that talks to the robot).
+
+Loopback-only by default: peer mode, multicast scouting off, explicit tcp endpoints, so tests and
+the demo never reach beyond 127.0.0.1. zenoh is imported here only, when a session is opened.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from hal.config import bounded, choice
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """zenoh session settings: mode, endpoints to listen on and to connect to."""
+
+    mode: str = choice("peer", ("peer", "client"))
+    listen: list[str] = field(default_factory=list)
+    connect: list[str] = field(default_factory=list)
+    multicast_scouting: bool = False
+    # zenoh's transport lease; the protocol's payload heartbeat is what the watchdogs use.
+    lease_ms: int = bounded(10000, 100, 600000)
+
+
+def zenoh_config(cfg: LinkConfig) -> Any:
+    """A ``zenoh.Config`` for ``cfg``."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(cfg.mode))
+    conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    conf.insert_json5("transport/link/tx/lease", json.dumps(cfg.lease_ms))
+    return conf
+
+
+class Link:
+    """One zenoh session with publishers and subscribers declared by key; close() is idempotent."""
+
+    def __init__(self, cfg: LinkConfig) -> None:
+        import zenoh
+
+        self.cfg = cfg
+        try:
+            self.session = zenoh.open(zenoh_config(cfg))
+        except Exception as exc:  # zenoh raises its own ZError; say which endpoint failed
+            from hal.errors import DriverIOError
+
+            raise DriverIOError(
+                f"could not open the zenoh session (listen {cfg.listen}, connect {cfg.connect}): "
+                f"{exc}; is another process already listening on that port?"
+            ) from exc
+        self._publishers: dict[str, Any] = {}
+        self._subscribers: list[Any] = []
+        self._closed = False
+
+    def publisher(self, key: str) -> Callable[[bytes], None]:
+        """A function that publishes bytes on ``key`` (the publisher is declared once)."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(key)
+            self._publishers[key] = pub
+        return pub.put
+
+    def subscribe(self, key: str, callback: Callable[[str, bytes], None]) -> None:
+        """Call ``callback(key, payload)`` for every sample on ``key`` (wildcards allowed)."""
+
+        def on_sample(sample: Any) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        self._subscribers.append(self.session.declare_subscriber(key, on_sample))
+
+    def close(self) -> None:
+        """Undeclare everything and close the session."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in self._subscribers:
+            sub.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self.session.close()
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,46 @@
+# Onboard service configuration (the shipped default). Reference: docs/onboard.md.
+# Every key is validated when loaded: unknown keys, wrong types and out-of-range values are errors.
+
+robot: salamander          # robot description name (hal/description/<name>) or path to robot.yaml
+robot_id: null             # zenoh keys live under salamander/<robot_id>/...; null: robot.yaml's
+
+loop:
+  rate_hz: 200.0           # control loop, absolute deadlines [10, 1000]
+  state_rate_hz: 50.0      # State messages [1, rate_hz]
+  heartbeat_rate_hz: 20.0  # onboard Heartbeat messages [1, rate_hz]
+  link_timeout_s: 0.5      # offboard heartbeat older than this (once heard) -> SAFE_STOP, link lost
+  stats_window: 1000       # loop periods in the p50/p99/max window
+
+modes:
+  cmd_timeout: 0.25        # watchdog: no valid command for this long -> SAFE_STOP [0.01, 5] s
+  estop_torque_off: false  # e-stop holds the last targets with torque on (true: torque off)
+  history: 64
+
+validator:
+  max_age_s: 0.1           # commands older than this (sender stamp) are refused as stale
+  max_future_s: 0.05       # allowed clock skew ahead
+  lease_timeout_s: 0.5     # a second offboard may take over after the holder is silent this long
+  max_sessions: 64
+
+link:
+  mode: peer
+  listen: [tcp/127.0.0.1:7447]
+  connect: []
+  multicast_scouting: false
+
+sim_mocap:                 # mujoco driver only: the simulated trunk pose as a mocap stream
+  enabled: true
+  body: trunk
+  rate_hz: 100.0
+  noise_m: 0.0
+  noise_rad: 0.0
+  latency_s: 0.0
+  dropout_prob: 0.0
+  seed: 0
+
+telemetry:
+  log_dir: null            # a directory: one MCAP file per run; null: no log
+
+driver:
+  name: mujoco             # mujoco | can | dynamixel (the --driver flag overrides)
+  kwargs: {}               # constructor arguments, e.g. {latency: 0.01} or {port: /dev/ttyUSB0}

@@ -1,0 +1,83 @@
+"""A mocap mock from the simulated trunk pose: rate, noise, latency and dropouts (pure).
+
+Used by the onboard service (publishing the ``sim`` mocap stream), `salamander eval` and training,
+so all three see the same kind of measurement. Time is an argument; randomness is an injected
+``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.config import bounded
+from hal.types import Pose
+
+
+@dataclass(frozen=True)
+class SimMocapConfig:
+    """How the simulated mocap degrades the true trunk pose."""
+
+    rate_hz: float = bounded(100.0, 1.0, 1000.0)
+    noise_m: float = bounded(0.0, 0.0, 0.1)  # std of position noise per axis
+    noise_rad: float = bounded(0.0, 0.0, 0.2)  # std of yaw noise
+    latency_s: float = bounded(0.0, 0.0, 0.5)
+    dropout_prob: float = bounded(0.0, 0.0, 1.0)  # chance that a frame is untracked
+
+
+@dataclass(frozen=True)
+class MocapFrame:
+    """One mock mocap frame: capture time (s, sim clock), pose, and whether the body was tracked."""
+
+    t_capture: float
+    position: np.ndarray
+    quaternion: np.ndarray
+    tracked: bool
+
+
+def _yaw_quat(q: np.ndarray, dyaw: float) -> np.ndarray:
+    c, s = math.cos(dyaw / 2), math.sin(dyaw / 2)
+    w, x, y, z = q
+    # (rotation about world z by dyaw) * q
+    return np.array([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
+
+
+class MocapMock:
+    """Samples the true pose at ``rate_hz``, then delivers each frame ``latency_s`` later."""
+
+    def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        self._next_capture = 0.0
+        self._queue: deque[tuple[float, MocapFrame]] = deque()
+
+    def reset(self, t: float = 0.0) -> None:
+        """Forget queued frames; the next capture is at ``t``."""
+        self._queue.clear()
+        self._next_capture = t
+
+    def capture(self, t: float, pose: Pose) -> None:
+        """Offer the true pose at time ``t``; it is captured if a frame is due."""
+        if t + 1e-12 < self._next_capture:
+            return
+        self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
+        cfg = self.cfg
+        tracked = not (cfg.dropout_prob > 0.0 and self.rng.random() < cfg.dropout_prob)
+        pos = np.array(pose.position, float)
+        quat = np.array(pose.quaternion, float)
+        if cfg.noise_m > 0.0:
+            pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
+        if cfg.noise_rad > 0.0:
+            quat = _yaw_quat(quat, float(self.rng.normal(0.0, cfg.noise_rad)))
+        frame = MocapFrame(t, pos, quat, tracked)
+        self._queue.append((t + cfg.latency_s, frame))
+
+    def ready(self, t: float) -> list[MocapFrame]:
+        """Frames whose delivery time has come by ``t``, oldest first."""
+        out = []
+        while self._queue and self._queue[0][0] <= t + 1e-12:
+            out.append(self._queue.popleft()[1])
+        return out
