@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +51,9 @@ def _check_date(value: str) -> None:
     try:
         datetime.datetime.fromisoformat(value)
     except ValueError:
-        raise ValueError(f"date {value!r} is not ISO 8601 (e.g. 2025-01-31T12:00:00+00:00)") from None
+        raise ValueError(
+            f"date {value!r} is not ISO 8601 (e.g. 2025-01-31T12:00:00+00:00)"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -163,6 +165,11 @@ class CalibrationFile:
 
 
 SECTIONS = ("joints", "mocap", "turning")
+_SECTION_CLASSES: dict[str, type] = {
+    "joints": JointsSection,
+    "mocap": MocapSection,
+    "turning": TurningSection,
+}
 
 
 def default_path(robot_id: str) -> Path:
@@ -174,7 +181,17 @@ def from_dict(
     data: dict[str, Any], source: str, joint_names: tuple[str, ...] | None = None
 ) -> CalibrationFile:
     """Validate a parsed mapping; with ``joint_names``, joint keys must be the robot's joints."""
-    cal = load_section(data, CalibrationFile, source)
+    if not isinstance(data, dict):
+        raise ConfigError(source, "", f"top level must be a mapping, got {type(data).__name__}")
+    # Sections are loaded one by one: through an optional field, hal.config would report only
+    # the section name, not the dotted key inside it.
+    header = {k: v for k, v in data.items() if k not in SECTIONS}
+    sections = {
+        name: load_section(data[name], cls, source, name)
+        for name, cls in _SECTION_CLASSES.items()
+        if data.get(name) is not None
+    }
+    cal = dataclasses.replace(load_section(header, CalibrationFile, source), **sections)
     if joint_names is not None and cal.joints is not None:
         for name in cal.joints.joints:
             if name not in joint_names:
@@ -226,6 +243,4 @@ def with_section(
             f"calibration file is for robot {base.robot_id!r}, not {robot_id!r}; "
             "pass the matching --robot or another --out"
         )
-    return dataclasses.replace(
-        base, date=now_iso(), tool_version=tool_version(), **{name: section}
-    )
+    return dataclasses.replace(base, date=now_iso(), tool_version=tool_version(), **{name: section})

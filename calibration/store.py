@@ -44,7 +44,9 @@ def render(cal: CalibrationFile) -> str:
     return HEADER + yaml.safe_dump(to_dict(cal), sort_keys=False, default_flow_style=None)
 
 
-def read_existing(path: str | Path, joint_names: tuple[str, ...] | None = None) -> CalibrationFile | None:
+def read_existing(
+    path: str | Path, joint_names: tuple[str, ...] | None = None
+) -> CalibrationFile | None:
     """The validated calibration at ``path``, or None if there is no file yet."""
     p = Path(path)
     return load_calibration(p, joint_names) if p.exists() else None

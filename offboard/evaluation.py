@@ -51,7 +51,12 @@ class EpisodeResult:
 def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:  # noqa: ANN001
     """Build controller ``name`` with its section of the planner config."""
     hl = cfg.highlevel
-    section = {"pi": hl.pi, "pure-pursuit": hl.pure_pursuit}.get(name)
+    if name.endswith(".onnx"):  # any exported policy file; "sac"/"sac-ic" are registered names
+        from offboard.controllers.onnx_policy import OnnxPolicy
+
+        return OnnxPolicy(cfg, limits, path=name)
+    # Learned policies take the whole planner config (they check their metadata against it).
+    section = {"pi": hl.pi, "pure-pursuit": hl.pure_pursuit, "sac": cfg, "sac-ic": cfg}.get(name)
     return make_controller(name, section, limits)
 
 

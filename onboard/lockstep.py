@@ -81,19 +81,16 @@ class LockstepRobot:
         """World pose of the trunk (the mocap mock publishes this)."""
         return self.driver.trunk_pose()
 
-    def support_margin(self) -> float:
-        """CoM margin (m) inside the polygon of the feet in stance (per the gait schedule)."""
-        feet = self.driver.foot_positions()
-        stance = self.controller.status.stance
-        pts = np.array([feet[leg][:2] for leg, st in zip(LEG_ORDER, stance, strict=True) if st])
-        return support_margin(self.driver.com()[:2], pts)
-
-    def contact_margin(self) -> float:
-        """CoM margin (m) inside the polygon of the feet physically touching the floor."""
+    def support_margins(self) -> tuple[float, float]:
+        """CoM margins (m) inside the support polygon: of the feet in stance (per the gait
+        schedule) and of the feet physically touching the floor; negative outside."""
         feet = self.driver.foot_positions()
         touching = self.driver.foot_contacts()
-        pts = np.array([feet[leg][:2] for leg in LEG_ORDER if touching[leg]])
-        return support_margin(self.driver.com()[:2], pts)
+        com = self.driver.com()
+        stance = self.controller.status.stance
+        planned = [feet[leg] for leg, st in zip(LEG_ORDER, stance, strict=True) if st]
+        contact = [feet[leg] for leg in LEG_ORDER if touching[leg]]
+        return support_margin(com, planned), support_margin(com, contact)
 
     def close(self) -> None:
         """Close the driver (torque off)."""

@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (monotone chain) of 2-D ``points`` (N, 2)."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
+def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull (monotone chain) of 2-D points."""
+    pts = sorted(set(points))
     if len(pts) <= 2:
-        return np.array(pts)
+        return pts
 
     def cross(o: tuple, a: tuple, b: tuple) -> float:
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -27,25 +27,30 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return lower[:-1] + upper[:-1]
 
 
-def support_margin(com_xy: np.ndarray, contacts_xy: np.ndarray) -> float:
+def support_margin(com_xy: np.ndarray | tuple, contacts_xy: np.ndarray | list) -> float:
     """Signed distance (m) of the CoM projection inside the support polygon (negative outside).
 
     Fewer than three feet on the ground give no polygon with area: the margin is -inf.
+    Plain floats: this runs every tick of `salamander walk`.
     """
-    if len(contacts_xy) < 3:
+    pts = [(float(p[0]), float(p[1])) for p in contacts_xy]
+    if len(pts) < 3:
         return -math.inf
-    hull = convex_hull(contacts_xy)
+    hull = convex_hull(pts)
     if len(hull) < 3:
         return -math.inf
+    cx, cy = float(com_xy[0]), float(com_xy[1])
     margin = math.inf
     for i in range(len(hull)):
-        a, b = hull[i], hull[(i + 1) % len(hull)]
-        edge = b - a
-        n = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # inward normal for CCW
-        margin = min(margin, float(np.dot(com_xy - a, n)))
+        ax, ay = hull[i]
+        bx, by = hull[(i + 1) % len(hull)]
+        ex, ey = bx - ax, by - ay
+        norm = math.hypot(ex, ey)
+        # Inward normal of a counter-clockwise edge is (-ey, ex).
+        margin = min(margin, ((cx - ax) * -ey + (cy - ay) * ex) / norm)
     return margin
 
 

@@ -13,6 +13,7 @@ import logging
 import sys
 
 from hal.errors import HalError
+from salamander.common import UsageError
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if args.command is None else 2
     try:
         return int(args._run(args) or 0)
-    except HalError as exc:
+    except (HalError, UsageError) as exc:
         print(f"salamander {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -11,8 +11,13 @@ if TYPE_CHECKING:
     from onboard.link import LinkConfig
 
 
-def bounded_float(name: str, lo: float | None = None, hi: float | None = None,
-                  lo_open: bool = False) -> Callable[[str], float]:
+class UsageError(Exception):
+    """A flag value that parsed but is not allowed (e.g. outside the robot's ranges): exit code 2."""
+
+
+def bounded_float(
+    name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = False
+) -> Callable[[str], float]:
     """An argparse type: a finite float in [lo, hi] (or (lo, hi] with ``lo_open``) for flag ``name``."""
 
     def parse(text: str) -> float:
@@ -36,38 +41,63 @@ def bounded_float(name: str, lo: float | None = None, hi: float | None = None,
 
 def add_robot_args(parser: argparse.ArgumentParser) -> None:
     """--robot: a robot name under hal/description or a path to its robot.yaml."""
-    parser.add_argument("--robot", default="salamander",
-                        help="robot description name or path to robot.yaml (default: salamander)")
+    parser.add_argument(
+        "--robot",
+        default="salamander",
+        help="robot description name or path to robot.yaml (default: salamander)",
+    )
 
 
 def add_rate_arg(parser: argparse.ArgumentParser, default: float = 200.0) -> None:
     """--rate: the onboard control rate."""
-    parser.add_argument("--rate", type=bounded_float("--rate", 10.0, 1000.0), default=default,
-                        help=f"control rate in Hz (default {default:g})")
+    parser.add_argument(
+        "--rate",
+        type=bounded_float("--rate", 10.0, 1000.0),
+        default=default,
+        help=f"control rate in Hz (default {default:g})",
+    )
 
 
 def add_robot_id_arg(parser: argparse.ArgumentParser) -> None:
     """--robot-id: the id under which the robot's zenoh keys live (default: robot.yaml's)."""
-    parser.add_argument("--robot-id", default=None,
-                        help="robot id in the zenoh keys salamander/<id>/... "
-                             "(default: the config's robot_id, else robot.yaml's)")
+    parser.add_argument(
+        "--robot-id",
+        default=None,
+        help="robot id in the zenoh keys salamander/<id>/... "
+        "(default: the config's robot_id, else robot.yaml's)",
+    )
 
 
 def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
     """--zenoh-listen / --zenoh-connect / --zenoh-mode: the robot link's zenoh session."""
     group = parser.add_argument_group("zenoh link (loopback by default, multicast scouting off)")
-    group.add_argument("--zenoh-listen", action="append", default=None, metavar="EP",
-                       help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; "
-                            "replaces the config's list)")
-    group.add_argument("--zenoh-connect", action="append", default=None, metavar="EP",
-                       help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; "
-                            "replaces the config's list)")
-    group.add_argument("--zenoh-mode", choices=("peer", "client"), default=None,
-                       help="zenoh session mode (default: the config's, else peer)")
+    group.add_argument(
+        "--zenoh-listen",
+        action="append",
+        default=None,
+        metavar="EP",
+        help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; "
+        "replaces the config's list)",
+    )
+    group.add_argument(
+        "--zenoh-connect",
+        action="append",
+        default=None,
+        metavar="EP",
+        help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; "
+        "replaces the config's list)",
+    )
+    group.add_argument(
+        "--zenoh-mode",
+        choices=("peer", "client"),
+        default=None,
+        help="zenoh session mode (default: the config's, else peer)",
+    )
 
 
-def link_config_from_args(args: argparse.Namespace, base: LinkConfig | None = None,
-                          default_connect: tuple[str, ...] = ()) -> LinkConfig:
+def link_config_from_args(
+    args: argparse.Namespace, base: LinkConfig | None = None, default_connect: tuple[str, ...] = ()
+) -> LinkConfig:
     """A LinkConfig from ``base`` (or defaults) with the zenoh flags of ``args`` applied.
 
     With no ``base``, the session listens nowhere and connects to ``default_connect``.
@@ -88,8 +118,11 @@ def link_config_from_args(args: argparse.Namespace, base: LinkConfig | None = No
             proto, _, rest = ep.partition("/")
             host, _, port = rest.rpartition(":")
             if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ConfigError(flag, "", f"{ep!r} is not an endpoint; use e.g. "
-                                            "tcp/127.0.0.1:7447 (port 1..65535)")
+                raise ConfigError(
+                    flag,
+                    "",
+                    f"{ep!r} is not an endpoint; use e.g. tcp/127.0.0.1:7447 (port 1..65535)",
+                )
         changes[attr.removeprefix("zenoh_")] = list(eps)
     mode = getattr(args, "zenoh_mode", None)
     if mode is not None:
@@ -101,11 +134,55 @@ def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujo
     """--driver NAME and --realtime/--lockstep (the fake driver's clock mode)."""
     from hal.registry import DRIVERS
 
-    parser.add_argument("--driver", choices=sorted(DRIVERS), default=default,
-                        help=f"HAL driver (default: {default or 'the config file'})")
+    parser.add_argument(
+        "--driver",
+        choices=sorted(DRIVERS),
+        default=default,
+        help=f"HAL driver (default: {default or 'the config file'})",
+    )
     clock = parser.add_mutually_exclusive_group()
-    clock.add_argument("--realtime", dest="clock_mode", action="store_const", const="realtime",
-                       default=None, help="run in real time (default for every driver)")
-    clock.add_argument("--lockstep", dest="clock_mode", action="store_const", const="lockstep",
-                       help="mujoco only: advance the simulation one period per tick, "
-                            "as fast as the CPU allows")
+    clock.add_argument(
+        "--realtime",
+        dest="clock_mode",
+        action="store_const",
+        const="realtime",
+        default=None,
+        help="run in real time (default for every driver)",
+    )
+    clock.add_argument(
+        "--lockstep",
+        dest="clock_mode",
+        action="store_const",
+        const="lockstep",
+        help="mujoco only: advance the simulation one period per tick, as fast as the CPU allows",
+    )
+
+
+DEFAULT_ONBOARD_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+def robot_id_from_args(args: argparse.Namespace) -> str:
+    """``--robot-id`` if given (validated), else the robot description's id."""
+    from hal.errors import ConfigError
+    from onboard.protocol.keys import validate_name
+
+    rid = getattr(args, "robot_id", None)
+    if rid is None:
+        from hal.robot import load_robot
+
+        rid = load_robot(getattr(args, "robot", None) or "salamander").robot_id
+    try:
+        return validate_name(rid)
+    except ValueError as exc:
+        raise ConfigError("--robot-id", "", str(exc)) from None
+
+
+def add_client_args(parser: argparse.ArgumentParser) -> None:
+    """Flags of the tools that talk to a running onboard: --robot-id and the zenoh flags."""
+    add_robot_id_arg(parser)
+    add_zenoh_args(parser)
+
+
+def client_link_config(args: argparse.Namespace) -> LinkConfig:
+    """A session that connects to the onboard (default tcp/127.0.0.1:7447) and listens nowhere."""
+    return link_config_from_args(args, default_connect=(DEFAULT_ONBOARD_ENDPOINT,))

@@ -16,11 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibration.schema import TurningModel, TurnRow
-
-
-class CalibrationRefused(ValueError):
-    """A procedure's result is implausible; the message says why and what to do. Nothing is written."""
+from calibration.errors import CalibrationRefusedError
+from calibration.schema import TurningModel, TurningSection, TurnRow
 
 
 @dataclass(frozen=True)
@@ -52,7 +49,7 @@ def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
     """
     pts = np.asarray(xy, dtype=float)
     if len(pts) < 3:
-        raise CalibrationRefused(f"a circle fit needs at least 3 points, got {len(pts)}")
+        raise CalibrationRefusedError(f"a circle fit needs at least 3 points, got {len(pts)}")
     mean = pts.mean(axis=0)
     p = pts - mean
     a = np.c_[2.0 * p, np.ones(len(p))]
@@ -91,9 +88,9 @@ def measure_turn(
     yaw = np.unwrap(np.asarray(yaw, dtype=float))
     keep = t >= t[0] + transient_s
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    window = max(1, int(round(gait_period_s / dt))) if dt > 0 else 1
+    window = max(1, round(gait_period_s / dt)) if dt > 0 else 1
     if keep.sum() < 2 * window + 3:
-        raise CalibrationRefused(
+        raise CalibrationRefusedError(
             f"turn ({left:g}, {right:g}, {spine:g}): too few samples after the {transient_s:g} s "
             f"transient ({int(keep.sum())}); walk at least {transient_s + 3 * gait_period_s:.0f} s"
         )
@@ -143,7 +140,7 @@ def spine_for_radius(
         raise ValueError(f"radius must be finite and non-zero, got {radius_m}")
     if model.per_spine == 0.0:
         raise ValueError("the turning model has no spine term; recalibrate with spine offsets")
-    phi = (1.0 / radius_m - model.curvature0 - model.per_stride_difference * stride_difference_m)
+    phi = 1.0 / radius_m - model.curvature0 - model.per_stride_difference * stride_difference_m
     phi /= model.per_spine
     if abs(phi) > spine_max:
         raise ValueError(
@@ -170,7 +167,7 @@ def _check_monotonic(rows: Sequence[TurnRow]) -> None:
         steps = np.sign(np.diff([k for _, k in pts]))
         if len(steps) and not (np.all(steps > 0) or np.all(steps < 0)):
             varied = "spine offset" if held == "stride difference" else "stride difference"
-            raise CalibrationRefused(
+            raise CalibrationRefusedError(
                 f"turning table is not monotonic: at {held} {value:g}, curvature against "
                 f"{varied} goes {', '.join(f'{x:g}->{k:.3f}/m' for x, k in pts)}; re-walk those "
                 "commands (slipping feet? obstacle?) or use commands further apart"
@@ -181,13 +178,13 @@ def fit_turning_model(rows: Sequence[TurnRow], guards: TurningGuards | None = No
     """Least-squares curvature model over the table, refused when implausible (see guards)."""
     g = guards or TurningGuards()
     if len(rows) < g.min_rows:
-        raise CalibrationRefused(
+        raise CalibrationRefusedError(
             f"turning table has {len(rows)} rows; at least {g.min_rows} are needed "
             "(several stride differences and several spine offsets)"
         )
     for r in rows:
         if r.fit_rms_m > g.max_fit_rms_m:
-            raise CalibrationRefused(
+            raise CalibrationRefusedError(
                 f"turn ({r.left_m:g}, {r.right_m:g}, {r.spine_rad:g}): circle fit residual "
                 f"{r.fit_rms_m * 1000:.0f} mm exceeds {g.max_fit_rms_m * 1000:.0f} mm; the path is "
                 "not a circle (robot fell, slipped or hit something): re-walk it"
@@ -196,7 +193,7 @@ def fit_turning_model(rows: Sequence[TurnRow], guards: TurningGuards | None = No
     phi = np.array([r.spine_rad for r in rows])
     for name, col in (("stride difference", ds), ("spine offset", phi)):
         if len({round(v, 6) for v in col}) < 2:
-            raise CalibrationRefused(
+            raise CalibrationRefusedError(
                 f"every turn has the same {name}; its effect cannot be fitted: add commands "
                 f"with at least two values of {name}"
             )
@@ -211,13 +208,14 @@ def fit_turning_model(rows: Sequence[TurnRow], guards: TurningGuards | None = No
     if worst > g.max_relative_error:
         bad = max(err, key=lambda i: err[i])
         r = rows[bad]
-        raise CalibrationRefused(
+        raise CalibrationRefusedError(
             f"turning model misses the measured radius of ({r.left_m:g}, {r.right_m:g}, "
             f"{r.spine_rad:g}) by {worst:.0%} (allowed {g.max_relative_error:.0%}); the linear "
             "model does not hold over these commands: narrow the range or re-walk"
         )
-    return TurningModel(model.curvature0, model.per_stride_difference, model.per_spine,
-                        mean_stride, float(worst))
+    return TurningModel(
+        model.curvature0, model.per_stride_difference, model.per_spine, mean_stride, float(worst)
+    )
 
 
 def relative_errors(
@@ -247,7 +245,7 @@ def walk_turn(
     sample_every: int = 5,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hold a command for ``seconds`` (``step`` advances one period) and record (t, xy, yaw)."""
-    n = int(round(seconds / period))
+    n = round(seconds / period)
     ts, xys, yaws = [], [], []
     for k in range(n):
         step(left, right, spine)
@@ -257,3 +255,10 @@ def walk_turn(
             xys.append(np.asarray(xy, dtype=float)[:2])
             yaws.append(yaw)
     return np.array(ts), np.array(xys), np.array(yaws)
+
+
+def turning_section(
+    rows: Sequence[TurnRow], model: TurningModel, procedure: str, date: str
+) -> TurningSection:
+    """The calibration-file section for a table and its model."""
+    return TurningSection(procedure=procedure, date=date, rows=list(rows), model=model)

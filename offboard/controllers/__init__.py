@@ -26,6 +26,8 @@ __all__ = [
 _REGISTRY: dict[str, str | Callable[..., Controller]] = {
     "pi": "offboard.controllers.pi:PIController",
     "pure-pursuit": "offboard.controllers.pure_pursuit:PurePursuitController",
+    "sac": "offboard.controllers.onnx_policy:SacPolicy",
+    "sac-ic": "offboard.controllers.onnx_policy:SacIcPolicy",
 }
 
 

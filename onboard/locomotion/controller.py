@@ -67,7 +67,7 @@ class LocomotionController:
         self._applied = LocomotionCommand()
         self._activity = 0.0
         self._t_last: float | None = None
-        self._q_legs = (self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]).copy()
+        self._q_legs = (self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]).tolist()
         self.status = ControllerStatus(0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4),
                                        np.zeros(4, bool))
 
@@ -102,12 +102,14 @@ class LocomotionController:
             nx, ny, nz = self._nominal[k]
             rows.append((nx + dx - sx, ny - sy, nz + dz))
             stance.append(st)
-        target = np.array(rows)
-        res = self.ik.solve(self._q_legs, target)
-        self._q_legs = res.q
+        q_legs = self._q_legs
+        for _ in range(self.cfg.ik.iterations):
+            q_legs, err, _damped = self.ik.update(q_legs, rows)
+        self._q_legs = q_legs
         q = self.q_home.copy()
-        q[self.leg_idx] = res.q
+        q[self.leg_idx] = q_legs
         q[self.spine_idx] = self.spine.angles(phase, a.spine, self._activity)
-        self.status = ControllerStatus(phase % 1.0, self._activity, a, np.array(stance), res.error_m,
-                                       res.unreachable)
+        e = np.array(err)
+        self.status = ControllerStatus(phase % 1.0, self._activity, a, np.array(stance), e,
+                                       e > max(self.cfg.ik.tolerance_m, 1e-3))
         return q

@@ -45,8 +45,15 @@ def dls_step(
     d = x0 * y0 + x1 * y1 + x2 * y2 + x3 * y3
     e = x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3
     f = y0 * z0 + y1 * z1 + y2 * z2 + y3 * z3
-    sigma_min = math.sqrt(max(sym3_min_eig(a, b, c, d, e, f), 0.0))
-    damped = sigma_min < sigma_threshold
+    # Cheap lower bound first: λ_min = det / (λ1 λ2) >= det / (trace / 2)², so when that bound
+    # clears the threshold the exact eigenvalue (eq. 9's σ_min²) is not needed.
+    thr2 = sigma_threshold * sigma_threshold
+    det_a = a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e)
+    tr = a + b + c
+    if tr > 0.0 and 4.0 * det_a > thr2 * tr * tr:
+        damped = False
+    else:
+        damped = sym3_min_eig(a, b, c, d, e, f) < thr2
     if damped:
         a += lam0
         b += lam0

@@ -42,28 +42,38 @@ class LegIK:
         self._upper_l = self.upper.tolist()
         self._posture_l = self.posture.tolist()
 
-    def step(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One DLS update from ``q`` (4, 4) toward foot ``target`` (4, 3); returns q, error, damped."""
+    def update(
+        self, q: list[list[float]], target: list[list[float]]
+    ) -> tuple[list[list[float]], list[float], list[bool]]:
+        """One DLS update on plain lists: q (4x4 rad), foot targets (4x3 m) -> q, error, damped."""
         feet, cols = self.kin.forward_columns(q)
         cfg = self.cfg
-        dp = (target - feet).tolist()
-        ql = q.tolist()
         lo, hi, post = self._lower_l, self._upper_l, self._posture_l
         step_max = cfg.max_step_rad
         q_new, err, damped = [], [], []
         for k in range(4):
-            qk = ql[k]
+            qk = q[k]
+            fx, fy, fz = feet[k]
+            tx, ty, tz = target[k]
+            dp = (tx - fx, ty - fy, tz - fz)
             perr = [post[k][j] - qk[j] for j in range(4)]
-            dq, dmp = dls_step(cols[k], dp[k], perr, cfg.damping, cfg.singular_threshold,
+            dq, dmp = dls_step(cols[k], dp, perr, cfg.damping, cfg.singular_threshold,
                                cfg.posture_gain)
             row = []
+            lok, hik = lo[k], hi[k]
             for j in range(4):
-                v = qk[j] + min(max(dq[j], -step_max), step_max)
-                row.append(min(max(v, lo[k][j]), hi[k][j]))
+                d = dq[j]
+                d = -step_max if d < -step_max else (step_max if d > step_max else d)
+                v = qk[j] + d
+                row.append(lok[j] if v < lok[j] else (hik[j] if v > hik[j] else v))
             q_new.append(row)
-            x, y, z = dp[k]
-            err.append(math.sqrt(x * x + y * y + z * z))
+            err.append(math.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2]))
             damped.append(dmp)
+        return q_new, err, damped
+
+    def step(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One DLS update from ``q`` (4, 4) toward foot ``target`` (4, 3); returns q, error, damped."""
+        q_new, err, damped = self.update(np.asarray(q).tolist(), np.asarray(target).tolist())
         return np.array(q_new), np.array(err), np.array(damped)
 
     def solve(self, q0: np.ndarray, target: np.ndarray, iterations: int | None = None) -> IKResult:
@@ -72,16 +82,18 @@ class LegIK:
         The reported error is the one measured before the last update (an upper bound when the
         update converges), which saves a forward pass per tick.
         """
-        q = np.asarray(q0, float).copy()
+        q = np.asarray(q0, float).tolist()
+        tgt = np.asarray(target, float).tolist()
         n = self.cfg.iterations if iterations is None else iterations
-        damped_any = np.zeros(4, bool)
-        err = np.zeros(4)
+        damped_any = [False] * 4
+        err = [0.0] * 4
         for _ in range(n):
-            q, err, damped = self.step(q, target)
-            damped_any |= damped
-            if err.max() < self.cfg.tolerance_m:
+            q, err, damped = self.update(q, tgt)
+            damped_any = [a or b for a, b in zip(damped_any, damped, strict=True)]
+            if max(err) < self.cfg.tolerance_m:
                 break
-        return IKResult(q, err, err > max(self.cfg.tolerance_m, 1e-3), damped_any)
+        e = np.array(err)
+        return IKResult(np.array(q), e, e > max(self.cfg.tolerance_m, 1e-3), np.array(damped_any))
 
     def foot_error(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Distance (4,) m between the feet at ``q`` and ``target``."""

@@ -63,6 +63,7 @@ class LegKinematics:
         self.data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
         mujoco.mj_kinematics(m, self.data)
         self._girdle_pos = self.data.xpos[self.index.girdle_body].copy()
+        self._girdle_list = self._girdle_pos.tolist()
         rot = self.data.xmat[self.index.girdle_body].reshape(4, 3, 3)
         if not np.allclose(rot, np.eye(3), atol=1e-9):
             raise ValueError("girdle frames must be aligned with the trunk at the zero pose")
@@ -71,12 +72,12 @@ class LegKinematics:
         """Foot positions (4, 3) and Jacobians (4, 3, 4) for leg joint angles ``q_legs`` (4, 4)."""
         feet, cols = self.forward_columns(q_legs, jacobian)
         jac = np.array(cols).transpose(0, 2, 1) if jacobian else np.zeros((4, 3, 4))
-        return feet, jac
+        return np.array(feet), jac
 
     def forward_columns(
         self, q_legs: np.ndarray, jacobian: bool = True
-    ) -> tuple[np.ndarray, list[list[list[float]]]]:
-        """Foot positions (4, 3) and, per leg, the 4 Jacobian columns as float lists.
+    ) -> tuple[list[list[float]], list[list[tuple[float, float, float]]]]:
+        """Foot positions (4 x 3 lists, girdle frames) and, per leg, the 4 Jacobian columns.
 
         Hinge column = joint axis x (foot - joint anchor), in the world frame (= girdle frames
         here). Plain floats: numpy's per-call overhead dominates on arrays this small.
@@ -87,12 +88,13 @@ class LegKinematics:
             qpos[start : start + 4] = q_legs[k]
         mujoco.mj_kinematics(m, d)
         foot = d.site_xpos[self.index.foot_site]
-        feet = foot - self._girdle_pos
+        fl = foot.tolist()
+        gp = self._girdle_list
+        feet = [[f[0] - g[0], f[1] - g[1], f[2] - g[2]] for f, g in zip(fl, gp, strict=True)]
         if not jacobian:
             return feet, []
         axes = d.xaxis.tolist()
         anchors = d.xanchor.tolist()
-        fl = foot.tolist()
         cols = []
         for k in range(4):
             fx, fy, fz = fl[k]

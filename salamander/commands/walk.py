@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from salamander.common import add_rate_arg, add_robot_args, bounded_float
+from salamander.common import UsageError, add_rate_arg, add_robot_args, bounded_float
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,13 +43,13 @@ def run(args: argparse.Namespace) -> int:
     right = cfg.default_stride_m if args.right is None else args.right
     for flag, v in (("--left", left), ("--right", right)):
         if not lim.stride_min <= v <= lim.stride_max:
-            raise SystemExit(
-                f"salamander walk: error: {flag} = {v:g} m is out of range; allowed "
+            raise UsageError(
+                f"{flag} = {v:g} m is out of range; allowed "
                 f"[{lim.stride_min:g}, {lim.stride_max:g}] m (robot.yaml locomotion.limits)"
             )
     if abs(args.spine) > lim.spine_max:
-        raise SystemExit(
-            f"salamander walk: error: --spine = {args.spine:g} rad is out of range; allowed "
+        raise UsageError(
+            f"--spine = {args.spine:g} rad is out of range; allowed "
             f"[{-lim.spine_max:g}, {lim.spine_max:g}] rad (robot.yaml locomotion.limits)"
         )
     cmd = LocomotionCommand(left, right, args.spine)
@@ -66,8 +66,7 @@ def run(args: argparse.Namespace) -> int:
             sim.tick(cmd)
             pose = sim.trunk_pose()
             t[k], xy[k], quat[k] = pose.t, pose.position[:2], pose.quaternion
-            stance_margin[k] = sim.support_margin()
-            contact_margin[k] = sim.contact_margin()
+            stance_margin[k], contact_margin[k] = sim.support_margins()
         wall = time.perf_counter() - wall0
         clamped = sim.driver.counters.total
     m = walk_metrics(t, xy, quat, stance_margin, clamped, wall, 1.0 / cfg.gait.frequency_hz)

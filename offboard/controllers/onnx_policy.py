@@ -1,0 +1,221 @@
+"""A learned high-level policy (SAC, SAC-IC) from an ONNX file, run with onnxruntime (no torch).
+
+The file carries its interface as metadata (table in docs/training.md): observation layout and
+version, window size and point spacing, integral-compensation settings, action ranges and control
+period. At load they are checked against the planner config, and a mismatch is refused naming the
+field and both values, so a policy never runs on an observation it was not trained on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.errors import ConfigError
+from offboard.controllers.base import ControlInput, Controller
+from offboard.observation import OBSERVATION_VERSION, ObservationBuilder
+from onboard.locomotion.command import CommandLimits, LocomotionCommand
+
+#: Version of the metadata schema below; bump when a key changes meaning.
+POLICY_FORMAT_VERSION = 1
+
+#: Directory of the shipped policies (override with SALAMANDER_POLICIES).
+POLICY_DIR = Path(os.environ.get("SALAMANDER_POLICIES", Path(__file__).resolve().parents[2] / "policies"))
+
+SHIPPED = {"sac": "sac.onnx", "sac-ic": "sac-ic.onnx"}
+
+#: Keys compared with the planner config at load (the rest is informative).
+CHECKED = (
+    "format_version",
+    "observation_version",
+    "observation_size",
+    "observation_layout",
+    "window_n",
+    "point_spacing_m",
+    "advance_distance_m",
+    "position_scale",
+    "integral",
+    "integral_settings",
+    "control_period_s",
+)
+
+
+class PolicyMismatchError(ConfigError):
+    """The policy file's metadata disagrees with the planner config (names the field, both values)."""
+
+
+def interface_metadata(cfg: Any, integral: bool) -> dict[str, str]:
+    """The checked metadata (strings) a policy for planner config ``cfg`` must carry."""
+    from dataclasses import replace
+
+    hl = cfg.highlevel
+    obs_cfg = replace(hl.observation, integral=bool(integral))
+    builder = ObservationBuilder(obs_cfg, hl.window.n)
+    layout = [{"name": f.name, "unit": f.unit, "scale": f.scale} for f in builder.layout()]
+    ic = (
+        {
+            "ic_scale": obs_cfg.ic_scale,
+            "ic_bound_x": obs_cfg.ic_bound_x,
+            "ic_bound_y": obs_cfg.ic_bound_y,
+            "ic_reset_advance": obs_cfg.ic_reset_advance,
+            "ic_reset_mode": obs_cfg.ic_reset_mode,
+            "ic_decay": obs_cfg.ic_decay,
+        }
+        if integral
+        else {}
+    )
+    return {
+        "format_version": str(POLICY_FORMAT_VERSION),
+        "observation_version": str(OBSERVATION_VERSION),
+        "observation_size": str(builder.size),
+        "observation_layout": json.dumps(layout),
+        "window_n": str(hl.window.n),
+        "point_spacing_m": repr(float(hl.path.spacing)),
+        "advance_distance_m": repr(float(hl.window.advance_distance)),
+        "position_scale": repr(float(obs_cfg.position_scale)),
+        "integral": "true" if integral else "false",
+        "integral_settings": json.dumps(ic, sort_keys=True),
+        "control_period_s": repr(float(cfg.loop.control_period_s)),
+    }
+
+
+def _same(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    try:
+        va, vb = json.loads(a), json.loads(b)
+    except ValueError:
+        return False
+    return _same_value(va, vb)
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_value(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def check_metadata(meta: dict[str, str], cfg: Any, limits: CommandLimits, source: str) -> bool:
+    """Refuse (PolicyMismatchError) a policy whose metadata does not match ``cfg``; its IC flag."""
+    if "integral" not in meta:
+        raise PolicyMismatchError(
+            source, "integral", "no policy metadata in the file; export it with offboard.training"
+        )
+    integral = meta["integral"] == "true"
+    want = interface_metadata(cfg, integral)
+    for key in CHECKED:
+        have = meta.get(key)
+        if have is None:
+            raise PolicyMismatchError(source, key, "missing from the policy metadata; re-export it")
+        if not _same(have, want[key]):
+            raise PolicyMismatchError(
+                source,
+                key,
+                f"policy was trained with {have} but the planner config gives {want[key]}; "
+                "use the config the policy was trained with, or retrain",
+            )
+    low = json.loads(meta.get("action_low", "null") or "null")
+    high = json.loads(meta.get("action_high", "null") or "null")
+    if not (isinstance(low, list) and isinstance(high, list) and len(low) == len(high) == 3):
+        raise PolicyMismatchError(source, "action_low/action_high", "missing or not 3 values")
+    lim_lo = (limits.stride_min, limits.stride_min, -limits.spine_max)
+    lim_hi = (limits.stride_max, limits.stride_max, limits.spine_max)
+    for i, name in enumerate(("l_left", "l_right", "phi")):
+        if low[i] < lim_lo[i] - 1e-12 or high[i] > lim_hi[i] + 1e-12:
+            raise PolicyMismatchError(
+                source,
+                f"action range of {name}",
+                f"policy range [{low[i]}, {high[i]}] leaves the command limits "
+                f"[{lim_lo[i]}, {lim_hi[i]}]",
+            )
+    return integral
+
+
+def read_metadata(path: str | Path) -> dict[str, str]:
+    """The metadata_props of an ONNX file, read with onnxruntime."""
+    return dict(_session(path).get_modelmeta().custom_metadata_map)
+
+
+def _session(path: str | Path):  # -> onnxruntime.InferenceSession
+    import onnxruntime as ort
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(str(p), "", "policy file not found (train one with `salamander train`)")
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    return ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+
+
+def policy_path(name: str) -> Path:
+    """The file of a shipped policy name (``sac``, ``sac-ic``) or of an ``.onnx`` path."""
+    if name in SHIPPED:
+        return POLICY_DIR / SHIPPED[name]
+    return Path(name)
+
+
+class OnnxPolicy(Controller):
+    """Runs an exported actor: observation (float32) -> (l_left, l_right, phi), inside ``limits``."""
+
+    default_file: str | None = None
+
+    def __init__(
+        self, cfg: Any = None, limits: CommandLimits | None = None, path: str | Path | None = None
+    ) -> None:
+        if cfg is None:
+            from offboard.planner_config import load_planner_config
+
+            cfg = load_planner_config()
+        if not hasattr(cfg, "highlevel") or not hasattr(cfg, "loop"):
+            raise TypeError(f"OnnxPolicy needs the PlannerConfig, got {type(cfg).__name__}")
+        limits = limits if limits is not None else CommandLimits()
+        super().__init__(cfg, limits)
+        if path is None:
+            if self.default_file is None:
+                raise ValueError("OnnxPolicy needs a policy file path")
+            path = POLICY_DIR / self.default_file
+        self.path = Path(path)
+        self._sess = _session(self.path)
+        self.metadata = dict(self._sess.get_modelmeta().custom_metadata_map)
+        #: whether the policy needs the SAC-IC observation (run_episode reads it)
+        self.integral = check_metadata(self.metadata, cfg, limits, str(self.path))
+        self._input = self._sess.get_inputs()[0].name
+        self._size = int(self.metadata["observation_size"])
+
+    def actions(self, observations: np.ndarray) -> np.ndarray:
+        """Batch inference: observations (B, size) -> actions (B, 3) in the policy's ranges."""
+        obs = np.ascontiguousarray(observations, dtype=np.float32).reshape(-1, self._size)
+        return self._sess.run(None, {self._input: obs})[0]
+
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """The policy's command for this step's observation, clipped to the command limits."""
+        obs = np.asarray(inp.observation, dtype=np.float32)
+        if obs.shape != (self._size,):
+            raise ValueError(
+                f"policy {self.path.name} takes an observation of {self._size} values, got "
+                f"{obs.shape}; build it with integral={self.integral}"
+            )
+        a = self.actions(obs)[0]
+        return self.limits.clip(LocomotionCommand(float(a[0]), float(a[1]), float(a[2])))
+
+
+class SacPolicy(OnnxPolicy):
+    """The shipped SAC policy (policies/sac.onnx)."""
+
+    default_file = SHIPPED["sac"]
+
+
+class SacIcPolicy(OnnxPolicy):
+    """The shipped SAC-IC policy (policies/sac-ic.onnx)."""
+
+    default_file = SHIPPED["sac-ic"]

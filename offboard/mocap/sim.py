@@ -1,0 +1,99 @@
+"""The ``sim`` mocap source: MocapPose messages from zenoh (the onboard simulator's mock stream).
+
+Subscribes to ``mocap_key(robot_id, body)`` through :class:`onboard.link.Link`, validates each
+message (:class:`~onboard.protocol.MessageValidator`: decode, age, sequence) and pushes it as a
+:class:`~offboard.mocap.base.MocapSample`: ``t_capture`` is the sender's capture time (s, wall
+clock), ``t_receive`` the local monotonic clock, as fusion expects.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from offboard.mocap.base import MocapSample, PushSource, TrunkOffset, register_source
+from onboard.link import Link, LinkConfig
+from onboard.protocol import MessageValidator, MocapPose, ProtocolError, ValidatorConfig, mocap_key
+
+
+@dataclass(frozen=True)
+class SimSourceConfig:
+    """Robot id and body of the stream (key ``salamander/<robot_id>/mocap/<body>``), validation."""
+
+    robot_id: str = "salamander"
+    body: str = "trunk"
+    trunk_offset: TrunkOffset | None = None
+    # Mocap frames may carry the mock's latency; their send stamp is what the age check sees.
+    validator: ValidatorConfig = field(default_factory=ValidatorConfig)
+    # Used only when the source opens its own zenoh session (no link given).
+    connect: list[str] = field(default_factory=list)
+
+
+class SimSource(PushSource):
+    """MocapPose samples from zenoh; uses the caller's :class:`Link` or opens its own."""
+
+    config_class = SimSourceConfig
+
+    def __init__(
+        self,
+        config: SimSourceConfig | None = None,
+        link: Link | None = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        from offboard.mocap.base import PushConfig
+
+        self.sim_config = config or SimSourceConfig()
+        super().__init__(PushConfig(self.sim_config.body, self.sim_config.trunk_offset))
+        self.key = mocap_key(self.sim_config.robot_id, self.sim_config.body)
+        self.validator = MessageValidator(MocapPose, self.sim_config.validator)
+        self._link = link
+        self._own_link: Link | None = None
+        self._subscribed = False
+        self._monotonic = monotonic
+        self._lock = threading.Lock()
+
+    def _start(self) -> None:
+        if self._link is None:
+            self._own_link = Link(LinkConfig(connect=list(self.sim_config.connect)))
+            self._link = self._own_link
+        if not self._subscribed:
+            self._link.subscribe(self.key, self._on_message)
+            self._subscribed = True
+
+    def _stop(self) -> None:
+        if self._own_link is not None:
+            self._own_link.close()
+            self._own_link = None
+            self._link = None
+            self._subscribed = False
+
+    def _on_message(self, _key: str, payload: bytes) -> None:
+        t_receive = self._monotonic()
+        try:
+            with self._lock:  # the validator's sequence state is not thread-safe
+                msg = self.validator.accept(payload, time.time_ns())
+        except ProtocolError:
+            self._count_malformed()
+            return
+        self.push(sample_from_message(msg, self.body, t_receive))
+
+
+def sample_from_message(msg: MocapPose, body: str, t_receive: float) -> MocapSample:
+    """The MocapSample of a decoded MocapPose (stored under ``body``, the subscribed name)."""
+    t_capture = msg.capture_ns / 1e9
+    if not msg.tracked:
+        return MocapSample.untracked(body, t_capture, t_receive)
+    return MocapSample(
+        body,
+        t_capture,
+        t_receive,
+        np.array(msg.position, dtype=float),
+        np.array(msg.quaternion, dtype=float),
+    )
+
+
+register_source("sim", "offboard.mocap.sim:SimSource")

@@ -1,0 +1,474 @@
+"""The offboard service: mocap -> fusion -> path tracker -> controller -> Command over zenoh.
+
+One loop at absolute deadlines (``onboard.clock.RealClock``), ``commands_per_period`` ticks per
+control period: every tick fuses the newest mocap sample, asks the supervisor, and publishes a
+Command (the controller's decision, or STOP) and the offboard Heartbeat; every control period the
+tracker and the controller run. The onboard's State and Heartbeat arrive on zenoh threads and are
+validated there. Rules and the message flow: ``docs/demo.md``; stop rules: ``docs/safety.md``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
+from offboard.fusion import PoseFusion
+from offboard.geometry import Pose2D
+from offboard.metrics import TrackingMetrics, tracking_metrics
+from offboard.mocap.base import MocapSample, MocapSource
+from offboard.paths import Path2D
+from offboard.service_config import ServiceConfig
+from offboard.supervisor import Supervisor, Verdict
+from offboard.tracker import PathTracker, TrackingStep
+from onboard.clock import RealClock
+from onboard.link import Link
+from onboard.protocol import (
+    FLAG_STOP,
+    Command,
+    Heartbeat,
+    MessageValidator,
+    Mode,
+    ProtocolError,
+    Role,
+    Sender,
+    State,
+    cmd_key,
+    heartbeat_key,
+    state_key,
+)
+
+log = logging.getLogger(__name__)
+
+STOP_MESSAGE = Command(0.0, 0.0, 0.0, FLAG_STOP)
+# Onboard modes in which walking commands make no sense: the offboard holds STOP until they clear,
+# so the robot does not walk off the instant an e-stop is reset (docs/safety.md).
+BLOCKING_MODES = (Mode.ESTOP, Mode.FAULT)
+
+
+@dataclass
+class OffboardResult:
+    """How the run ended: metrics, the trunk positions they came from, onboard counters."""
+
+    metrics: TrackingMetrics
+    xy: np.ndarray
+    onboard: dict[str, Any]
+    counters: dict[str, Any]
+    wall_s: float
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON object `salamander offboard --json` prints (eval's keys plus onboard counters)."""
+        out = self.metrics.as_dict()
+        out["wall_s"] = self.wall_s
+        out["clamped"] = self.onboard.get("clamp_count")
+        out["rejections"] = self.onboard.get("rejections", {})
+        out["onboard"] = self.onboard
+        out.update(self.counters)
+        return out
+
+
+@dataclass
+class _Inbox:
+    """What the zenoh callbacks hand to the loop (guarded by ``lock``)."""
+
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    state: State | None = None
+    state_rx: float | None = None
+    heartbeat_rx: float | None = None
+    states: int = 0
+    heartbeats: int = 0
+
+
+class OffboardService:
+    """Runs ``controller`` along ``path`` against the onboard reachable through ``link``."""
+
+    def __init__(
+        self,
+        cfg: ServiceConfig,
+        link: Link,
+        path: Path2D,
+        controller: Controller,
+        clock: Any | None = None,
+        *,
+        robot_id: str = "salamander",
+        source: MocapSource | None = None,
+        recorder: Any | None = None,
+        seconds_max: float | None = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.cfg = cfg
+        self.link = link
+        self.path = path
+        self.controller = controller
+        off = cfg.offboard
+        self.period = cfg.planner.loop.control_period_s
+        self.tick_period = self.period / off.commands_per_period
+        self.clock = clock if clock is not None else RealClock(self.tick_period)
+        self.robot_id = robot_id
+        self.recorder = recorder
+        self.seconds_max = cfg.planner.loop.seconds_max if seconds_max is None else seconds_max
+        self._mono = monotonic
+        want_ic = getattr(controller, "integral", None)
+        self.tracker = PathTracker(
+            path, cfg.planner.highlevel, want_ic if isinstance(want_ic, bool) else None
+        )
+        self.fusion = PoseFusion(off.fusion)
+        self.supervisor = Supervisor(off.supervisor)
+        self.sender = Sender()
+        self.source = source if source is not None else self._default_source()
+        self._publish_cmd = link.publisher(cmd_key(robot_id))
+        self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"))
+        self._state_validator = MessageValidator(State, off.state_validator)
+        self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator)
+        self._inbox = _Inbox()
+        self._stop_requested = threading.Event()
+        self._started = self._mono()
+        # Run state.
+        self._cmd: Command | None = None  # the current walking decision (None: decide next tick)
+        self._step: TrackingStep | None = None
+        self._cross_track: float | None = None
+        self._ticks = 0
+        self._xy: list[tuple[float, float]] = []
+        self._recording = False
+        self._walk_started: float | None = None
+        self._walk_ended: float | None = None
+        self._completed = False
+        self._sent_walk = 0
+        self._sent_stop = 0
+        self._stops_by_cause: dict[str, int] = {}
+        self._last_mode: Mode | None = None
+        self.last_verdict: Verdict | None = None
+
+    # set-up --------------------------------------------------------------------------------
+    def _default_source(self) -> MocapSource:
+        from offboard.mocap.base import make_source_from_mapping
+        from offboard.mocap.sim import SimSource, SimSourceConfig
+
+        mocap = dict(self.cfg.offboard.mocap)
+        if mocap.get("source") == "sim":
+            from hal.config import load_section
+
+            raw = dict(mocap.get("sim") or {})
+            raw.setdefault("robot_id", self.robot_id)
+            sim_cfg = load_section(raw, SimSourceConfig, self.cfg.source, "offboard.mocap.sim")
+            return SimSource(sim_cfg, self.link, self._mono)
+        return make_source_from_mapping(mocap, self.cfg.source)
+
+    def _subscribe(self) -> None:
+        self.link.subscribe(state_key(self.robot_id), self._on_state)
+        self.link.subscribe(heartbeat_key(self.robot_id, "onboard"), self._on_heartbeat)
+        self.source.add_listener(self._on_sample)
+
+    def _on_state(self, _key: str, payload: bytes) -> None:
+        rx = self._mono()
+        try:
+            msg = self._state_validator.accept(payload, time.time_ns())
+        except ProtocolError as exc:
+            log.debug("state refused: %s", exc)
+            return
+        with self._inbox.lock:
+            self._inbox.state, self._inbox.state_rx = msg, rx
+            self._inbox.states += 1
+        if self.recorder is not None:
+            self.recorder.write("/state", _state_record(msg))
+            if msg.mode != self._last_mode:
+                self.recorder.write(
+                    "/mode",
+                    {
+                        "previous": None if self._last_mode is None else self._last_mode.name,
+                        "mode": msg.mode.name,
+                        "reason": msg.mode_reason,
+                    },
+                )
+        self._last_mode = msg.mode
+
+    def _on_heartbeat(self, _key: str, payload: bytes) -> None:
+        rx = self._mono()
+        try:
+            self._hb_validator.accept(payload, time.time_ns())
+        except ProtocolError as exc:
+            log.debug("heartbeat refused: %s", exc)
+            return
+        with self._inbox.lock:
+            self._inbox.heartbeat_rx = rx
+            self._inbox.heartbeats += 1
+
+    def _on_sample(self, sample: MocapSample) -> None:
+        if not sample.tracked:
+            return
+        x, y = float(sample.position[0]), float(sample.position[1])
+        if self._recording:
+            self._xy.append((x, y))
+        if self.recorder is not None:
+            self.recorder.write(
+                "/mocap",
+                {
+                    "body": sample.body,
+                    "t_capture": sample.t_capture,
+                    "x": x,
+                    "y": y,
+                    "z": float(sample.position[2]),
+                    "quaternion": sample.quaternion,
+                },
+            )
+
+    def request_stop(self) -> None:
+        """Ask the loop to stop the robot and end (safe from a signal handler or another thread)."""
+        self._stop_requested.set()
+        interrupt = getattr(self.clock, "interrupt", None)
+        if interrupt is not None:
+            interrupt()
+
+    # the loop ------------------------------------------------------------------------------
+    def wait_ready(self, timeout: float) -> str | None:
+        """Wait for the onboard heartbeat and a first pose; None when ready, else what is missing."""
+        deadline = self._mono() + timeout
+        while self._mono() < deadline and not self._stop_requested.is_set():
+            hb = self._inbox.heartbeat_rx is not None
+            pose = self.source.latest() is not None
+            if hb and pose:
+                return None
+            self._heartbeat()  # let the onboard see us while we wait
+            time.sleep(0.05)
+        if self._inbox.heartbeat_rx is None:
+            return "no onboard heartbeat"
+        if self.source.latest() is None:
+            return "no mocap pose"
+        return "interrupted"
+
+    def run(self) -> OffboardResult:
+        """Follow the path until it is complete, a latched stop, a timeout or request_stop()."""
+        wall0 = time.perf_counter()
+        self._subscribe()
+        self.source.start()
+        try:
+            missing = self.wait_ready(self.cfg.offboard.start_timeout_s)
+            if missing is not None:
+                return self._result(missing, wall0)
+            reason = self._loop()
+            return self._result(reason, wall0)
+        finally:
+            self.source.stop()
+
+    def _loop(self) -> str:
+        self.tracker.reset()
+        self.controller.reset()
+        self.clock.start()
+        hold = self.cfg.offboard.stop_hold_s
+        stop_at: float | None = None
+        reason = "running"
+        t_run0 = self._mono()
+        while True:
+            self.clock.tick()
+            if self._stop_requested.is_set() and stop_at is None:
+                self._stop_requested.clear()
+                reason, stop_at = "interrupted", self._mono() + hold
+            verdict = self.step(force_stop=stop_at is not None)
+            now = self._mono()
+            if stop_at is None:
+                if verdict.latched:
+                    reason = "completed" if verdict.cause == "complete" else verdict.reason
+                    stop_at = now + hold
+                elif now - t_run0 > self.seconds_max:
+                    reason, stop_at = "timeout", now + hold
+            if stop_at is not None:
+                self._end_walk(now)
+                if now >= stop_at or self._stop_requested.is_set():
+                    return reason
+
+    def step(self, force_stop: bool = False) -> Verdict:
+        """One tick: fuse, (every control period) track and decide, supervise, publish.
+
+        ``force_stop`` sends STOP whatever the verdict (the hold before the service exits).
+        """
+        now = self._mono()
+        control = self._ticks % self.cfg.offboard.commands_per_period == 0 or self._cmd is None
+        self._ticks += 1
+        fused = self.fusion.step(self.source.latest(), now)
+        pose = Pose2D(fused.x, fused.y, fused.yaw) if fused.valid else None
+        if control and pose is not None:
+            self._step = self.tracker.step(pose)
+            i = self._step.index
+            self._cross_track = self.path.project(
+                (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
+            ).cross_track
+            if self._step.completed and not self._completed:
+                self._completed = True
+                self._end_walk(now)
+        with self._inbox.lock:
+            hb_rx, state = self._inbox.heartbeat_rx, self._inbox.state
+        verdict = self.supervisor.check(
+            now,
+            fused.age_s if fused.valid else None,
+            None if hb_rx is None else now - hb_rx,
+            self._cross_track,
+            self._completed,
+        )
+        blocked = state is not None and state.mode in BLOCKING_MODES
+        if verdict.ok and blocked:
+            verdict = Verdict(
+                False,
+                f"onboard in {state.mode.name}",
+                "onboard",
+                False,
+                changed=self.last_verdict is None or self.last_verdict.cause != "onboard",
+            )
+            self.supervisor.last = verdict
+        if verdict.changed and self.recorder is not None:
+            self.recorder.write(
+                "/supervisor",
+                {
+                    "ok": verdict.ok,
+                    "cause": verdict.cause,
+                    "reason": verdict.reason,
+                    "latched": verdict.latched,
+                },
+            )
+        if verdict.changed:
+            log.info("supervisor: %s", verdict.reason)
+        self.last_verdict = verdict
+        msg: Command = STOP_MESSAGE
+        if verdict.ok and not force_stop and pose is not None and self._step is not None:
+            if control or self._cmd is None:
+                self._cmd = self._decide(now, pose, self._step)
+            msg = self._cmd
+            self._sent_walk += 1
+        else:
+            self._cmd = None  # after a stop, resume with a fresh decision
+            self._sent_stop += 1
+            self._stops_by_cause[verdict.cause] = self._stops_by_cause.get(verdict.cause, 0) + 1
+        wall = time.time_ns()
+        self._publish_cmd(self.sender.seal(msg, wall))
+        self._heartbeat(wall)
+        if self.recorder is not None:
+            self.recorder.write(
+                "/cmd",
+                {
+                    "seq": self.sender.seq,
+                    "left_m": msg.left_m,
+                    "right_m": msg.right_m,
+                    "spine_rad": msg.spine_rad,
+                    "stop": msg.stop,
+                },
+                wall,
+            )
+            if control and pose is not None:
+                self.recorder.write(
+                    "/pose",
+                    {
+                        "x": fused.x,
+                        "y": fused.y,
+                        "yaw": fused.yaw,
+                        "vx": fused.vx,
+                        "vy": fused.vy,
+                        "age_s": fused.age_s,
+                        "stale": fused.stale,
+                    },
+                    wall,
+                )
+        return verdict
+
+    def _decide(self, now: float, pose: Pose2D, step: TrackingStep) -> Command:
+        out = self.controller.act(
+            ControlInput(
+                now, pose, step.window_robot, step.observation, self.path, step.index, self.period
+            )
+        )
+        cmd = Command(out.left, out.right, out.spine)
+        if self._walk_started is None:
+            self._walk_started = now
+            self._recording = True
+        if self.recorder is not None:
+            self.recorder.write(
+                "/observation",
+                {
+                    "observation": step.observation,
+                    "window_robot": step.window_robot,
+                    "index": step.index,
+                    "reward": step.reward,
+                    "cross_track_m": self._cross_track,
+                },
+            )
+        return cmd
+
+    def _end_walk(self, now: float) -> None:
+        if self._walk_ended is None and self._walk_started is not None:
+            self._walk_ended = now
+        self._recording = False
+
+    def _heartbeat(self, wall: int | None = None) -> None:
+        hb = Heartbeat(Role.OFFBOARD, self._mono() - self._started)
+        self._publish_hb(self.sender.seal(hb, time.time_ns() if wall is None else wall))
+
+    # results -------------------------------------------------------------------------------
+    def _result(self, reason: str, wall0: float) -> OffboardResult:
+        xy = np.array(self._xy) if self._xy else np.zeros((0, 2))
+        started, ended = self._walk_started, self._walk_ended
+        duration = (
+            0.0 if started is None else (ended if ended is not None else self._mono()) - started
+        )
+        metrics = tracking_metrics(self.path, xy, duration, self._completed, reason)
+        with self._inbox.lock:
+            state = self._inbox.state
+            n_states, n_hb = self._inbox.states, self._inbox.heartbeats
+        onboard: dict[str, Any] = {"states": n_states, "heartbeats": n_hb}
+        if state is not None:
+            onboard.update(
+                mode=state.mode.name,
+                mode_reason=state.mode_reason,
+                clamp_count=state.clamp_count,
+                rejections=dict(state.rejections),
+                period_p99_s=state.period_p99_s,
+                overruns=state.overruns,
+            )
+        fc = self.fusion.counters
+        counters = {
+            "commands_walk": self._sent_walk,
+            "commands_stop": self._sent_stop,
+            "stops_by_cause": dict(self._stops_by_cause),
+            "mocap_samples": len(self._xy),
+            "fusion": {
+                "accepted": fc.accepted,
+                "rejected_speed": fc.rejected_speed,
+                "rejected_yaw": fc.rejected_yaw,
+                "dropouts": fc.dropouts,
+            },
+            "offboard_rejections": {
+                "state": dict(self._state_validator.rejections),
+                "heartbeat": dict(self._hb_validator.rejections),
+            },
+            "clock_overruns": getattr(self.clock, "overruns", 0),
+        }
+        return OffboardResult(metrics, xy, onboard, counters, time.perf_counter() - wall0)
+
+
+def _state_record(msg: State) -> dict[str, Any]:
+    return {
+        "mode": msg.mode.name,
+        "reason": msg.mode_reason,
+        "cmd_seq": msg.last_cmd_seq,
+        "cmd_age_s": msg.last_cmd_age_s,
+        "clamp_count": msg.clamp_count,
+        "rejections": dict(msg.rejections),
+        "sim_time_s": msg.sim_time_s,
+        "period_p99_s": msg.period_p99_s,
+        "stamp_ns": msg.header.stamp_ns,
+    }
+
+
+def log_path(log_dir: str | Path, role: str = "offboard") -> Path:
+    """A new MCAP file name in ``log_dir``: ``<role>-<UTC time>-<pid>.mcap``."""
+    import os
+
+    stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+    return Path(log_dir) / f"{role}-{stamp}-{os.getpid()}.mcap"
+
+
+__all__ = ["OffboardResult", "OffboardService", "log_path"]

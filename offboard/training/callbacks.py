@@ -1,0 +1,196 @@
+"""Training callbacks: learning curve (CSV + Fig. 4 style PNG), progress bar, checkpoints, and a
+periodic evaluation of the exported policy on the `salamander eval` paths."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+#: The straight-path bar of the issue: completed, rms <= 0.05 m, |mean| <= 0.015 m.
+BAR_RMS_M = 0.05
+BAR_MEAN_M = 0.015
+
+CURVE_FIELDS = ("timesteps", "episode", "reward", "length", "reason", "wall_s")
+EVAL_FIELDS = ("timesteps", "wall_s", "path", "completed", "rms_cross_track_m",
+               "mean_cross_track_m", "max_cross_track_m", "duration_s", "passes_bar")
+
+
+def passes_bar(summary: dict) -> bool:
+    """Whether one straight-path result meets the issue's bar."""
+    return (bool(summary["completed"]) and summary["rms_cross_track_m"] <= BAR_RMS_M
+            and abs(summary["mean_cross_track_m"]) <= BAR_MEAN_M)
+
+
+class _Csv:
+    def __init__(self, path: Path, fields: tuple[str, ...]) -> None:
+        new = not path.exists()
+        self._f = path.open("a", newline="")
+        self._w = csv.DictWriter(self._f, fieldnames=fields)
+        if new:
+            self._w.writeheader()
+
+    def write(self, row: dict) -> None:
+        self._w.writerow(row)
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+class TrainingMonitor(BaseCallback):
+    """Learning curve, progress bar, checkpoints and periodic evaluation in one callback."""
+
+    def __init__(
+        self,
+        out: Path,
+        total_steps: int,
+        wall_before: float,
+        evaluate: Callable[[Path], dict[str, dict]] | None,
+        export: Callable[[Any, Path], Path],
+        eval_every: int,
+        checkpoint_every: int,
+        state: dict,
+        progress: bool = True,
+    ) -> None:
+        super().__init__()
+        self.out = out
+        self.total = total_steps
+        self.wall_before = wall_before
+        self.evaluate = evaluate
+        self.export = export
+        self.eval_every = eval_every
+        self.checkpoint_every = checkpoint_every
+        self.state = state
+        self.show_progress = progress
+        self._t0 = 0.0
+        self._episodes = int(state.get("episodes", 0))
+        self._next_eval = 0
+        self._next_ckpt = 0
+        self._bar: Any = None
+        self._recent: list[float] = []
+
+    @property
+    def wall_s(self) -> float:
+        """Training wall time so far (s), including earlier runs of a resumed training."""
+        return self.wall_before + time.perf_counter() - self._t0
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
+        self._curve = _Csv(self.out / "learning_curve.csv", CURVE_FIELDS)
+        self._evals = _Csv(self.out / "eval.csv", EVAL_FIELDS)
+        n = self.num_timesteps
+        self._next_eval = (n // self.eval_every + 1) * self.eval_every if self.eval_every else 0
+        self._next_ckpt = (n // self.checkpoint_every + 1) * self.checkpoint_every
+        if self.show_progress:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                                 TextColumn("{task.completed}/{task.total} steps"),
+                                 TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
+            self._bar.start()
+            self._task = self._bar.add_task("train", total=self.total, completed=n, info="")
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            ep = info.get("episode")
+            if ep is None:
+                continue
+            self._episodes += 1
+            self._recent = ([*self._recent, float(ep["r"])])[-20:]
+            self._curve.write({"timesteps": self.num_timesteps, "episode": self._episodes,
+                               "reward": round(float(ep["r"]), 4), "length": int(ep["l"]),
+                               "reason": info.get("reason", ""), "wall_s": round(self.wall_s, 1)})
+        if self._bar is not None:
+            mean = f"reward(20) {np.mean(self._recent):.1f}" if self._recent else ""
+            self._bar.update(self._task, completed=self.num_timesteps, info=mean)
+        if self.eval_every and self.num_timesteps >= self._next_eval:
+            self._next_eval += self.eval_every
+            self._run_eval()
+        if self.num_timesteps >= self._next_ckpt:
+            self._next_ckpt += self.checkpoint_every
+            self.save_checkpoint()
+        return True
+
+    def _run_eval(self) -> None:
+        if self.evaluate is None:
+            return
+        onnx_path = self.export(self.model, self.out / "eval.onnx")
+        results = self.evaluate(onnx_path)
+        score = 0.0
+        for path, s in results.items():
+            ok = passes_bar(s) if path == "straight" else bool(s["completed"])
+            self._evals.write({"timesteps": self.num_timesteps, "wall_s": round(self.wall_s, 1),
+                               "path": path, "completed": s["completed"],
+                               "rms_cross_track_m": round(s["rms_cross_track_m"], 5),
+                               "mean_cross_track_m": round(s["mean_cross_track_m"], 5),
+                               "max_cross_track_m": round(s["max_cross_track_m"], 5),
+                               "duration_s": round(s["duration_s"], 2), "passes_bar": ok})
+            # Lower is better; an incomplete run counts as the corridor width.
+            score += (s["rms_cross_track_m"] + abs(s["mean_cross_track_m"])
+                      if s["completed"] else 1.0)
+        straight = results.get("straight")
+        if straight is not None and passes_bar(straight) and "first_bar" not in self.state:
+            self.state["first_bar"] = {"timesteps": self.num_timesteps,
+                                       "wall_s": round(self.wall_s, 1), **straight}
+        best = self.state.get("best_score")
+        if best is None or score < best:
+            self.state["best_score"] = score
+            self.state["best_timesteps"] = self.num_timesteps
+            self.state["best_eval"] = results
+            shutil.copyfile(onnx_path, self.out / "best.onnx")
+        self._save_state()
+
+    def _save_state(self) -> None:
+        self.state["timesteps"] = self.num_timesteps
+        self.state["episodes"] = self._episodes
+        self.state["wall_s"] = round(self.wall_s, 1)
+        (self.out / "state.json").write_text(json.dumps(self.state, indent=2, default=str))
+
+    def save_checkpoint(self) -> None:
+        """Model, replay buffer and state, enough for ``--resume``."""
+        self.model.save(self.out / "checkpoint.zip")
+        self.model.save_replay_buffer(self.out / "replay.pkl")
+        self._save_state()
+
+    def _on_training_end(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+        self._curve.close()
+        self._evals.close()
+        self._save_state()
+
+
+def plot_learning_curve(csv_path: Path, out: Path, title: str) -> None:
+    """Episode reward vs environment steps, with a moving average (the paper's Fig. 4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, rewards = [], []
+    with csv_path.open() as f:
+        for row in csv.DictReader(f):
+            steps.append(int(row["timesteps"]))
+            rewards.append(float(row["reward"]))
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    if steps:
+        ax.plot(steps, rewards, ".", ms=3, alpha=0.4, label="episode reward")
+        k = max(1, min(20, len(rewards) // 5))
+        avg = np.convolve(rewards, np.ones(k) / k, mode="valid")
+        ax.plot(steps[k - 1:], avg, lw=2, label=f"moving average ({k} episodes)")
+    ax.set_xlabel("environment steps (control periods of 0.1 s)")
+    ax.set_ylabel("episode reward")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,220 @@
+"""`SalamanderPathEnv`: the paper's high-level MDP (Section III) as a Gymnasium env.
+
+One step is one high-level control period: the action (l_left, l_right, phi) walks the onboard
+locomotion controller on the MuJoCo driver in lockstep for that period, the mocap mock measures the
+trunk, and the path tracker gives the observation (eq. 2-5) and the reward (eq. 7). Spaces and
+episode rules are tabled in docs/training.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hal.config import bounded
+from hal.errors import ConfigError
+from offboard.paths import Path2D, make_path
+from offboard.planner_config import PlannerConfig
+from offboard.tracker import PathTracker
+from offboard.training.loop import HighLevelLoop
+from offboard.training.randomization import (
+    NOMINAL,
+    DomainRandomization,
+    apply_dynamics,
+    sample_mocap,
+)
+from onboard.lockstep import LockstepRobot, StartPose
+from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from onboard.sim_mocap import MocapMock
+
+#: Periods the robot stands at reset waiting for its first mocap frame before giving up.
+FIRST_POSE_PERIODS = 20
+
+
+@dataclass(frozen=True)
+class ActionRanges:
+    """Ranges of the learned action: strides l_left, l_right (m) and spine offset phi (rad)."""
+
+    # Forward strides only: backing up never helps on these paths and halves the search space.
+    stride: list[float] = bounded([0.0, 0.08], -0.2, 0.2)
+    spine: list[float] = bounded([-0.3, 0.3], -0.6, 0.6)
+
+    def __post_init__(self) -> None:
+        for name in ("stride", "spine"):
+            v = getattr(self, name)
+            if len(v) != 2 or not v[0] < v[1]:
+                raise ConfigError("action ranges", name, f"must be [low, high], low < high: {v!r}")
+
+    @property
+    def low(self) -> np.ndarray:
+        """Lower bounds (3,) of (l_left, l_right, phi)."""
+        return np.array((self.stride[0], self.stride[0], self.spine[0]))
+
+    @property
+    def high(self) -> np.ndarray:
+        """Upper bounds (3,) of (l_left, l_right, phi)."""
+        return np.array((self.stride[1], self.stride[1], self.spine[1]))
+
+    def check_inside(self, limits: CommandLimits) -> None:
+        """Raise a ConfigError when a range leaves the robot's command limits."""
+        if self.stride[0] < limits.stride_min or self.stride[1] > limits.stride_max:
+            raise ConfigError(
+                "action ranges",
+                "stride",
+                f"{self.stride} is outside the command limits "
+                f"[{limits.stride_min}, {limits.stride_max}] m",
+            )
+        if max(abs(self.spine[0]), abs(self.spine[1])) > limits.spine_max:
+            raise ConfigError(
+                "action ranges",
+                "spine",
+                f"{self.spine} is outside the command limit ±{limits.spine_max} rad",
+            )
+
+
+def scale_action(action: np.ndarray, ranges: ActionRanges) -> LocomotionCommand:
+    """Map a normalized action in [-1, 1]^3 (clipped) to the command inside ``ranges``."""
+    a = np.clip(np.nan_to_num(np.asarray(action, dtype=float), nan=0.0), -1.0, 1.0)
+    lo, hi = ranges.low, ranges.high
+    v = lo + 0.5 * (a + 1.0) * (hi - lo)
+    return LocomotionCommand(float(v[0]), float(v[1]), float(v[2]))
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """How training episodes are drawn and scored (the paper's straight paths, randomized)."""
+
+    start_offset_m: float = bounded(0.3, 0.0, 2.0)  # lateral start offset ~ U(-v, v)
+    start_yaw_rad: float = bounded(0.5, 0.0, 3.2)  # start heading error ~ U(-v, v)
+    path_length_m: list[float] = bounded([1.5, 3.0], 0.2, 100.0)
+    random_direction: bool = True  # path heading ~ U(-pi, pi); otherwise +x
+    max_steps: int = bounded(600, 1, 100000)  # truncation (control periods)
+    # Eq. 7 is multiplied by reward_scale; a fall or corridor exit costs failure_penalty once,
+    # more than any continuation is worth (|r| < 0.3 per step, 1/(1-gamma) = 100 steps), so ending
+    # the negative reward stream early never pays.
+    reward_scale: float = bounded(1.0, 1e-6, 1e6)
+    failure_penalty: float = bounded(30.0, 0.0, 1e6)
+
+
+class SalamanderPathEnv(gym.Env):
+    """Path following on the lockstep MuJoCo robot; observation as the offboard planner builds it."""
+
+    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium convention
+
+    def __init__(
+        self,
+        cfg: PlannerConfig | None = None,
+        integral: bool = True,
+        randomize: DomainRandomization = NOMINAL,
+        seed: int = 0,
+        path_spec: str = "straight",
+        episode: EpisodeConfig | None = None,
+        actions: ActionRanges | None = None,
+        robot: str = "salamander",
+    ) -> None:
+        if cfg is None:
+            from offboard.planner_config import load_planner_config
+
+            cfg = load_planner_config()
+        self.cfg = cfg
+        self.integral = bool(integral)
+        self.randomization = randomize
+        self.path_spec = path_spec
+        self.episode = episode if episode is not None else EpisodeConfig()
+        self.actions = actions if actions is not None else ActionRanges()
+        self.sim = LockstepRobot(robot, seed=seed)
+        self.actions.check_inside(self.sim.controller.limits)
+        apply_dynamics(self.sim.driver, randomize)
+        self._rng = np.random.default_rng(seed)
+        self._fixed_path = None if path_spec == "straight" else self._named_path(path_spec)
+        n_obs = 2 * cfg.highlevel.window.n + (2 if self.integral else 0)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.loop: HighLevelLoop | None = None
+        self.steps = 0
+        self._obs = np.zeros(n_obs, np.float32)
+
+    def _named_path(self, spec: str) -> Path2D:
+        hl = self.cfg.highlevel
+        return make_path(spec, hl.path.spacing, hl.path)
+
+    def _straight(self) -> Path2D:
+        hl, ep, rng = self.cfg.highlevel, self.episode, self._rng
+        length = float(rng.uniform(*ep.path_length_m))
+        base = make_path("straight", hl.path.spacing, replace(hl.path, straight_length=length))
+        yaw = float(rng.uniform(-math.pi, math.pi)) if ep.random_direction else 0.0
+        c, s = math.cos(yaw), math.sin(yaw)
+        pts = base.points @ np.array(((c, s), (-s, c)))
+        return Path2D(pts, name="straight", start_yaw=yaw)
+
+    def _start(self, path: Path2D) -> StartPose:
+        ep, rng = self.episode, self._rng
+        sp = path.start_pose
+        d = float(rng.uniform(-ep.start_offset_m, ep.start_offset_m))
+        dyaw = float(rng.uniform(-ep.start_yaw_rad, ep.start_yaw_rad))
+        return StartPose(sp.x - math.sin(sp.yaw) * d, sp.y + math.cos(sp.yaw) * d, sp.yaw + dyaw)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """New episode: path, start pose, dynamics and mocap drawn; stand until the first pose."""
+        super().reset(seed=seed)
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        path = self._fixed_path if self._fixed_path is not None else self._straight()
+        hl, loop_cfg = self.cfg.highlevel, self.cfg.loop
+        mocap_cfg = sample_mocap(self.cfg.sim_mocap, self.randomization, self._rng)
+        mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))
+        tracker = PathTracker(path, hl, self.integral)
+        self.loop = HighLevelLoop(self.sim, path, tracker, mocap, loop_cfg.control_period_s,
+                                  loop_cfg.corridor_m)
+        self.loop.reset(self._start(path))
+        self.steps = 0
+        step = None
+        for _ in range(FIRST_POSE_PERIODS):
+            self.loop.advance(LocomotionCommand())
+            step = self.loop.observe()
+            if step is not None:
+                break
+        if step is None:
+            raise RuntimeError(
+                f"no mocap pose within {FIRST_POSE_PERIODS} control periods; "
+                "lower sim_mocap.latency_s or dropout_prob"
+            )
+        self._obs = step.observation
+        return self._obs.copy(), {"path_index": step.index}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Walk one control period with the scaled action; reward eq. 7 (scaled), failure penalty."""
+        if self.loop is None:
+            raise RuntimeError("call reset() before step()")
+        ep = self.episode
+        cmd = scale_action(action, self.actions)
+        failure = self.loop.advance(cmd)
+        step = self.loop.observe()
+        self.steps += 1
+        reward = ep.reward_scale * step.reward
+        self._obs = step.observation
+        terminated = False
+        reason = ""
+        if failure is not None:
+            terminated, reason = True, failure
+            reward -= ep.failure_penalty
+        elif step.completed:
+            terminated, reason = True, "completed"
+        truncated = not terminated and self.steps >= ep.max_steps
+        info = {
+            "cross_track_m": float(self.loop.path.cross_track(self.loop.last_xy)),
+            "path_index": step.index,
+            "reason": reason or ("timeout" if truncated else ""),
+            "is_success": reason == "completed",
+        }
+        return self._obs.copy(), float(reward), terminated, truncated, info
+
+    def close(self) -> None:
+        """Close the simulated robot."""
+        self.sim.close()

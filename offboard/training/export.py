@@ -1,0 +1,117 @@
+"""ONNX export of the deterministic SAC actor with its interface metadata embedded.
+
+The graph is ``low + (tanh(mean(obs)) + 1) / 2 * (high - low)``: squashing and rescaling to the
+action ranges are inside it, so the output is the command (l_left m, l_right m, phi rad). The batch
+dimension is dynamic; weights are stored in the one file.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from offboard.controllers.onnx_policy import interface_metadata
+from offboard.training.env import ActionRanges
+
+OPSET = 17
+
+
+class DeterministicActor(nn.Module):
+    """SB3 SAC actor -> tanh(mean) rescaled from [-1, 1] to the action bounds."""
+
+    def __init__(self, actor: nn.Module, low: np.ndarray, high: np.ndarray) -> None:
+        super().__init__()
+        self.actor = actor
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions (B, 3) in physical units for observations (B, n_obs)."""
+        mean, _log_std, _kw = self.actor.get_action_dist_params(obs)
+        return self.low + 0.5 * (torch.tanh(mean) + 1.0) * (self.high - self.low)
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (with ``-dirty`` if modified), or "unknown"."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
+
+
+def policy_metadata(
+    cfg: Any, integral: bool, actions: ActionRanges, extra: dict[str, Any] | None = None
+) -> dict[str, str]:
+    """All metadata_props of a policy file: the checked interface plus provenance."""
+    meta = interface_metadata(cfg, integral)
+    meta.update({
+        "policy": "sac-ic" if integral else "sac",
+        "action_names": json.dumps(["l_left", "l_right", "phi"]),
+        "action_units": json.dumps(["m", "m", "rad"]),
+        "action_low": json.dumps([float(v) for v in actions.low]),
+        "action_high": json.dumps([float(v) for v in actions.high]),
+        "action_output": "scaled: low + (tanh(mean) + 1) / 2 * (high - low), in the graph",
+        "git_commit": git_commit(),
+    })
+    for k, v in (extra or {}).items():
+        meta[k] = v if isinstance(v, str) else json.dumps(v)
+    return meta
+
+
+def export_actor(
+    model: Any,
+    out: str | Path,
+    cfg: Any,
+    integral: bool,
+    actions: ActionRanges,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write the deterministic actor of SB3 SAC ``model`` to ``out`` (.onnx) with metadata."""
+    import onnx
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    module = DeterministicActor(model.policy.actor, actions.low, actions.high).eval()
+    n_obs = int(model.observation_space.shape[0])
+    dummy = torch.zeros(1, n_obs, dtype=torch.float32)
+    tmp = out.with_suffix(".tmp.onnx")
+    with torch.no_grad():
+        # The TorchScript exporter: the dynamo one trips on SB3's distribution checks (FACTS.md).
+        torch.onnx.export(
+            module,
+            (dummy,),
+            str(tmp),
+            input_names=["observation"],
+            output_names=["action"],
+            dynamic_axes={"observation": {0: "batch"}, "action": {0: "batch"}},
+            opset_version=OPSET,
+            dynamo=False,
+        )
+    proto = onnx.load(str(tmp))
+    del proto.metadata_props[:]
+    for k, v in policy_metadata(cfg, integral, actions, extra).items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = k, v
+    onnx.checker.check_model(proto)
+    onnx.save(proto, str(out), save_as_external_data=False)
+    tmp.unlink(missing_ok=True)
+    return out
+
+
+def torch_actions(model: Any, observations: np.ndarray, actions: ActionRanges) -> np.ndarray:
+    """Deterministic actions (B, 3) of the torch model, rescaled as the exported graph does."""
+    obs = np.asarray(observations, dtype=np.float32)
+    a, _ = model.predict(obs, deterministic=True)
+    lo, hi = actions.low, actions.high
+    return (lo + 0.5 * (np.asarray(a, dtype=np.float64) + 1.0) * (hi - lo)).astype(np.float32)

@@ -1,0 +1,80 @@
+"""One high-level period of the closed loop, as `offboard.evaluation.run_episode` runs it.
+
+Mocap frames due by now update the measured pose, the path tracker turns it into window,
+observation and reward, and one command walks the lockstep robot for one control period while the
+mocap mock samples the true trunk pose. The training env uses it; run_episode does the same steps
+inline (a candidate to call this helper, with no change in behaviour).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from offboard.geometry import Pose2D
+from offboard.paths import Path2D
+from offboard.tracker import PathTracker, TrackingStep
+from onboard.lockstep import LockstepRobot, StartPose
+from onboard.locomotion.command import LocomotionCommand
+from onboard.sim_mocap import MocapMock
+from onboard.walk_metrics import quat_to_rpy
+
+FALL_ANGLE = math.radians(30.0)  # as offboard.evaluation
+
+
+class HighLevelLoop:
+    """Lockstep robot + mocap mock + path tracker, advanced one control period per command."""
+
+    def __init__(
+        self,
+        sim: LockstepRobot,
+        path: Path2D,
+        tracker: PathTracker,
+        mocap: MocapMock,
+        control_period_s: float,
+        corridor_m: float,
+    ) -> None:
+        self.sim = sim
+        self.path = path
+        self.tracker = tracker
+        self.mocap = mocap
+        self.period = control_period_s
+        self.n_ll = max(1, int(round(control_period_s / sim.period)))
+        self.corridor_m = corridor_m
+        self.measured: Pose2D | None = None
+        self.last_xy = np.zeros(2)
+
+    def reset(self, start: StartPose) -> None:
+        """Robot at ``start``, tracker and mocap cleared, no measured pose yet."""
+        self.sim.reset(start)
+        self.tracker.reset()
+        self.mocap.reset(0.0)
+        self.measured = None
+        self.last_xy = np.array((start.x, start.y))
+
+    def observe(self) -> TrackingStep | None:
+        """Take the mocap frames due now; the tracker step for the newest pose (None: no pose yet)."""
+        for frame in self.mocap.ready(self.sim.t):
+            if frame.tracked:
+                w, x, y, z = frame.quaternion
+                yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+                self.measured = Pose2D(float(frame.position[0]), float(frame.position[1]), yaw)
+        if self.measured is None:
+            return None
+        return self.tracker.step(self.measured)
+
+    def advance(self, cmd: LocomotionCommand) -> str | None:
+        """Walk one control period with ``cmd``; the failure ("fell", "left the corridor") or None."""
+        sim, mocap = self.sim, self.mocap
+        for _ in range(self.n_ll):
+            sim.tick(cmd)
+            pose = sim.trunk_pose()
+            mocap.capture(sim.t, pose)
+        self.last_xy = np.array((float(pose.position[0]), float(pose.position[1])))
+        roll, pitch, _ = quat_to_rpy(pose.quaternion)
+        if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
+            return "fell"
+        if abs(self.path.cross_track(self.last_xy)) > self.corridor_m:
+            return "left the corridor"
+        return None

@@ -1,0 +1,78 @@
+"""Domain randomization of the training episodes (typed config, drawn at every reset).
+
+Each entry is a ``[low, high]`` range sampled uniformly per episode; ``[v, v]`` fixes it. The
+dynamics ranges go to the MuJoCo driver (``MujocoDriver.randomize``), the mocap ones to the mocap
+mock of the episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from hal.config import bounded
+from hal.errors import ConfigError
+from onboard.sim_mocap import SimMocapConfig
+
+
+@dataclass(frozen=True)
+class DomainRandomization:
+    """Ranges ``[low, high]`` per episode: dynamics scales, latencies (s) and mocap noise (m)."""
+
+    friction_scale: list[float] = bounded([1.0, 1.0], 0.05, 10.0)
+    mass_scale: list[float] = bounded([1.0, 1.0], 0.1, 10.0)
+    kp_scale: list[float] = bounded([1.0, 1.0], 0.05, 10.0)
+    command_latency_s: list[float] = bounded([0.0, 0.0], 0.0, 0.5)
+    mocap_noise_m: list[float] = bounded([0.0, 0.0], 0.0, 0.1)
+    mocap_latency_s: list[float] = bounded([0.0, 0.0], 0.0, 0.5)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if len(value) != 2 or not value[0] <= value[1]:
+                raise ConfigError(
+                    "randomization", f.name, f"must be [low, high] with low <= high, got {value!r}"
+                )
+
+    def as_dict(self) -> dict[str, list[float]]:
+        """Plain dict (policy metadata, logs)."""
+        return {f.name: [float(v) for v in getattr(self, f.name)] for f in fields(self)}
+
+
+#: No randomization: the nominal robot and a perfect mocap.
+NOMINAL = DomainRandomization()
+
+#: The ranges the shipped policies were trained with (docs/training.md).
+SHIPPED = DomainRandomization(
+    friction_scale=[0.7, 1.3],
+    mass_scale=[0.9, 1.1],
+    kp_scale=[0.8, 1.2],
+    command_latency_s=[0.0, 0.02],
+    mocap_noise_m=[0.0, 0.002],
+    mocap_latency_s=[0.0, 0.02],
+)
+
+
+def apply_dynamics(driver, rand: DomainRandomization) -> None:  # noqa: ANN001 - MujocoDriver
+    """Hand the dynamics ranges to the driver; it draws them at every reset."""
+    lat = rand.command_latency_s
+    driver.randomize(
+        tuple(rand.friction_scale),
+        tuple(rand.mass_scale),
+        tuple(rand.kp_scale),
+        None if lat == [0.0, 0.0] else tuple(lat),
+    )
+
+
+def sample_mocap(
+    base: SimMocapConfig, rand: DomainRandomization, rng: np.random.Generator
+) -> SimMocapConfig:
+    """The mocap config of one episode: noise and latency drawn from their ranges."""
+    from dataclasses import replace
+
+    lo, hi = rand.mocap_noise_m
+    noise = base.noise_m if hi == 0.0 else float(rng.uniform(lo, hi))
+    lo, hi = rand.mocap_latency_s
+    latency = base.latency_s if hi == 0.0 else float(rng.uniform(lo, hi))
+    return replace(base, noise_m=noise, latency_s=latency)

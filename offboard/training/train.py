@@ -1,0 +1,197 @@
+"""SAC / SAC-IC training with Stable-Baselines3 and the paper's Table I hyper-parameters.
+
+Writes to ``out``: learning_curve.csv/.png, eval.csv (periodic evaluation of the exported policy),
+checkpoint.zip + replay.pkl + state.json (``resume``), policy.onnx (final) and best.onnx (best
+periodic evaluation).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from offboard.planner_config import PlannerConfig
+from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
+from offboard.training.randomization import SHIPPED, DomainRandomization
+
+#: Table I of the paper.
+TABLE_I = {
+    "gamma": 0.99,
+    "learning_rate": 2e-3,
+    "net_arch": [32, 32, 32],
+    "activation": "relu",
+    "batch_size": 64,
+    "target_entropy": -3.0,
+    "tau": 0.005,
+    "buffer_size": 1_000_000,
+}
+
+
+@dataclass
+class TrainOptions:
+    """One training run (defaults: Table I, shipped randomization)."""
+
+    algo: str = "sac-ic"
+    steps: int = 30_000
+    seed: int = 0
+    envs: int = 1
+    out: Path = Path("runs/sac-ic")
+    resume: bool = False
+    learning_starts: int = 1000
+    eval_every: int = 2500
+    eval_paths: tuple[str, ...] = ("straight", "sine")
+    checkpoint_every: int = 10_000
+    randomize: DomainRandomization = field(default_factory=lambda: SHIPPED)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    actions: ActionRanges = field(default_factory=ActionRanges)
+    progress: bool = True
+    command: str = ""
+    hyper: dict[str, Any] = field(default_factory=lambda: dict(TABLE_I))
+
+
+@dataclass
+class TrainResult:
+    """What a run produced: final and best policy files, steps, wall time, training state."""
+
+    policy: Path
+    best: Path | None
+    timesteps: int
+    wall_s: float
+    state: dict
+
+
+def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable[[], gym.Env]
+    def build():
+        from stable_baselines3.common.monitor import Monitor
+
+        env = SalamanderPathEnv(cfg, opts.algo == "sac-ic", opts.randomize, opts.seed * 100 + rank,
+                                "straight", opts.episode, opts.actions)
+        return Monitor(env, info_keywords=("reason",))
+
+    return build
+
+
+def _evaluator(cfg: PlannerConfig, paths: tuple[str, ...]):
+    """A function: ONNX file -> {path: `salamander eval` summary} on the nominal robot."""
+    from offboard.controllers.onnx_policy import OnnxPolicy
+    from offboard.evaluation import run_episode
+    from offboard.paths import make_path
+    from onboard.lockstep import LockstepRobot
+
+    sim = LockstepRobot("salamander")
+    hl = cfg.highlevel
+    built = {p: make_path(p, hl.path.spacing, hl.path) for p in paths}
+
+    def evaluate(onnx_path: Path) -> dict[str, dict]:
+        ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
+        return {name: run_episode(sim, path, ctrl, cfg, seed=0).summary()
+                for name, path in built.items()}
+
+    return evaluate
+
+
+def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
+    """Train (or resume) SAC / SAC-IC and export the policies to ONNX."""
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from offboard.training.callbacks import TrainingMonitor, plot_learning_curve
+    from offboard.training.export import export_actor
+
+    if opts.algo not in ("sac", "sac-ic"):
+        raise ValueError(f"unknown algorithm {opts.algo!r}; use sac or sac-ic")
+    torch.set_num_threads(1)  # tiny nets: threads only add wake-up latency (FACTS.md)
+    out = Path(opts.out)
+    out.mkdir(parents=True, exist_ok=True)
+    integral = opts.algo == "sac-ic"
+    fns = [_make_env(cfg, opts, r) for r in range(opts.envs)]
+    venv = SubprocVecEnv(fns) if opts.envs > 1 else DummyVecEnv(fns)
+    h = opts.hyper
+    state: dict = {}
+    ckpt = out / "checkpoint.zip"
+    if opts.resume and ckpt.exists():
+        model = SAC.load(ckpt, env=venv, device="cpu")
+        if (out / "replay.pkl").exists():
+            model.load_replay_buffer(out / "replay.pkl")
+        state = json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
+    else:
+        for stale in ("learning_curve.csv", "eval.csv", "state.json"):
+            (out / stale).unlink(missing_ok=True)
+        model = SAC(
+            "MlpPolicy",
+            venv,
+            learning_rate=h["learning_rate"],
+            buffer_size=h["buffer_size"],
+            learning_starts=opts.learning_starts,
+            batch_size=h["batch_size"],
+            tau=h["tau"],
+            gamma=h["gamma"],
+            train_freq=1,
+            gradient_steps=1,
+            ent_coef="auto",
+            target_entropy=h["target_entropy"],
+            policy_kwargs={"net_arch": list(h["net_arch"]), "activation_fn": torch.nn.ReLU},
+            seed=opts.seed,
+            device="cpu",
+            verbose=0,
+        )
+    state.setdefault("command", opts.command)
+    state.setdefault("algo", opts.algo)
+    state.setdefault("hyper", h)
+    state.setdefault("randomization", opts.randomize.as_dict())
+    state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
+    done_before = int(model.num_timesteps)
+    wall_before = float(state.get("wall_s", 0.0))
+    extra = {"training_command": state["command"], "training_algo": opts.algo,
+             "hyperparameters": h, "randomization": opts.randomize.as_dict(),
+             "episode": {"start_offset_m": opts.episode.start_offset_m,
+                         "start_yaw_rad": opts.episode.start_yaw_rad,
+                         "path_length_m": opts.episode.path_length_m}}
+
+    def export(m: Any, path: Path) -> Path:
+        meta = {**extra, "training_steps": str(int(m.num_timesteps))}
+        return export_actor(m, path, cfg, integral, opts.actions, meta)
+
+    evaluate = _evaluator(cfg, opts.eval_paths) if opts.eval_every and opts.eval_paths else None
+    monitor = TrainingMonitor(out, done_before + opts.steps, wall_before, evaluate, export,
+                              opts.eval_every, opts.checkpoint_every, state, opts.progress)
+    remaining = max(0, opts.steps)
+    t0 = time.perf_counter()
+    try:
+        model.learn(remaining, callback=monitor, reset_num_timesteps=not opts.resume,
+                    progress_bar=False)
+        monitor.save_checkpoint()
+    finally:
+        venv.close()
+    wall = wall_before + time.perf_counter() - t0
+    state["wall_s"] = round(wall, 1)
+    (out / "state.json").write_text(json.dumps(state, indent=2, default=str))
+    policy = export(model, out / "policy.onnx")
+    plot_learning_curve(out / "learning_curve.csv", out / "learning_curve.png",
+                        f"{opts.algo.upper()} on straight paths (episode reward)")
+    best = out / "best.onnx"
+    return TrainResult(policy, best if best.exists() else None, int(model.num_timesteps), wall,
+                       state)
+
+
+def summarize_curve(csv_path: Path) -> dict:
+    """Episodes, mean reward of the first and last 20 episodes, and their end reasons."""
+    import csv
+
+    with Path(csv_path).open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {"episodes": 0}
+    r = np.array([float(x["reward"]) for x in rows])
+    reasons: dict[str, int] = {}
+    for x in rows[-50:]:
+        reasons[x["reason"] or "other"] = reasons.get(x["reason"] or "other", 0) + 1
+    return {"episodes": len(rows), "reward_first20": round(float(r[:20].mean()), 2),
+            "reward_last20": round(float(r[-20:].mean()), 2),
+            "end_reasons_last50": reasons}

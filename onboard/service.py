@@ -1,0 +1,582 @@
+"""The onboard service: a fixed-rate loop from the newest valid command to the servos.
+
+Each tick (``tick(now)``): take the newest command accepted by the zenoh callback, run the mode
+machine (watchdog, e-stop and fault latches), the locomotion controller and the HAL, then publish
+State and Heartbeat at their rates and, with the ``mujoco`` driver, the simulated trunk pose as a
+mocap stream. The zenoh callbacks only decode and validate (under a lock); nothing they receive
+acts on the robot until the next tick. The clock is injected: ``RealClock`` on the robot,
+``LockstepClock`` in tests. Reference: ``docs/onboard.md``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.driver import Driver
+from hal.errors import HalError
+from hal.robot import RobotDescription
+from hal.types import DriverState
+from onboard.clock import LoopClock
+from onboard.config import OnboardConfig
+from onboard.link import Link
+from onboard.locomotion.controller import LocomotionController
+from onboard.modes import ModeDecision, ModeEvent, ModeMachine
+from onboard.protocol import (
+    Command,
+    CommandValidator,
+    EStop,
+    EStopAction,
+    Heartbeat,
+    MessageValidator,
+    MocapPose,
+    Mode,
+    ProtocolError,
+    Role,
+    Sender,
+    State,
+    cmd_key,
+    estop_key,
+    heartbeat_key,
+    mocap_key,
+    state_key,
+)
+from onboard.sim_mocap import MocapMock
+from onboard.telemetry import Recorder
+
+log = logging.getLogger(__name__)
+
+#: a rejection reason is logged at most once per this many seconds (all are counted)
+REJECTION_LOG_INTERVAL_S = 1.0
+MAX_FAULTS_REPORTED = 16
+
+
+def _clip_text(text: str, max_bytes: int) -> str:
+    raw = text.encode("utf-8")
+    return text if len(raw) <= max_bytes else raw[:max_bytes].decode("utf-8", "ignore")
+
+
+@dataclass(frozen=True)
+class LoopStats:
+    """Loop period statistics over the sliding window (s), and the clock's overrun count."""
+
+    p50_s: float
+    p99_s: float
+    max_s: float
+    overruns: int
+
+
+class OnboardService:
+    """The onboard loop for one robot: command -> modes -> controller -> driver -> state."""
+
+    def __init__(
+        self,
+        cfg: OnboardConfig,
+        driver: Driver,
+        robot: RobotDescription,
+        clock: LoopClock,
+        link: Link,
+        recorder: Recorder | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.driver = driver
+        self.robot = robot
+        self.clock = clock
+        self.link = link
+        self.robot_id = cfg.robot_id or robot.robot_id
+        self.controller = LocomotionController(robot)
+        self.modes = ModeMachine(cfg.modes)
+        self.command_validator = CommandValidator(cfg.validator, self.controller.limits)
+        self.estop_validator: MessageValidator[EStop] = MessageValidator(EStop, cfg.validator)
+        self.heartbeat_validator: MessageValidator[Heartbeat] = MessageValidator(
+            Heartbeat, cfg.validator
+        )
+        self.sender = Sender()
+        if recorder is None and cfg.telemetry.log_dir is not None:
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            recorder = Recorder(
+                Path(cfg.telemetry.log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap"
+            )
+        self.recorder = recorder
+        self._mocap: MocapMock | None = None
+        if cfg.sim_mocap.enabled and hasattr(driver, "trunk_pose"):
+            self._mocap = MocapMock(cfg.sim_mocap, np.random.default_rng(cfg.sim_mocap.seed))
+        self._mocap_last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+        rate = cfg.loop.rate_hz
+        self._state_every = max(1, round(rate / cfg.loop.state_rate_hz))
+        self._heartbeat_every = max(1, round(rate / cfg.loop.heartbeat_rate_hz))
+
+        # Written by zenoh callback threads, read by tick(): guarded by _lock.
+        self._lock = threading.Lock()
+        self._command: Command | None = None
+        self._command_t: float | None = None  # loop time of acceptance
+        self._estop_requested = False
+        self._reset_requested = False
+        # Last heartbeat (loop time) per offboard session; the lease holder's one decides link_lost.
+        self._heartbeat_t: dict[int, float] = {}
+        self._last_logged: dict[str, float] = {}
+        #: rejected messages by key ("cmd", "estop", "heartbeat") and reason
+        self.rejections_by_key: dict[str, dict[str, int]] = {}
+
+        self.faults: list[str] = []
+        self.ticks = 0
+        self.decision: ModeDecision | None = None
+        self._periods: deque[float] = deque(maxlen=cfg.loop.stats_window)
+        self._last_tick_t: float | None = None
+        self._applied = np.zeros(len(robot.joint_names))
+        self._measured = np.zeros(len(robot.joint_names))
+        self._holding = False
+        self._publish_state: Any = None
+        self._publish_heartbeat: Any = None
+        self._publish_mocap: Any = None
+        self._started = False
+        self._stopping = False
+        self._closed = False
+
+    # --- lifecycle -----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Open and enable the driver, declare the zenoh keys, start the clock.
+
+        Raises the driver's HalError if it cannot start (a fault at start-up).
+        """
+        if self._started:
+            return
+        if self.driver.state is DriverState.CLOSED:
+            self.driver.open()
+        if self.driver.state is DriverState.OPEN:
+            self.driver.enable()
+        js = self.driver.read_state()
+        self._measured = np.asarray(js.position, float).copy()
+        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self.controller.reset(self._measured)
+        rid = self.robot_id
+        self._publish_state = self.link.publisher(state_key(rid))
+        self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"))
+        if self._mocap is not None:
+            self._publish_mocap = self.link.publisher(mocap_key(rid, self.cfg.sim_mocap.body))
+        self.link.subscribe(cmd_key(rid), self._on_command)
+        self.link.subscribe(estop_key(rid), self._on_estop)
+        self.link.subscribe(heartbeat_key(rid, "offboard"), self._on_heartbeat)
+        self.clock.start()
+        self._record("/mode", {"t": 0.0, "previous": None, "mode": "STAND", "reason": "start-up"})
+        self._started = True
+
+    def run(self, until: float | None = None) -> None:
+        """Tick at the clock's rate until ``stop()`` (or loop time ``until``), then ``close()``."""
+        try:
+            self.start()
+            while not self._stopping:
+                now = self.clock.tick()
+                if until is not None and now >= until:
+                    break
+                self.tick(now)
+        finally:
+            self.close()
+
+    def stop(self) -> None:
+        """Ask ``run()`` to finish after the current tick (safe from a signal handler)."""
+        self._stopping = True
+
+    def close(self) -> None:
+        """Shut down: torque off, close the driver, the zenoh session and the log (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self.driver.state is DriverState.ENABLED:
+                try:
+                    self.driver.disable()
+                except HalError as exc:
+                    log.warning("onboard: torque off at shutdown failed: %s", exc)
+            self.driver.close()
+        finally:
+            try:
+                self.link.close()
+            finally:
+                if self.recorder is not None:
+                    self.recorder.close()
+
+    def __enter__(self) -> OnboardService:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- zenoh callbacks (other threads) -------------------------------------------------------
+    def _reject(self, key: str, exc: ProtocolError) -> None:
+        # Caller holds _lock.
+        by_reason = self.rejections_by_key.setdefault(key, {})
+        by_reason[exc.reason] = by_reason.get(exc.reason, 0) + 1
+        mono = time.monotonic()
+        tag = f"{key}/{exc.reason}"
+        if mono - self._last_logged.get(tag, -1e9) >= REJECTION_LOG_INTERVAL_S:
+            self._last_logged[tag] = mono
+            log.warning(
+                "onboard: rejected %s message (%d so far for %s): %s",
+                key,
+                by_reason[exc.reason],
+                exc.reason,
+                exc.problem,
+            )
+
+    def _on_command(self, _key: str, payload: bytes) -> None:
+        now_ns = self.clock.wall_ns()
+        with self._lock:
+            try:
+                cmd = self.command_validator.accept(payload, now_ns)
+            except ProtocolError as exc:
+                self._reject("cmd", exc)
+                rejected = exc
+            else:
+                rejected = None
+                self._command = cmd
+                self._command_t = self.clock.now()
+        if rejected is not None:
+            self._record(
+                "/rejection", {"key": "cmd", "reason": rejected.reason, "problem": rejected.problem}
+            )
+            return
+        h = cmd.header
+        self._record(
+            "/cmd",
+            {
+                "session": f"{h.session:016x}",
+                "seq": h.seq,
+                "stamp_ns": h.stamp_ns,
+                "left_m": cmd.left_m,
+                "right_m": cmd.right_m,
+                "spine_rad": cmd.spine_rad,
+                "stop": cmd.stop,
+            },
+        )
+
+    def _on_estop(self, _key: str, payload: bytes) -> None:
+        now_ns = self.clock.wall_ns()
+        with self._lock:
+            try:
+                msg = self.estop_validator.accept(payload, now_ns)
+            except ProtocolError as exc:
+                self._reject("estop", exc)
+                rejected = exc
+            else:
+                rejected = None
+                if msg.action is EStopAction.ESTOP:
+                    self._estop_requested = True
+                else:
+                    self._reset_requested = True
+        if rejected is not None:
+            self._record(
+                "/rejection",
+                {"key": "estop", "reason": rejected.reason, "problem": rejected.problem},
+            )
+        else:
+            self._record("/estop", {"action": msg.action.name, "seq": msg.header.seq})
+
+    def _on_heartbeat(self, _key: str, payload: bytes) -> None:
+        now_ns = self.clock.wall_ns()
+        with self._lock:
+            try:
+                hb = self.heartbeat_validator.accept(payload, now_ns)
+            except ProtocolError as exc:
+                self._reject("heartbeat", exc)
+                return
+            beats = self._heartbeat_t
+            beats.pop(hb.header.session, None)
+            beats[hb.header.session] = self.clock.now()
+            while len(beats) > self.cfg.validator.max_sessions:
+                beats.pop(next(iter(beats)))
+
+    # --- the loop body -------------------------------------------------------------------------
+    def tick(self, now: float) -> ModeDecision:
+        """One control period at loop time ``now`` (s): modes, controller, driver, publish."""
+        if self._last_tick_t is not None:
+            self._periods.append(now - self._last_tick_t)
+        self._last_tick_t = now
+        with self._lock:
+            cmd, cmd_t = self._command, self._command_t
+            estop, reset = self._estop_requested, self._reset_requested
+            self._estop_requested = self._reset_requested = False
+            holder = None if cmd is None else cmd.header.session
+            heartbeat_t = self._heartbeat_t.get(holder) if holder is not None else None
+        if reset and self.modes.mode is Mode.FAULT:
+            self._recover()
+        fault = self.faults[-1] if self.faults else None
+        link_lost = heartbeat_t is not None and now - heartbeat_t > self.cfg.loop.link_timeout_s
+        decision = self.modes.update(
+            now,
+            self.modes.is_fresh(now, cmd_t),
+            None if cmd is None else cmd.to_locomotion(),
+            estop,
+            reset,
+            fault,
+            link_lost=link_lost,
+        )
+        self.decision = decision
+        if decision.event is not None:
+            self._on_mode_event(decision.event)
+        self._actuate(now, decision)
+        self._sense()
+        if self._mocap is not None:
+            self._mocap_tick()
+        if self.ticks % self._state_every == 0:
+            self._send_state(now, decision, cmd, cmd_t)
+        if self.ticks % self._heartbeat_every == 0:
+            self._send(self._publish_heartbeat, Heartbeat(Role.ONBOARD, max(now, 0.0)))
+        self.ticks += 1
+        return decision
+
+    def _actuate(self, now: float, decision: ModeDecision) -> None:
+        driver = self.driver
+        if decision.mode is Mode.FAULT or driver.state is DriverState.FAULTED:
+            self._torque_off()
+            return
+        if not decision.torque_on:  # e-stop with estop_torque_off
+            self._torque_off()
+            self._holding = True
+            return
+        try:
+            if driver.state is DriverState.OPEN:  # torque back on after an e-stop reset
+                driver.enable()
+                self._applied = np.clip(
+                    driver.read_state().position, self.robot.lower, self.robot.upper
+                )
+            if decision.hold_position:
+                targets = self._applied
+                self._holding = True
+            else:
+                if self._holding:
+                    # Leaving a hold: restart the gait blend from where the joints are.
+                    self.controller.reset(self._measured)
+                    self._holding = False
+                targets = self.controller.step(now, decision.command_to_apply)
+            self._applied = driver.write_targets(targets)
+        except HalError as exc:
+            self._add_fault(str(exc))
+
+    def _torque_off(self) -> None:
+        if self.driver.state is DriverState.ENABLED:
+            try:
+                self.driver.disable()
+            except HalError as exc:
+                self._add_fault(f"torque off failed: {exc}")
+
+    def _sense(self) -> None:
+        driver = self.driver
+        try:
+            js = driver.read_state()
+        except HalError as exc:
+            self._add_fault(str(exc))
+            return
+        self._measured = np.asarray(js.position, float)
+        for text in js.faults:
+            self._add_fault(text)
+        if driver.state is DriverState.FAULTED and not self.faults:
+            self._add_fault("; ".join(driver.faults) or f"{driver.name} driver faulted")
+
+    def _add_fault(self, text: str) -> None:
+        if text not in self.faults:
+            log.error("onboard: driver fault: %s", text)
+            self.faults.append(text)
+            self._record("/fault", {"fault": text})
+
+    def _recover(self) -> None:
+        """A RESET in FAULT: reopen the driver; the fault clears only if that works."""
+        driver = self.driver
+        try:
+            driver.close()
+            driver.open()
+            driver.enable()
+            js = driver.read_state()
+        except HalError as exc:
+            log.error("onboard: reset refused, the driver still faults: %s", exc)
+            self._add_fault(str(exc))
+            return
+        if js.faults:
+            return
+        self.faults.clear()
+        self._measured = np.asarray(js.position, float)
+        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self.controller.reset(self._measured)
+        self._holding = False
+
+    def _on_mode_event(self, event: ModeEvent) -> None:
+        log.info("onboard: %s -> %s (%s)", event.previous.name, event.mode.name, event.reason)
+        self._record(
+            "/mode",
+            {
+                "t": event.t,
+                "previous": event.previous.name,
+                "mode": event.mode.name,
+                "reason": event.reason,
+            },
+        )
+
+    # --- outputs -------------------------------------------------------------------------------
+    def _send(self, publish: Any, msg: Any) -> None:
+        try:
+            data = self.sender.seal(msg, self.clock.wall_ns())
+        except ProtocolError as exc:
+            log.error("onboard: could not encode %s: %s", type(msg).__name__, exc)
+            return
+        publish(data)
+
+    def loop_stats(self) -> LoopStats:
+        """Period p50/p99/max over the window (0 before two ticks) and overruns."""
+        overruns = int(getattr(self.clock, "overruns", 0))
+        if not self._periods:
+            return LoopStats(0.0, 0.0, 0.0, overruns)
+        arr = np.fromiter(self._periods, float, len(self._periods))
+        p50, p99 = np.percentile(arr, (50.0, 99.0))
+        return LoopStats(float(p50), float(p99), float(arr.max()), overruns)
+
+    def rejections(self) -> dict[str, int]:
+        """Rejected messages by reason code, over all keys."""
+        out: dict[str, int] = {}
+        with self._lock:
+            for by_reason in self.rejections_by_key.values():
+                for reason, n in by_reason.items():
+                    out[reason] = out.get(reason, 0) + n
+        return out
+
+    def state(self, now: float | None = None) -> State:
+        """The State message for loop time ``now`` (default: the last tick's)."""
+        if now is None:
+            now = self._last_tick_t if self._last_tick_t is not None else 0.0
+        decision = self.decision
+        mode = decision.mode if decision is not None else self.modes.mode
+        reason = decision.reason if decision is not None else self.modes.reason
+        with self._lock:
+            cmd, cmd_t = self._command, self._command_t
+        return self._build_state(now, mode, reason, cmd, cmd_t)
+
+    def _build_state(
+        self, now: float, mode: Mode, reason: str, cmd: Command | None, cmd_t: float | None
+    ) -> State:
+        stats = self.loop_stats()
+        sim_time = getattr(self.driver, "sim_time", None)
+        return State(
+            mode=Mode(mode),
+            mode_reason=_clip_text(reason, 255),
+            last_cmd_seq=None if cmd is None else cmd.header.seq,
+            last_cmd_age_s=None if cmd_t is None else max(now - cmd_t, 0.0),
+            measured=tuple(float(v) for v in self._measured),
+            applied=tuple(float(v) for v in self._applied),
+            clamp_count=int(self.driver.counters.total),
+            rejections=self.rejections(),
+            period_p50_s=stats.p50_s,
+            period_p99_s=stats.p99_s,
+            period_max_s=stats.max_s,
+            overruns=stats.overruns,
+            faults=tuple(_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]),
+            driver=self.driver.name,
+            sim_time_s=None if sim_time is None else max(float(sim_time), 0.0),
+        )
+
+    def _send_state(
+        self, now: float, decision: ModeDecision, cmd: Command | None, cmd_t: float | None
+    ) -> None:
+        state = self._build_state(now, decision.mode, decision.reason, cmd, cmd_t)
+        self._send(self._publish_state, state)
+        if self.recorder is not None:
+            self._record("/state", state_dict(state, now))
+
+    def _mocap_tick(self) -> None:
+        pose = self.driver.trunk_pose()  # type: ignore[attr-defined]
+        mock = self._mocap
+        mock.capture(pose.t, pose)  # type: ignore[union-attr]
+        frames = mock.ready(pose.t)  # type: ignore[union-attr]
+        if not frames:
+            return
+        wall = self.clock.wall_ns()
+        body = self.cfg.sim_mocap.body
+        for f in frames:
+            if f.tracked:
+                self._mocap_last = (tuple(map(float, f.position)), tuple(map(float, f.quaternion)))
+            position, quaternion = self._mocap_last or ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+            capture_ns = max(wall - round((pose.t - f.t_capture) * 1e9), 0)
+            msg = MocapPose(body, position, quaternion, capture_ns, f.tracked)  # type: ignore[arg-type]
+            self._send(self._publish_mocap, msg)
+            self._record(
+                "/pose",
+                {
+                    "body": body,
+                    "t_sim": f.t_capture,
+                    "position": position,
+                    "quaternion": quaternion,
+                    "capture_ns": capture_ns,
+                    "tracked": f.tracked,
+                },
+            )
+
+    def _record(self, channel: str, message: dict[str, Any]) -> None:
+        if self.recorder is not None:
+            self.recorder.write(channel, message)
+
+
+def state_dict(state: State, t: float | None = None) -> dict[str, Any]:
+    """A State as a JSON-ready dict (what ``salamander monitor --json`` prints, plus ``t``)."""
+    h = state.header
+    return {
+        "t": t,
+        "mode": state.mode.name,
+        "mode_reason": state.mode_reason,
+        "cmd_seq": state.last_cmd_seq,
+        "cmd_age_s": state.last_cmd_age_s,
+        "measured": list(state.measured),
+        "applied": list(state.applied),
+        "clamp_count": state.clamp_count,
+        "rejections": dict(state.rejections),
+        "period_p50_s": state.period_p50_s,
+        "period_p99_s": state.period_p99_s,
+        "period_max_s": state.period_max_s,
+        "overruns": state.overruns,
+        "faults": list(state.faults),
+        "driver": state.driver,
+        "sim_time_s": state.sim_time_s,
+        "seq": h.seq,
+        "stamp_ns": h.stamp_ns,
+    }
+
+
+def build_driver(
+    cfg: OnboardConfig, robot: RobotDescription, clock_mode: str | None = None
+) -> tuple[Driver, LoopClock]:
+    """The configured driver (created, not opened) and the clock that goes with it.
+
+    ``clock_mode`` ("realtime" or "lockstep", default realtime) sets the mujoco driver's mode;
+    the bus drivers only run in real time. Raises ConfigError for a bad combination.
+    """
+    from hal.errors import ConfigError
+    from hal.registry import create_driver
+    from onboard.clock import LockstepClock, RealClock
+
+    kwargs = dict(cfg.driver.kwargs)
+    name = cfg.driver.name
+    if name == "mujoco":
+        mode = clock_mode or kwargs.get("mode", "realtime")
+        kwargs["mode"] = mode
+    else:
+        mode = clock_mode or "realtime"
+        if mode != "realtime":
+            raise ConfigError(
+                "--lockstep",
+                "",
+                f"the {name} driver runs in real time only; lockstep is for mujoco",
+            )
+    try:
+        driver = create_driver(name, robot=robot, period=cfg.period, **kwargs)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, HalError):
+            raise
+        raise ConfigError("driver.kwargs", "", f"the {name} driver refused them: {exc}") from exc
+    clock: LoopClock = LockstepClock(cfg.period) if mode == "lockstep" else RealClock(cfg.period)
+    return driver, clock

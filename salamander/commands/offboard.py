@@ -1,0 +1,145 @@
+"""`salamander offboard`: the planner process (mocap -> fusion -> tracker -> controller -> zenoh).
+
+Exit status: 0 when the path was completed, 1 when the run ended otherwise (corridor, timeout,
+no onboard, interrupted), 2 on a bad config or bad flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+
+from salamander.common import (
+    add_robot_args,
+    add_robot_id_arg,
+    add_zenoh_args,
+    bounded_float,
+    link_config_from_args,
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `salamander offboard`."""
+    parser.add_argument(
+        "--path",
+        required=True,
+        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
+    )
+    parser.add_argument("--controller", required=True, help="pi or pure-pursuit")
+    parser.add_argument(
+        "--config",
+        default=None,
+        help="planner config YAML with an optional offboard: section "
+        "(default: offboard/planner.yaml)",
+    )
+    add_robot_id_arg(parser)
+    add_robot_args(parser)
+    add_zenoh_args(parser)
+    parser.add_argument(
+        "--log",
+        default=None,
+        metavar="DIR",
+        help="record poses, observations, commands, state and mode changes "
+        "to DIR/offboard-<time>-<pid>.mcap",
+    )
+    parser.add_argument(
+        "--seconds-max",
+        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
+        default=None,
+        help="give up after this many seconds of walking (default: config loop.seconds_max)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the metrics as one JSON object on stdout"
+    )
+    parser.add_argument(
+        "--trajectory",
+        default=None,
+        metavar="FILE.csv",
+        help="write the trunk positions the metrics used (x,y per mocap sample)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the service from config and flags, run it, print the metrics."""
+    from hal.errors import ConfigError
+    from hal.robot import load_robot
+    from offboard.controllers import UnknownControllerError, make_controller
+    from offboard.paths import make_path
+    from offboard.service import OffboardService, log_path
+    from offboard.service_config import controller_section, load_service_config
+    from onboard.link import Link
+    from onboard.locomotion.config import load_locomotion_config
+    from onboard.protocol.keys import validate_name
+
+    cfg = load_service_config(args.config)
+    robot = load_robot(args.robot)
+    robot_id = args.robot_id or robot.robot_id
+    try:
+        validate_name(robot_id)
+    except ValueError as exc:
+        raise ConfigError("--robot-id", "", str(exc)) from None
+    limits = load_locomotion_config(robot).limits
+    hl = cfg.planner.highlevel
+    path = make_path(args.path, hl.path.spacing, hl.path)
+    try:
+        controller = make_controller(
+            args.controller, controller_section(cfg.planner, args.controller), limits
+        )
+    except UnknownControllerError as exc:
+        raise ConfigError("--controller", "", str(exc)) from None
+    link_cfg = link_config_from_args(args, cfg.offboard.link)
+
+    recorder = None
+    if args.log:
+        from onboard.telemetry import Recorder
+
+        recorder = Recorder(log_path(args.log, "offboard"))
+    link = Link(link_cfg)
+    try:
+        service = OffboardService(
+            cfg,
+            link,
+            path,
+            controller,
+            robot_id=robot_id,
+            recorder=recorder,
+            seconds_max=args.seconds_max,
+        )
+
+        def on_signal(_signum: int, _frame: object) -> None:
+            service.request_stop()
+
+        previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            result = service.run()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    finally:
+        link.close()
+        if recorder is not None:
+            recorder.close()
+    if args.trajectory:
+        import numpy as np
+
+        np.savetxt(
+            args.trajectory,
+            result.xy.reshape(-1, 2),
+            delimiter=",",
+            header="x,y",
+            comments="",
+            fmt="%.6f",
+        )
+    out = result.summary()
+    out.update({"path": args.path, "controller": args.controller, "robot_id": robot_id})
+    if recorder is not None:
+        out["log"] = str(recorder.path)
+    if args.json:
+        print(json.dumps(out), flush=True)
+    else:
+        for k, v in out.items():
+            print(f"{k:22s} {v}")
+        sys.stdout.flush()
+    return 0 if result.metrics.completed else 1

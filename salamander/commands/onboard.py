@@ -1,0 +1,129 @@
+"""`salamander onboard`: run the onboard service (locomotion + HAL) until SIGINT/SIGTERM.
+
+Prints ``onboard ready`` (stdout and stderr) once the driver is enabled and the zenoh session
+is up. Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import signal
+import sys
+from types import FrameType
+
+from salamander.common import (
+    add_driver_args,
+    add_robot_id_arg,
+    add_zenoh_args,
+    bounded_float,
+    link_config_from_args,
+)
+
+EXIT_OK = 0
+EXIT_CONFIG = 2
+EXIT_DRIVER_FAULT = 3
+READY_LINE = "onboard ready"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `salamander onboard`."""
+    parser.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="onboard config YAML (default: the shipped onboard/onboard.yaml)",
+    )
+    add_driver_args(parser, default=None)
+    parser.add_argument(
+        "--robot",
+        default=None,
+        help="robot description name or path to robot.yaml (default: the config's)",
+    )
+    add_robot_id_arg(parser)
+    add_zenoh_args(parser)
+    parser.add_argument(
+        "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=bounded_float("--seconds", 0.0, 1e7, lo_open=True),
+        default=None,
+        help="stop after this many seconds of loop time (default: run until SIGINT/SIGTERM)",
+    )
+
+
+def _error(text: str) -> int:
+    print(f"salamander onboard: error: {text}", file=sys.stderr)
+    return EXIT_CONFIG
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the config, build the driver and the link, run the loop."""
+    from hal.errors import ConfigError, HalError
+    from hal.robot import load_robot
+    from onboard.config import (
+        DriverConfig,
+        OnboardLinkConfig,
+        TelemetryConfig,
+        check_config,
+        load_onboard_config,
+    )
+    from onboard.link import Link
+    from onboard.service import OnboardService, build_driver
+
+    try:
+        cfg = load_onboard_config(args.config)
+        source = args.config or "onboard.yaml"
+        changes: dict[str, object] = {}
+        if args.robot is not None:
+            changes["robot"] = args.robot
+        if args.robot_id is not None:
+            changes["robot_id"] = args.robot_id
+        if args.driver is not None and args.driver != cfg.driver.name:
+            # The config's kwargs belong to its driver; another driver starts from its defaults.
+            changes["driver"] = DriverConfig(name=args.driver)
+        if args.log is not None:
+            changes["telemetry"] = TelemetryConfig(log_dir=args.log)
+        link = link_config_from_args(args, cfg.link)
+        changes["link"] = OnboardLinkConfig(**dataclasses.asdict(link))
+        cfg = check_config(dataclasses.replace(cfg, **changes), f"{source} with flags")
+        robot = load_robot(cfg.robot)
+        driver, clock = build_driver(cfg, robot, args.clock_mode)
+    except ConfigError as exc:
+        return _error(str(exc))
+    except HalError as exc:  # an unknown robot, an unknown driver
+        return _error(str(exc))
+
+    try:
+        session = Link(cfg.link)
+    except HalError as exc:
+        driver.close()
+        return _error(str(exc))
+    service = OnboardService(cfg, driver, robot, clock, session)
+    try:
+        service.start()
+    except HalError as exc:
+        print(f"salamander onboard: driver fault at start-up: {exc}", file=sys.stderr)
+        service.close()
+        return EXIT_DRIVER_FAULT
+
+    def on_signal(_signum: int, _frame: FrameType | None) -> None:
+        service.stop()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        print(READY_LINE, flush=True)
+        print(
+            f"{READY_LINE}: robot {service.robot_id}, driver {driver.name}, "
+            f"listen {list(cfg.link.listen)}, connect {list(cfg.link.connect)}, "
+            f"{cfg.loop.rate_hz:g} Hz",
+            file=sys.stderr,
+            flush=True,
+        )
+        service.run(until=args.seconds)
+    finally:
+        service.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return EXIT_OK

@@ -1,0 +1,268 @@
+"""`salamander teleop`: drive the robot from the keyboard through the normal protocol.
+
+Keys: w/s stride up/down, a/d turn left/right, q/e spine offset left/right, space stop,
+x e-stop, r reset, Esc or Ctrl-C quit. Commands go out at ``--rate`` (10 Hz) from this process's
+own session, so the lease and the watchdog apply as to any offboard; a heartbeat goes with each.
+``--script "w*3,a,.*20,space"`` replays keys, one token per command period, without a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import select
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from salamander.common import add_client_args, bounded_float, client_link_config, robot_id_from_args
+
+STRIDE_STEP_M = 0.01
+TURN_STEP_M = 0.005
+SPINE_STEP_RAD = 0.05
+KEYS = "w s a d q e space x r ."
+_NAMED = {"space": " ", "stop": " ", "wait": ".", "": "."}
+
+
+@dataclass
+class TeleopState:
+    """What the keys have set: mean stride and turn (m), spine offset (rad), stopped flag."""
+
+    stride_max: float
+    stride_min: float
+    spine_max: float
+    stride: float = 0.0
+    turn: float = 0.0
+    spine: float = 0.0
+    stopped: bool = True
+
+    def key(self, k: str) -> str | None:
+        """Apply one key; returns "estop" / "reset" / "quit" for the keys that are requests."""
+        if k == "w":
+            self.stride += STRIDE_STEP_M
+        elif k == "s":
+            self.stride -= STRIDE_STEP_M
+        elif k == "d":  # left stride longer than right turns right
+            self.turn += TURN_STEP_M
+        elif k == "a":
+            self.turn -= TURN_STEP_M
+        elif k == "q":
+            self.spine -= SPINE_STEP_RAD
+        elif k == "e":
+            self.spine += SPINE_STEP_RAD
+        elif k == " ":
+            self.stride = self.turn = self.spine = 0.0
+            self.stopped = True
+            return None
+        elif k == "x":
+            return "estop"
+        elif k == "r":
+            return "reset"
+        elif k in ("\x1b", "\x03"):
+            return "quit"
+        else:
+            return None
+        self.stopped = False
+        self._clip()
+        return None
+
+    def _clip(self) -> None:
+        lo, hi = self.stride_min, self.stride_max
+        self.stride = min(max(self.stride, lo), hi)
+        room = (hi - lo) / 2.0  # left/right are clipped again on their own
+        self.turn = min(max(self.turn, -room), room)
+        self.spine = min(max(self.spine, -self.spine_max), self.spine_max)
+        self.stride, self.turn, self.spine = (
+            round(v, 6) for v in (self.stride, self.turn, self.spine)
+        )
+
+    @property
+    def left(self) -> float:
+        """Left stride (m)."""
+        return min(max(self.stride + self.turn, self.stride_min), self.stride_max)
+
+    @property
+    def right(self) -> float:
+        """Right stride (m)."""
+        return min(max(self.stride - self.turn, self.stride_min), self.stride_max)
+
+
+def parse_script(text: str) -> list[str]:
+    """Tokens of ``--script``: comma-separated keys, ``space``/``stop``, ``.``/``wait``, ``k*N``."""
+    out: list[str] = []
+    for raw in text.split(","):
+        token, _, times = raw.strip().partition("*")
+        key = _NAMED.get(token.lower(), token)
+        if len(key) != 1 or key not in "wsadqe xr.":
+            raise ValueError(f"--script token {raw.strip()!r}: use one of {KEYS} (or space/wait)")
+        if times and not times.isdigit():
+            raise ValueError(f"--script token {raw.strip()!r}: repeat count must be an integer")
+        out.extend([key] * (int(times) if times else 1))
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `salamander teleop`."""
+    parser.add_argument(
+        "--script",
+        default=None,
+        help='non-interactive: keys to replay, one per command period, e.g. "w*4,d,.*20,space"',
+    )
+    parser.add_argument(
+        "--rate",
+        type=bounded_float("--rate", 1.0, 100.0),
+        default=10.0,
+        help="command rate in Hz (default 10)",
+    )
+    parser.add_argument(
+        "--seconds",
+        type=bounded_float("--seconds", 0.0, 1e7, lo_open=True),
+        default=None,
+        help="stop after this many seconds (with --script: keep the last command until then)",
+    )
+    parser.add_argument("--robot", default="salamander", help="robot description (for limits)")
+    add_client_args(parser)
+
+
+@contextlib.contextmanager
+def _cbreak(fd: int) -> Iterator[None]:
+    import termios
+    import tty
+
+    old = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)  # keys arrive one at a time; Ctrl-C still raises KeyboardInterrupt
+        yield
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, old)
+
+
+def _keys_until(fd: int, deadline: float) -> list[str]:
+    keys = []
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return keys
+        ready, _, _ = select.select([fd], [], [], left)
+        if ready:
+            data = os.read(fd, 32).decode(errors="ignore")
+            keys.extend(data)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Send commands from keys (or a script) until quit, the end of the script or --seconds."""
+    from hal.robot import load_robot
+    from onboard.link import Link
+    from onboard.locomotion.config import load_locomotion_config
+    from onboard.protocol import (
+        FLAG_STOP,
+        Command,
+        EStop,
+        EStopAction,
+        Heartbeat,
+        ProtocolError,
+        Role,
+        Sender,
+        State,
+        cmd_key,
+        decode,
+        estop_key,
+        heartbeat_key,
+        state_key,
+    )
+
+    try:
+        script = parse_script(args.script) if args.script is not None else None
+    except ValueError as exc:
+        print(f"salamander teleop: error: {exc}", file=sys.stderr)
+        return 2
+    interactive = script is None
+    if interactive and not sys.stdin.isatty():
+        print("salamander teleop: error: stdin is not a terminal; use --script", file=sys.stderr)
+        return 2
+    robot = load_robot(args.robot)
+    limits = load_locomotion_config(robot).limits
+    robot_id = robot_id_from_args(args)
+    keys = TeleopState(limits.stride_max, limits.stride_min, limits.spine_max)
+    sender = Sender()
+    modes_seen: list[str] = []
+    last: dict[str, str] = {}
+    lock = threading.Lock()
+
+    def on_state(_key: str, payload: bytes) -> None:
+        try:
+            st = decode(payload, State)
+        except ProtocolError:
+            return
+        with lock:
+            last["mode"], last["reason"] = st.mode.name, st.mode_reason
+            if not modes_seen or modes_seen[-1] != st.mode.name:
+                modes_seen.append(st.mode.name)
+
+    period = 1.0 / args.rate
+    sent = 0
+    fd = sys.stdin.fileno()
+    with (
+        Link(client_link_config(args)) as link,
+        _cbreak(fd) if interactive else contextlib.nullcontext(),
+    ):
+        link.subscribe(state_key(robot_id), on_state)
+        pub_cmd = link.publisher(cmd_key(robot_id))
+        pub_estop = link.publisher(estop_key(robot_id))
+        pub_hb = link.publisher(heartbeat_key(robot_id, "offboard"))
+        if interactive:
+            print(f"teleop on {cmd_key(robot_id)}: {KEYS} (Esc quits)", file=sys.stderr)
+        t0 = time.monotonic()
+        k = 0
+        quit_ = False
+        try:
+            while not quit_:
+                deadline = t0 + (k + 1) * period
+                if args.seconds is not None and deadline - t0 > args.seconds:
+                    break
+                if interactive:
+                    pressed = _keys_until(fd, deadline)
+                else:
+                    if k >= len(script) and args.seconds is None:  # type: ignore[arg-type]
+                        break
+                    pressed = [script[k]] if k < len(script) else []  # type: ignore[index]
+                    time.sleep(max(deadline - time.monotonic(), 0.0))
+                for key in pressed:
+                    request = keys.key(key)
+                    if request == "quit":
+                        quit_ = True
+                    elif request is not None:
+                        action = EStopAction.ESTOP if request == "estop" else EStopAction.RESET
+                        pub_estop(sender.seal(EStop(action), time.time_ns()))
+                flags = FLAG_STOP if keys.stopped else 0
+                cmd = Command(keys.left, keys.right, keys.spine, flags)
+                pub_cmd(sender.seal(cmd, time.time_ns()))
+                pub_hb(sender.seal(Heartbeat(Role.OFFBOARD, time.monotonic() - t0), time.time_ns()))
+                sent += 1
+                k += 1
+                if interactive:
+                    with lock:
+                        mode = last.get("mode", "?")
+                    print(
+                        f"\rleft {keys.left:+.3f} m  right {keys.right:+.3f} m  spine "
+                        f"{keys.spine:+.2f} rad  {'STOP ' if keys.stopped else ''}mode {mode}   ",
+                        end="",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+        except KeyboardInterrupt:
+            pass
+        # Leave the robot standing rather than waiting for the watchdog.
+        pub_cmd(sender.seal(Command(0.0, 0.0, 0.0, FLAG_STOP), time.time_ns()))
+        time.sleep(0.05)
+    with lock:
+        summary = {"sent": sent, "modes_seen": list(modes_seen), "last_mode": last.get("mode")}
+    if interactive:
+        print(file=sys.stderr)
+    else:
+        print(json.dumps(summary), flush=True)
+    return 0

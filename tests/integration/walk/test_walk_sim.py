@@ -1,0 +1,77 @@
+"""`salamander walk` on the real MuJoCo simulation: straight walking and turning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from salamander.cli import main
+
+
+def walk(capsys: pytest.CaptureFixture[str], *flags: str) -> dict:
+    assert main(["walk", "--json", *flags]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.fixture(scope="module")
+def default_walk() -> dict:
+    out = subprocess.run(
+        [sys.executable, "-m", "salamander", "walk", "--seconds", "30", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    return json.loads(out.stdout)
+
+
+def test_default_walk_is_fast_straight_and_statically_stable(default_walk: dict) -> None:
+    m = default_walk
+    assert not m["fell"]
+    assert m["speed_mps"] >= 0.05
+    assert abs(m["lateral_m"]) <= 0.05 * m["distance_m"]
+    assert abs(m["yaw_rad"]) <= 0.1
+    assert m["com_in_support"] >= 0.95
+    assert m["clamped"] == 0
+
+
+def test_longer_left_strides_turn_the_robot_right(capsys: pytest.CaptureFixture[str]) -> None:
+    m = walk(capsys, "--left", "0.07", "--right", "0.05", "--seconds", "15")
+    assert m["yaw_rad"] < -0.1
+
+
+def test_longer_right_strides_turn_the_robot_left(capsys: pytest.CaptureFixture[str]) -> None:
+    m = walk(capsys, "--left", "0.05", "--right", "0.07", "--seconds", "15")
+    assert m["yaw_rad"] > 0.1
+
+
+def test_a_larger_stride_difference_turns_on_a_smaller_radius(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    small = walk(capsys, "--left", "0.07", "--right", "0.05", "--seconds", "15")
+    large = walk(capsys, "--left", "0.08", "--right", "0.03", "--seconds", "15")
+    assert large["turn_radius_m"] < small["turn_radius_m"]
+
+
+def test_a_spine_offset_alone_turns_the_robot(capsys: pytest.CaptureFixture[str]) -> None:
+    plus = walk(capsys, "--spine", "0.15", "--seconds", "15")
+    minus = walk(capsys, "--spine", "-0.15", "--seconds", "15")
+    # A positive offset bends every spine joint left (+z), which turns this robot right.
+    assert plus["yaw_rad"] < -0.1 and minus["yaw_rad"] > 0.1
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--seconds", "-1"], "--seconds = -1 is out of range"),
+        (["--seconds", "nan"], "--seconds must be finite"),
+        (["--left", "0.5"], "--left = 0.5 m is out of range; allowed [-0.08, 0.08] m"),
+        (["--spine", "1.0"], "--spine = 1 rad is out of range"),
+        (["--rate", "five"], "--rate must be a number"),
+    ],
+)
+def test_bad_flags_are_refused_with_a_clear_message(flags: list[str], message: str) -> None:
+    out = subprocess.run([sys.executable, "-m", "salamander", "walk", *flags],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert message in out.stderr
