@@ -63,6 +63,9 @@ def _coerce(value: Any, tp: Any, source: str, key: str, meta: Mapping[str, Any])
         args = typing.get_args(tp)
         if value is None and type(None) in args:
             return None
+        options = [a for a in args if a is not type(None)]
+        if len(options) == 1:  # Optional[X]: X's own error, with its full key, is the useful one
+            return _coerce(value, options[0], source, key, meta)
         errors = []
         for arg in args:
             if arg is type(None):

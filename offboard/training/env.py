@@ -128,7 +128,6 @@ class SalamanderPathEnv(gym.Env):
         self.actions = actions if actions is not None else ActionRanges()
         self.sim = LockstepRobot(robot, seed=seed)
         self.actions.check_inside(self.sim.controller.limits)
-        apply_dynamics(self.sim.driver, randomize)
         self._rng = np.random.default_rng(seed)
         self._fixed_path = None if path_spec == "straight" else self._named_path(path_spec)
         n_obs = 2 * cfg.highlevel.window.n + (2 if self.integral else 0)
@@ -170,6 +169,7 @@ class SalamanderPathEnv(gym.Env):
         mocap_cfg = sample_mocap(self.cfg.sim_mocap, self.randomization, self._rng)
         mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))
         tracker = PathTracker(path, hl, self.integral)
+        apply_dynamics(self.sim.driver, self.randomization, self._rng)
         self.loop = HighLevelLoop(self.sim, path, tracker, mocap, loop_cfg.control_period_s,
                                   loop_cfg.corridor_m)
         self.loop.reset(self._start(path))

@@ -54,14 +54,18 @@ SHIPPED = DomainRandomization(
 )
 
 
-def apply_dynamics(driver, rand: DomainRandomization) -> None:  # noqa: ANN001 - MujocoDriver
-    """Hand the dynamics ranges to the driver; it draws them at every reset."""
+def apply_dynamics(driver, rand: DomainRandomization, rng: np.random.Generator) -> None:  # noqa: ANN001
+    """Draw this episode's dynamics from ``rng`` and hand them to the driver for its next reset."""
+
+    def draw(r: list[float]) -> float:
+        return float(r[0]) if r[0] == r[1] else float(rng.uniform(r[0], r[1]))
+
     lat = rand.command_latency_s
     driver.randomize(
-        tuple(rand.friction_scale),
-        tuple(rand.mass_scale),
-        tuple(rand.kp_scale),
-        None if lat == [0.0, 0.0] else tuple(lat),
+        draw(rand.friction_scale),
+        draw(rand.mass_scale),
+        draw(rand.kp_scale),
+        None if lat == [0.0, 0.0] else draw(lat),
     )
 
 

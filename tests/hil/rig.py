@@ -125,6 +125,9 @@ class Rig:
         self.tmp = tmp
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        # zenoh peers do not forward for each other: an offboard that listens to the relay
+        # connects to the test's session directly, on this endpoint.
+        self.test_endpoint = f"tcp/127.0.0.1:{free_port()}"
         self._children = children
         self.stream = Stream()
         self.link: Link | None = None
@@ -155,7 +158,7 @@ class Rig:
         if not child.wait_for_line(READY_LINE, READY_TIMEOUT_S):
             pytest.fail(f"onboard did not get ready:\n{child.stderr_tail()}")
         self.onboard = child
-        self.link = Link(LinkConfig(connect=[self.endpoint]))
+        self.link = Link(LinkConfig(listen=[self.test_endpoint], connect=[self.endpoint]))
         self.link.subscribe(state_key(ROBOT_ID), self._on_state)
         self.link.subscribe(mocap_key(ROBOT_ID, "trunk"), self._on_pose)
         return child
@@ -183,6 +186,10 @@ class Rig:
             self.endpoint,
             "--json",
             *extra,
+        ]
+        if config == self.relay_config:
+            argv += ["--zenoh-connect", self.test_endpoint]
+        argv += [
         ]
         child = Child(f"offboard-{self.n_offboards}", argv, _env())
         self._children.append(child)

@@ -1,0 +1,54 @@
+"""CI smoke test of training (not convergence): train briefly, export, run the policy in a loop.
+
+Convergence is shown by the committed training logs under policies/, not here.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from offboard.controllers.onnx_policy import OnnxPolicy  # noqa: E402
+from offboard.evaluation import run_episode  # noqa: E402
+from offboard.paths import make_path  # noqa: E402
+from offboard.planner_config import load_planner_config  # noqa: E402
+from offboard.training.env import EpisodeConfig  # noqa: E402
+from offboard.training.train import TrainOptions, train  # noqa: E402
+from onboard.lockstep import LockstepRobot  # noqa: E402
+from onboard.locomotion.command import LocomotionCommand  # noqa: E402
+
+SMOKE_STEPS = 1200
+
+
+def test_smoke_train_export_load_and_run_one_episode(tmp_path):
+    cfg = load_planner_config()
+    opts = TrainOptions(algo="sac-ic", steps=SMOKE_STEPS, learning_starts=200, eval_every=0,
+                        checkpoint_every=10**9, out=tmp_path, progress=False,
+                        episode=EpisodeConfig(path_length_m=[0.5, 1.0]), command="smoke")
+    res = train(cfg, opts)
+    assert res.timesteps == SMOKE_STEPS
+    assert (tmp_path / "learning_curve.csv").read_text().count("\n") >= 2
+    assert (tmp_path / "learning_curve.png").stat().st_size > 0
+    assert json.loads((tmp_path / "state.json").read_text())["timesteps"] == SMOKE_STEPS
+
+    with LockstepRobot("salamander") as sim:
+        ctrl = OnnxPolicy(cfg, sim.controller.limits, path=res.policy)
+        path = make_path("straight", cfg.highlevel.path.spacing, cfg.highlevel.path)
+        result = run_episode(sim, path, ctrl, cfg, seconds_max=10.0)
+    assert result.metrics.duration_s > 0.0
+    assert len(result.commands) > 50
+    limits = sim.controller.limits
+    assert all(limits.contains(LocomotionCommand(*c)) for c in result.commands)
+
+
+def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
+    cfg = load_planner_config()
+    base = dict(algo="sac", learning_starts=100, eval_every=0, checkpoint_every=10**9,
+                out=tmp_path, progress=False, episode=EpisodeConfig(path_length_m=[0.5, 0.8]))
+    train(cfg, TrainOptions(steps=300, **base))
+    res = train(cfg, TrainOptions(steps=200, resume=True, **base))
+    assert res.timesteps == 500
+    assert len(json.loads((tmp_path / "state.json").read_text())["runs"]) == 2

@@ -1,0 +1,117 @@
+"""SalamanderPathEnv: Gymnasium API, action scaling, spaces, episode rules, randomization config."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("gymnasium")
+
+from hal.errors import ConfigError  # noqa: E402
+from offboard.planner_config import load_planner_config  # noqa: E402
+from offboard.training.env import (  # noqa: E402
+    ActionRanges,
+    EpisodeConfig,
+    SalamanderPathEnv,
+    scale_action,
+)
+from offboard.training.randomization import SHIPPED, DomainRandomization  # noqa: E402
+from onboard.locomotion.command import CommandLimits  # noqa: E402
+
+SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=40)
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = SalamanderPathEnv(load_planner_config(), integral=True, randomize=SHIPPED, seed=3,
+                          episode=SHORT)
+    yield e
+    e.close()
+
+
+def test_env_passes_the_gymnasium_env_checker(env):
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(env, skip_render_check=True)
+
+
+def test_observation_has_the_integral_terms_only_for_sac_ic():
+    cfg = load_planner_config()
+    e = SalamanderPathEnv(cfg, integral=False, episode=SHORT)
+    try:
+        obs, _ = e.reset(seed=0)
+        assert obs.shape == (2 * cfg.highlevel.window.n,)
+        assert e.observation_space.contains(obs)
+    finally:
+        e.close()
+
+
+def test_action_corners_map_to_the_range_bounds():
+    r = ActionRanges()
+    lo = scale_action(np.array([-1.0, -1.0, -1.0]), r)
+    hi = scale_action(np.array([1.0, 1.0, 1.0]), r)
+    mid = scale_action(np.zeros(3), r)
+    assert (lo.left, lo.right, lo.spine) == (0.0, 0.0, -0.3)
+    assert (hi.left, hi.right, hi.spine) == pytest.approx((0.08, 0.08, 0.3))
+    assert (mid.left, mid.spine) == pytest.approx((0.04, 0.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3))
+def test_scaled_action_is_always_inside_the_ranges(a):
+    r = ActionRanges()
+    cmd = scale_action(np.array(a), r)
+    for v in (cmd.left, cmd.right, cmd.spine):
+        assert math.isfinite(v)
+    assert r.stride[0] <= cmd.left <= r.stride[1]
+    assert r.stride[0] <= cmd.right <= r.stride[1]
+    assert r.spine[0] <= cmd.spine <= r.spine[1]
+
+
+def test_action_ranges_outside_the_command_limits_are_refused():
+    with pytest.raises(ConfigError, match="stride"):
+        ActionRanges(stride=[0.0, 0.15]).check_inside(CommandLimits())
+    with pytest.raises(ConfigError, match="spine"):
+        ActionRanges(spine=[-0.5, 0.5]).check_inside(CommandLimits())
+
+
+def test_a_randomization_range_with_low_above_high_is_refused():
+    with pytest.raises(ConfigError, match="friction_scale"):
+        DomainRandomization(friction_scale=[1.2, 0.8])
+
+
+def test_episode_is_truncated_at_the_step_limit(env):
+    env.reset(seed=1)
+    for _ in range(SHORT.max_steps):
+        _obs, _r, terminated, truncated, info = env.step(np.array([-1.0, -1.0, 0.0]))  # stand
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    assert info["reason"] == "timeout"
+
+
+def test_rewards_are_eq7_of_the_window_and_never_positive(env):
+    env.reset(seed=2)
+    for _ in range(5):
+        _obs, r, terminated, truncated, _info = env.step(env.action_space.sample())
+        assert r <= 0.0
+        if terminated or truncated:
+            break
+
+
+def test_same_seed_gives_the_same_episode():
+    cfg = load_planner_config()
+    runs = []
+    for _ in range(2):
+        e = SalamanderPathEnv(cfg, integral=True, randomize=SHIPPED, seed=5, episode=SHORT)
+        try:
+            obs, _ = e.reset(seed=11)
+            o2, *_ = e.step(np.array([0.5, 0.2, 0.1]))
+            runs.append(np.concatenate((obs, o2)))
+        finally:
+            e.close()
+    np.testing.assert_array_equal(runs[0], runs[1])

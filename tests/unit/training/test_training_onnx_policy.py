@@ -1,0 +1,130 @@
+"""ONNX export and the ONNX controller: golden torch-vs-onnxruntime actions, metadata checks."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import onnx  # noqa: E402
+
+from offboard.controllers.onnx_policy import (  # noqa: E402
+    OnnxPolicy,
+    PolicyMismatchError,
+    read_metadata,
+)
+from offboard.evaluation import controller_for  # noqa: E402
+from offboard.planner_config import load_planner_config  # noqa: E402
+from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv  # noqa: E402
+from offboard.training.export import export_actor, torch_actions  # noqa: E402
+from onboard.locomotion.command import CommandLimits  # noqa: E402
+
+ACTIONS = ActionRanges()
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_planner_config()
+
+
+@pytest.fixture(scope="module")
+def tiny(cfg, tmp_path_factory):
+    """A fresh (untrained) Table I SAC model on the env's spaces, its export and recorded obs."""
+    import torch
+    from stable_baselines3 import SAC
+
+    torch.set_num_threads(1)
+    env = SalamanderPathEnv(cfg, integral=True, seed=1,
+                            episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30))
+    try:
+        model = SAC("MlpPolicy", env, buffer_size=100, seed=0, device="cpu",
+                    policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU})
+        obs, _ = env.reset(seed=4)
+        recorded = [obs]
+        for _ in range(25):
+            obs, _r, term, trunc, _i = env.step(env.action_space.sample())
+            recorded.append(obs)
+            if term or trunc:
+                obs, _ = env.reset()
+    finally:
+        env.close()
+    path = export_actor(model, tmp_path_factory.mktemp("policy") / "tiny.onnx", cfg, True,
+                        ACTIONS, {"training_command": "test"})
+    return model, path, np.array(recorded, dtype=np.float32)
+
+
+def test_onnxruntime_actions_match_the_torch_model_to_1e5(cfg, tiny):
+    model, path, observations = tiny
+    ctrl = OnnxPolicy(cfg, CommandLimits(), path=path)
+    # Observations the env produced, plus random ones that drive the tanh into saturation.
+    rng = np.random.default_rng(0)
+    obs = np.vstack((observations, rng.normal(0, 3, (20, observations.shape[1])))).astype(np.float32)
+    np.testing.assert_allclose(ctrl.actions(obs), torch_actions(model, obs, ACTIONS), atol=1e-5)
+
+
+def test_exported_file_is_self_contained_with_dynamic_batch_and_opset_17(tiny):
+    _model, path, _obs = tiny
+    proto = onnx.load(str(path))
+    assert not list(path.parent.glob("*.data"))
+    assert max(o.version for o in proto.opset_import if o.domain in ("", "ai.onnx")) >= 17
+    dim0 = proto.graph.input[0].type.tensor_type.shape.dim[0]
+    assert dim0.dim_param and not dim0.dim_value
+
+
+def test_metadata_carries_the_interface_and_provenance(cfg, tiny):
+    meta = read_metadata(tiny[1])
+    assert meta["integral"] == "true"
+    assert meta["window_n"] == str(cfg.highlevel.window.n)
+    assert json.loads(meta["action_low"]) == [0.0, 0.0, -0.3]
+    names = [f["name"] for f in json.loads(meta["observation_layout"])]
+    assert names[:2] == ["x1", "y1"] and names[-2:] == ["sum_x1", "sum_y1"]
+    for key in ("control_period_s", "point_spacing_m", "integral_settings", "observation_version",
+                "format_version", "git_commit", "training_command"):
+        assert key in meta
+
+
+def test_the_controller_tells_run_episode_it_needs_the_integral_observation(cfg, tiny):
+    assert OnnxPolicy(cfg, CommandLimits(), path=tiny[1]).integral is True
+
+
+def test_a_window_size_mismatch_is_refused_naming_the_field_and_both_values(cfg, tiny):
+    other = replace(cfg, highlevel=replace(cfg.highlevel,
+                                           window=replace(cfg.highlevel.window, n=7)))
+    with pytest.raises(PolicyMismatchError, match=r"window_n.*trained with 5.*gives 7"):
+        OnnxPolicy(other, CommandLimits(), path=tiny[1])
+
+
+def test_a_control_period_mismatch_is_refused(cfg, tiny):
+    other = replace(cfg, loop=replace(cfg.loop, control_period_s=0.2))
+    with pytest.raises(PolicyMismatchError, match="control_period_s"):
+        OnnxPolicy(other, CommandLimits(), path=tiny[1])
+
+
+def test_an_integral_scale_mismatch_is_refused(cfg, tiny):
+    obs = replace(cfg.highlevel.observation, ic_scale=0.5)
+    other = replace(cfg, highlevel=replace(cfg.highlevel, observation=obs))
+    with pytest.raises(PolicyMismatchError, match="integral_settings"):
+        OnnxPolicy(other, CommandLimits(), path=tiny[1])
+
+
+def test_action_ranges_beyond_the_command_limits_are_refused(cfg, tiny):
+    with pytest.raises(PolicyMismatchError, match="l_left"):
+        OnnxPolicy(cfg, CommandLimits(stride_max=0.05), path=tiny[1])
+
+
+def test_a_file_without_policy_metadata_is_refused(cfg, tiny, tmp_path):
+    proto = onnx.load(str(tiny[1]))
+    del proto.metadata_props[:]
+    bare = tmp_path / "bare.onnx"
+    onnx.save(proto, str(bare))
+    with pytest.raises(PolicyMismatchError, match="no policy metadata"):
+        OnnxPolicy(cfg, CommandLimits(), path=bare)
+
+
+def test_eval_resolves_a_path_to_an_onnx_file(cfg, tiny):
+    ctrl = controller_for(str(tiny[1]), cfg, CommandLimits())
+    assert isinstance(ctrl, OnnxPolicy)
