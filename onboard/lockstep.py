@@ -17,7 +17,9 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.locomotion.kinematics import LEG_ORDER
-from onboard.walk_metrics import support_margin
+from onboard.walk_metrics import polygon_margin, support_margin
+
+CCW_LEGS = ("LF", "LH", "RH", "RF")
 
 
 @dataclass(frozen=True)
@@ -81,16 +83,22 @@ class LockstepRobot:
         """World pose of the trunk (the mocap mock publishes this)."""
         return self.driver.trunk_pose()
 
-    def support_margins(self) -> tuple[float, float]:
-        """CoM margins (m) inside the support polygon: of the feet in stance (per the gait
-        schedule) and of the feet physically touching the floor; negative outside."""
+    def stance_margin(self) -> float:
+        """CoM margin (m) inside the polygon of the feet in stance (per the gait schedule), from
+        the simulated foot and CoM positions; negative outside."""
+        feet = self.driver.foot_positions()
+        com = self.driver.com()
+        stance = dict(zip(LEG_ORDER, self.controller.status.stance.tolist(), strict=True))
+        # Feet in counter-clockwise order around the body; with at most one foot lifted the
+        # polygon stays convex, so no hull is needed on this per-tick path.
+        poly = [(float(feet[leg][0]), float(feet[leg][1])) for leg in CCW_LEGS if stance[leg]]
+        return polygon_margin(float(com[0]), float(com[1]), poly)
+
+    def contact_margin(self) -> float:
+        """CoM margin (m) inside the polygon of the feet physically touching the floor."""
         feet = self.driver.foot_positions()
         touching = self.driver.foot_contacts()
-        com = self.driver.com()
-        stance = self.controller.status.stance
-        planned = [feet[leg] for leg, st in zip(LEG_ORDER, stance, strict=True) if st]
-        contact = [feet[leg] for leg in LEG_ORDER if touching[leg]]
-        return support_margin(com, planned), support_margin(com, contact)
+        return support_margin(self.driver.com(), [feet[leg] for leg in LEG_ORDER if touching[leg]])
 
     def close(self) -> None:
         """Close the driver (torque off)."""

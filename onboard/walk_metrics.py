@@ -34,7 +34,6 @@ def support_margin(com_xy: np.ndarray | tuple, contacts_xy: np.ndarray | list) -
     """Signed distance (m) of the CoM projection inside the support polygon (negative outside).
 
     Fewer than three feet on the ground give no polygon with area: the margin is -inf.
-    Plain floats: this runs every tick of `salamander walk`.
     """
     pts = [(float(p[0]), float(p[1])) for p in contacts_xy]
     if len(pts) < 3:
@@ -42,15 +41,29 @@ def support_margin(com_xy: np.ndarray | tuple, contacts_xy: np.ndarray | list) -
     hull = convex_hull(pts)
     if len(hull) < 3:
         return -math.inf
-    cx, cy = float(com_xy[0]), float(com_xy[1])
+    return polygon_margin(float(com_xy[0]), float(com_xy[1]), hull)
+
+
+def polygon_margin(cx: float, cy: float, ccw: list[tuple[float, float]]) -> float:
+    """Signed distance of (cx, cy) inside the convex counter-clockwise polygon ``ccw``.
+
+    Plain floats: `salamander walk` evaluates this every tick.
+    """
+    if len(ccw) < 3:
+        return -math.inf
     margin = math.inf
-    for i in range(len(hull)):
-        ax, ay = hull[i]
-        bx, by = hull[(i + 1) % len(hull)]
+    n = len(ccw)
+    for i in range(n):
+        ax, ay = ccw[i]
+        bx, by = ccw[(i + 1) % n]
         ex, ey = bx - ax, by - ay
         norm = math.hypot(ex, ey)
+        if norm == 0.0:
+            continue
         # Inward normal of a counter-clockwise edge is (-ey, ex).
-        margin = min(margin, ((cx - ax) * -ey + (cy - ay) * ex) / norm)
+        d = ((cx - ax) * -ey + (cy - ay) * ex) / norm
+        if d < margin:
+            margin = d
     return margin
 
 

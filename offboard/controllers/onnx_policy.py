@@ -33,8 +33,6 @@ SHIPPED = {"sac": "sac.onnx", "sac-ic": "sac-ic.onnx"}
 CHECKED = (
     "format_version",
     "observation_version",
-    "observation_size",
-    "observation_layout",
     "window_n",
     "point_spacing_m",
     "advance_distance_m",
@@ -42,6 +40,8 @@ CHECKED = (
     "integral",
     "integral_settings",
     "control_period_s",
+    "observation_size",
+    "observation_layout",
 )
 
 

@@ -67,6 +67,8 @@ class LocomotionController:
         self._applied = LocomotionCommand()
         self._activity = 0.0
         self._t_last: float | None = None
+        self._last_cmd: LocomotionCommand | None = None
+        self._last_clipped = LocomotionCommand()
         self._q_legs = (self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]).tolist()
         self.status = ControllerStatus(0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4),
                                        np.zeros(4, bool))
@@ -88,7 +90,9 @@ class LocomotionController:
         """Joint targets (19,) in robot.yaml order for time ``t`` (s) and ``cmd`` (clipped)."""
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
-        self._ramp(self.cfg.limits.clip(cmd), dt)
+        if cmd is not self._last_cmd:  # commands change at the high-level rate, not per tick
+            self._last_cmd, self._last_clipped = cmd, self.cfg.limits.clip(cmd)
+        self._ramp(self._last_clipped, dt)
         g = self.cfg.gait
         phase = g.frequency_hz * t
         lp = leg_phases(phase, g)

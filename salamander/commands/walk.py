@@ -11,6 +11,8 @@ import numpy as np
 
 from salamander.common import UsageError, add_rate_arg, add_robot_args, bounded_float
 
+CONTACT_EVERY = 4
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander walk`."""
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     xy = np.empty((ticks, 2))
     quat = np.empty((ticks, 4))
     stance_margin = np.empty(ticks)
-    contact_margin = np.empty(ticks)
+    contact_margin = np.empty((ticks + CONTACT_EVERY - 1) // CONTACT_EVERY)
     with LockstepRobot(robot, args.rate, cfg, viewer=args.viewer) as sim:
         sim.reset()
         wall0 = time.perf_counter()
@@ -66,7 +68,9 @@ def run(args: argparse.Namespace) -> int:
             sim.tick(cmd)
             pose = sim.trunk_pose()
             t[k], xy[k], quat[k] = pose.t, pose.position[:2], pose.quaternion
-            stance_margin[k], contact_margin[k] = sim.support_margins()
+            stance_margin[k] = sim.stance_margin()
+            if k % CONTACT_EVERY == 0:  # physical contacts are costlier to read: sample at 50 Hz
+                contact_margin[k // CONTACT_EVERY] = sim.contact_margin()
         wall = time.perf_counter() - wall0
         clamped = sim.driver.counters.total
     m = walk_metrics(t, xy, quat, stance_margin, clamped, wall, 1.0 / cfg.gait.frequency_hz)

@@ -189,8 +189,6 @@ class Rig:
         ]
         if config == self.relay_config:
             argv += ["--zenoh-connect", self.test_endpoint]
-        argv += [
-        ]
         child = Child(f"offboard-{self.n_offboards}", argv, _env())
         self._children.append(child)
         return child

@@ -1,0 +1,99 @@
+"""Benchmark the training env: env steps per second vs bare ``mj_step`` of the same simulated time.
+
+One env step is one high-level control period (0.1 s): 20 onboard controller ticks at 200 Hz on
+the MuJoCo driver, the mocap mock, the path tracker and the reward. Run:
+``python benchmarks/bench_env.py [--steps N]``. Merges its result into benchmarks/results.json
+under ``"env"`` (other keys are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from offboard.planner_config import load_planner_config
+from offboard.training.env import SalamanderPathEnv
+from offboard.training.randomization import SHIPPED
+
+RESULTS = Path(__file__).resolve().parent / "results.json"
+
+
+def bare_mj_step(sim_seconds: float) -> dict[str, float]:
+    """Wall time of bare mj_step calls covering ``sim_seconds`` of the same scene."""
+    from hal.robot import load_robot
+
+    robot = load_robot()
+    model = robot.load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(robot.spec.keyframe).id)
+    n = int(round(sim_seconds / model.opt.timestep))
+    for _ in range(200):
+        mujoco.mj_step(model, data)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(model, data)
+    wall = time.perf_counter() - t0
+    return {"timestep_s": float(model.opt.timestep), "steps": n, "wall_s": wall}
+
+
+def bench_env(steps: int, integral: bool) -> dict[str, float]:
+    """Env steps per second with random actions (resets included), shipped randomization."""
+    env = SalamanderPathEnv(load_planner_config(), integral=integral, randomize=SHIPPED, seed=0)
+    rng = np.random.default_rng(0)
+    try:
+        env.reset(seed=0)
+        resets = 0
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            a = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3), -1, 1).astype(np.float32)
+            _o, _r, term, trunc, _i = env.step(a)
+            if term or trunc:
+                env.reset()
+                resets += 1
+        wall = time.perf_counter() - t0
+    finally:
+        env.close()
+    return {"steps": steps, "resets": resets, "wall_s": wall, "steps_per_s": steps / wall,
+            "step_ms": wall / steps * 1e3}
+
+
+def main() -> int:
+    """Measure, print and merge into results.json."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--steps", type=int, default=2000)
+    args = ap.parse_args()
+    period = load_planner_config().loop.control_period_s
+    env = bench_env(args.steps, integral=True)
+    bare = bare_mj_step(args.steps * period)
+    out = {
+        "command": "python benchmarks/bench_env.py" + (f" --steps {args.steps}"
+                                                      if args.steps != 2000 else ""),
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": {"cpu": platform.machine(), "cores": os.cpu_count(),
+                    "python": platform.python_version()},
+        "what": "SalamanderPathEnv (sac-ic observation, shipped randomization, random forward "
+                "actions, resets included); one step = one 0.1 s control period",
+        "env_steps_per_s": round(env["steps_per_s"], 1),
+        "env_step_ms": round(env["step_ms"], 2),
+        "sim_seconds_per_wall_second": round(env["steps_per_s"] * period, 1),
+        "bare_mj_step_same_sim_time_ms_per_env_step": round(bare["wall_s"] / args.steps * 1e3, 3),
+        "ratio_env_to_bare_mj_step": round(env["wall_s"] / bare["wall_s"], 2),
+        "mj_timestep_s": bare["timestep_s"],
+        "resets": env["resets"],
+    }
+    print(json.dumps(out, indent=2))
+    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    data["env"] = out
+    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
