@@ -33,7 +33,7 @@ def bare_mj_step(sim_seconds: float) -> dict[str, float]:
     model = robot.load_model()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key(robot.spec.keyframe).id)
-    n = int(round(sim_seconds / model.opt.timestep))
+    n = round(sim_seconds / model.opt.timestep)
     for _ in range(200):
         mujoco.mj_step(model, data)
     t0 = time.perf_counter()
@@ -60,8 +60,13 @@ def bench_env(steps: int, integral: bool) -> dict[str, float]:
         wall = time.perf_counter() - t0
     finally:
         env.close()
-    return {"steps": steps, "resets": resets, "wall_s": wall, "steps_per_s": steps / wall,
-            "step_ms": wall / steps * 1e3}
+    return {
+        "steps": steps,
+        "resets": resets,
+        "wall_s": wall,
+        "steps_per_s": steps / wall,
+        "step_ms": wall / steps * 1e3,
+    }
 
 
 def main() -> int:
@@ -73,13 +78,16 @@ def main() -> int:
     env = bench_env(args.steps, integral=True)
     bare = bare_mj_step(args.steps * period)
     out = {
-        "command": "python benchmarks/bench_env.py" + (f" --steps {args.steps}"
-                                                      if args.steps != 2000 else ""),
+        "command": "python benchmarks/bench_env.py"
+        + (f" --steps {args.steps}" if args.steps != 2000 else ""),
         "date": time.strftime("%Y-%m-%d"),
-        "machine": {"cpu": platform.machine(), "cores": os.cpu_count(),
-                    "python": platform.python_version()},
+        "machine": {
+            "cpu": platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+        },
         "what": "SalamanderPathEnv (sac-ic observation, shipped randomization, random forward "
-                "actions, resets included); one step = one 0.1 s control period",
+        "actions, resets included); one step = one 0.1 s control period",
         "env_steps_per_s": round(env["steps_per_s"], 1),
         "env_step_ms": round(env["step_ms"], 2),
         "sim_seconds_per_wall_second": round(env["steps_per_s"] * period, 1),

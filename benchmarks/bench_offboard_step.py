@@ -45,8 +45,9 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
     hl = cfg.planner.highlevel
     path = make_path(path_name, hl.path.spacing, hl.path)
     limits = load_locomotion_config(load_robot("salamander")).limits
-    controller = make_controller(controller_name, controller_section(cfg.planner,
-                                                                     controller_name), limits)
+    controller = make_controller(
+        controller_name, controller_section(cfg.planner, controller_name), limits
+    )
     ep = f"tcp/127.0.0.1:{_port()}"
     received = [0]
     with Link(LinkConfig(listen=[ep])) as onboard, Link(LinkConfig(connect=[ep])) as link:
@@ -56,9 +57,16 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
         source = PushSource()
         source.start()
         t_fake = [0.0]
-        service = OffboardService(cfg, link, path, controller,
-                                  LockstepClock(cfg.planner.loop.control_period_s),
-                                  robot_id="bench", source=source, monotonic=lambda: t_fake[0])
+        service = OffboardService(
+            cfg,
+            link,
+            path,
+            controller,
+            LockstepClock(cfg.planner.loop.control_period_s),
+            robot_id="bench",
+            source=source,
+            monotonic=lambda: t_fake[0],
+        )
         service._subscribe()
         time.sleep(0.5)  # let the sessions connect
         dt = service.tick_period

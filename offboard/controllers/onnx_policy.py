@@ -25,7 +25,9 @@ from onboard.locomotion.command import CommandLimits, LocomotionCommand
 POLICY_FORMAT_VERSION = 1
 
 #: Directory of the shipped policies (override with SALAMANDER_POLICIES).
-POLICY_DIR = Path(os.environ.get("SALAMANDER_POLICIES", Path(__file__).resolve().parents[2] / "policies"))
+POLICY_DIR = Path(
+    os.environ.get("SALAMANDER_POLICIES", Path(__file__).resolve().parents[2] / "policies")
+)
 
 SHIPPED = {"sac": "sac.onnx", "sac-ic": "sac-ic.onnx"}
 

@@ -19,14 +19,26 @@ BAR_RMS_M = 0.05
 BAR_MEAN_M = 0.015
 
 CURVE_FIELDS = ("timesteps", "episode", "reward", "length", "reason", "wall_s")
-EVAL_FIELDS = ("timesteps", "wall_s", "path", "completed", "rms_cross_track_m",
-               "mean_cross_track_m", "max_cross_track_m", "duration_s", "passes_bar")
+EVAL_FIELDS = (
+    "timesteps",
+    "wall_s",
+    "path",
+    "completed",
+    "rms_cross_track_m",
+    "mean_cross_track_m",
+    "max_cross_track_m",
+    "duration_s",
+    "passes_bar",
+)
 
 
 def passes_bar(summary: dict) -> bool:
     """Whether one straight-path result meets the issue's bar."""
-    return (bool(summary["completed"]) and summary["rms_cross_track_m"] <= BAR_RMS_M
-            and abs(summary["mean_cross_track_m"]) <= BAR_MEAN_M)
+    return (
+        bool(summary["completed"])
+        and summary["rms_cross_track_m"] <= BAR_RMS_M
+        and abs(summary["mean_cross_track_m"]) <= BAR_MEAN_M
+    )
 
 
 class _Csv:
@@ -92,9 +104,13 @@ class TrainingMonitor(BaseCallback):
         if self.show_progress:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-            self._bar = Progress(TextColumn("{task.description}"), BarColumn(),
-                                 TextColumn("{task.completed}/{task.total} steps"),
-                                 TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
+            self._bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed}/{task.total} steps"),
+                TimeRemainingColumn(),
+                TextColumn("{task.fields[info]}"),
+            )
             self._bar.start()
             self._task = self._bar.add_task("train", total=self.total, completed=n, info="")
 
@@ -105,9 +121,16 @@ class TrainingMonitor(BaseCallback):
                 continue
             self._episodes += 1
             self._recent = ([*self._recent, float(ep["r"])])[-20:]
-            self._curve.write({"timesteps": self.num_timesteps, "episode": self._episodes,
-                               "reward": round(float(ep["r"]), 4), "length": int(ep["l"]),
-                               "reason": info.get("reason", ""), "wall_s": round(self.wall_s, 1)})
+            self._curve.write(
+                {
+                    "timesteps": self.num_timesteps,
+                    "episode": self._episodes,
+                    "reward": round(float(ep["r"]), 4),
+                    "length": int(ep["l"]),
+                    "reason": info.get("reason", ""),
+                    "wall_s": round(self.wall_s, 1),
+                }
+            )
         if self._bar is not None:
             mean = f"reward(20) {np.mean(self._recent):.1f}" if self._recent else ""
             self._bar.update(self._task, completed=self.num_timesteps, info=mean)
@@ -127,19 +150,30 @@ class TrainingMonitor(BaseCallback):
         score = 0.0
         for path, s in results.items():
             ok = passes_bar(s) if path == "straight" else bool(s["completed"])
-            self._evals.write({"timesteps": self.num_timesteps, "wall_s": round(self.wall_s, 1),
-                               "path": path, "completed": s["completed"],
-                               "rms_cross_track_m": round(s["rms_cross_track_m"], 5),
-                               "mean_cross_track_m": round(s["mean_cross_track_m"], 5),
-                               "max_cross_track_m": round(s["max_cross_track_m"], 5),
-                               "duration_s": round(s["duration_s"], 2), "passes_bar": ok})
+            self._evals.write(
+                {
+                    "timesteps": self.num_timesteps,
+                    "wall_s": round(self.wall_s, 1),
+                    "path": path,
+                    "completed": s["completed"],
+                    "rms_cross_track_m": round(s["rms_cross_track_m"], 5),
+                    "mean_cross_track_m": round(s["mean_cross_track_m"], 5),
+                    "max_cross_track_m": round(s["max_cross_track_m"], 5),
+                    "duration_s": round(s["duration_s"], 2),
+                    "passes_bar": ok,
+                }
+            )
             # Lower is better; an incomplete run counts as the corridor width.
-            score += (s["rms_cross_track_m"] + abs(s["mean_cross_track_m"])
-                      if s["completed"] else 1.0)
+            score += (
+                s["rms_cross_track_m"] + abs(s["mean_cross_track_m"]) if s["completed"] else 1.0
+            )
         straight = results.get("straight")
         if straight is not None and passes_bar(straight) and "first_bar" not in self.state:
-            self.state["first_bar"] = {"timesteps": self.num_timesteps,
-                                       "wall_s": round(self.wall_s, 1), **straight}
+            self.state["first_bar"] = {
+                "timesteps": self.num_timesteps,
+                "wall_s": round(self.wall_s, 1),
+                **straight,
+            }
         best = self.state.get("best_score")
         if best is None or score < best:
             self.state["best_score"] = score
@@ -185,7 +219,7 @@ def plot_learning_curve(csv_path: Path, out: Path, title: str) -> None:
         ax.plot(steps, rewards, ".", ms=3, alpha=0.4, label="episode reward")
         k = max(1, min(20, len(rewards) // 5))
         avg = np.convolve(rewards, np.ones(k) / k, mode="valid")
-        ax.plot(steps[k - 1:], avg, lw=2, label=f"moving average ({k} episodes)")
+        ax.plot(steps[k - 1 :], avg, lw=2, label=f"moving average ({k} episodes)")
     ax.set_xlabel("environment steps (control periods of 0.1 s)")
     ax.set_ylabel("episode reward")
     ax.set_title(title)

@@ -9,7 +9,7 @@ episode rules are tabled in docs/training.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -40,8 +40,12 @@ class ActionRanges:
     """Ranges of the learned action: strides l_left, l_right (m) and spine offset phi (rad)."""
 
     # Forward strides only: backing up never helps on these paths and halves the search space.
-    stride: list[float] = bounded([0.0, 0.08], -0.2, 0.2)
-    spine: list[float] = bounded([-0.3, 0.3], -0.6, 0.6)
+    stride: list[float] = field(
+        default_factory=lambda: [0.0, 0.08], metadata={"lo": -0.2, "hi": 0.2}
+    )
+    spine: list[float] = field(
+        default_factory=lambda: [-0.3, 0.3], metadata={"lo": -0.6, "hi": 0.6}
+    )
 
     def __post_init__(self) -> None:
         for name in ("stride", "spine"):
@@ -90,7 +94,9 @@ class EpisodeConfig:
 
     start_offset_m: float = bounded(0.3, 0.0, 2.0)  # lateral start offset ~ U(-v, v)
     start_yaw_rad: float = bounded(0.5, 0.0, 3.2)  # start heading error ~ U(-v, v)
-    path_length_m: list[float] = bounded([1.5, 3.0], 0.2, 100.0)
+    path_length_m: list[float] = field(
+        default_factory=lambda: [1.5, 3.0], metadata={"lo": 0.2, "hi": 100.0}
+    )
     random_direction: bool = True  # path heading ~ U(-pi, pi); otherwise +x
     max_steps: int = bounded(600, 1, 100000)  # truncation (control periods)
     # Eq. 7 is multiplied by reward_scale; a fall or corridor exit costs failure_penalty once,
@@ -170,8 +176,9 @@ class SalamanderPathEnv(gym.Env):
         mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))
         tracker = PathTracker(path, hl, self.integral)
         apply_dynamics(self.sim.driver, self.randomization, self._rng)
-        self.loop = HighLevelLoop(self.sim, path, tracker, mocap, loop_cfg.control_period_s,
-                                  loop_cfg.corridor_m)
+        self.loop = HighLevelLoop(
+            self.sim, path, tracker, mocap, loop_cfg.control_period_s, loop_cfg.corridor_m
+        )
         self.loop.reset(self._start(path))
         self.steps = 0
         step = None

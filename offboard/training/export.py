@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -41,10 +42,21 @@ def git_commit() -> str:
     """The repository's HEAD commit (with ``-dirty`` if modified), or "unknown"."""
     root = Path(__file__).resolve().parents[2]
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head + ("-dirty" if dirty else "")
@@ -55,15 +67,17 @@ def policy_metadata(
 ) -> dict[str, str]:
     """All metadata_props of a policy file: the checked interface plus provenance."""
     meta = interface_metadata(cfg, integral)
-    meta.update({
-        "policy": "sac-ic" if integral else "sac",
-        "action_names": json.dumps(["l_left", "l_right", "phi"]),
-        "action_units": json.dumps(["m", "m", "rad"]),
-        "action_low": json.dumps([float(v) for v in actions.low]),
-        "action_high": json.dumps([float(v) for v in actions.high]),
-        "action_output": "scaled: low + (tanh(mean) + 1) / 2 * (high - low), in the graph",
-        "git_commit": git_commit(),
-    })
+    meta.update(
+        {
+            "policy": "sac-ic" if integral else "sac",
+            "action_names": json.dumps(["l_left", "l_right", "phi"]),
+            "action_units": json.dumps(["m", "m", "rad"]),
+            "action_low": json.dumps([float(v) for v in actions.low]),
+            "action_high": json.dumps([float(v) for v in actions.high]),
+            "action_output": "scaled: low + (tanh(mean) + 1) / 2 * (high - low), in the graph",
+            "git_commit": git_commit(),
+        }
+    )
     for k, v in (extra or {}).items():
         meta[k] = v if isinstance(v, str) else json.dumps(v)
     return meta
@@ -86,8 +100,10 @@ def export_actor(
     n_obs = int(model.observation_space.shape[0])
     dummy = torch.zeros(1, n_obs, dtype=torch.float32)
     tmp = out.with_suffix(".tmp.onnx")
-    with torch.no_grad():
-        # The TorchScript exporter: the dynamo one trips on SB3's distribution checks (FACTS.md).
+    # The TorchScript exporter: the dynamo one needs onnxscript (not in the train extra) and trips
+    # on SB3's distribution checks (FACTS.md); its deprecation warning is expected.
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             module,
             (dummy,),

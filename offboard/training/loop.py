@@ -40,7 +40,7 @@ class HighLevelLoop:
         self.tracker = tracker
         self.mocap = mocap
         self.period = control_period_s
-        self.n_ll = max(1, int(round(control_period_s / sim.period)))
+        self.n_ll = max(1, round(control_period_s / sim.period))
         self.corridor_m = corridor_m
         self.measured: Pose2D | None = None
         self.last_xy = np.zeros(2)

@@ -7,11 +7,10 @@ mock of the episode.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from hal.config import bounded
 from hal.errors import ConfigError
 from onboard.sim_mocap import SimMocapConfig
 
@@ -20,12 +19,24 @@ from onboard.sim_mocap import SimMocapConfig
 class DomainRandomization:
     """Ranges ``[low, high]`` per episode: dynamics scales, latencies (s) and mocap noise (m)."""
 
-    friction_scale: list[float] = bounded([1.0, 1.0], 0.05, 10.0)
-    mass_scale: list[float] = bounded([1.0, 1.0], 0.1, 10.0)
-    kp_scale: list[float] = bounded([1.0, 1.0], 0.05, 10.0)
-    command_latency_s: list[float] = bounded([0.0, 0.0], 0.0, 0.5)
-    mocap_noise_m: list[float] = bounded([0.0, 0.0], 0.0, 0.1)
-    mocap_latency_s: list[float] = bounded([0.0, 0.0], 0.0, 0.5)
+    friction_scale: list[float] = field(
+        default_factory=lambda: [1.0, 1.0], metadata={"lo": 0.05, "hi": 10.0}
+    )
+    mass_scale: list[float] = field(
+        default_factory=lambda: [1.0, 1.0], metadata={"lo": 0.1, "hi": 10.0}
+    )
+    kp_scale: list[float] = field(
+        default_factory=lambda: [1.0, 1.0], metadata={"lo": 0.05, "hi": 10.0}
+    )
+    command_latency_s: list[float] = field(
+        default_factory=lambda: [0.0, 0.0], metadata={"lo": 0.0, "hi": 0.5}
+    )
+    mocap_noise_m: list[float] = field(
+        default_factory=lambda: [0.0, 0.0], metadata={"lo": 0.0, "hi": 0.1}
+    )
+    mocap_latency_s: list[float] = field(
+        default_factory=lambda: [0.0, 0.0], metadata={"lo": 0.0, "hi": 0.5}
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -54,7 +65,7 @@ SHIPPED = DomainRandomization(
 )
 
 
-def apply_dynamics(driver, rand: DomainRandomization, rng: np.random.Generator) -> None:  # noqa: ANN001
+def apply_dynamics(driver, rand: DomainRandomization, rng: np.random.Generator) -> None:
     """Draw this episode's dynamics from ``rng`` and hand them to the driver for its next reset."""
 
     def draw(r: list[float]) -> float:

@@ -69,8 +69,15 @@ def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable
     def build():
         from stable_baselines3.common.monitor import Monitor
 
-        env = SalamanderPathEnv(cfg, opts.algo == "sac-ic", opts.randomize, opts.seed * 100 + rank,
-                                "straight", opts.episode, opts.actions)
+        env = SalamanderPathEnv(
+            cfg,
+            opts.algo == "sac-ic",
+            opts.randomize,
+            opts.seed * 100 + rank,
+            "straight",
+            opts.episode,
+            opts.actions,
+        )
         return Monitor(env, info_keywords=("reason",))
 
     return build
@@ -89,8 +96,10 @@ def _evaluator(cfg: PlannerConfig, paths: tuple[str, ...]):
 
     def evaluate(onnx_path: Path) -> dict[str, dict]:
         ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
-        return {name: run_episode(sim, path, ctrl, cfg, seed=0).summary()
-                for name, path in built.items()}
+        return {
+            name: run_episode(sim, path, ctrl, cfg, seed=0).summary()
+            for name, path in built.items()
+        }
 
     return evaluate
 
@@ -119,7 +128,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         model = SAC.load(ckpt, env=venv, device="cpu")
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
-        state = json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
+        state = (
+            json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
+        )
     else:
         for stale in ("learning_curve.csv", "eval.csv", "state.json"):
             (out / stale).unlink(missing_ok=True)
@@ -148,24 +159,40 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
     done_before = int(model.num_timesteps)
     wall_before = float(state.get("wall_s", 0.0))
-    extra = {"training_command": state["command"], "training_algo": opts.algo,
-             "hyperparameters": h, "randomization": opts.randomize.as_dict(),
-             "episode": {"start_offset_m": opts.episode.start_offset_m,
-                         "start_yaw_rad": opts.episode.start_yaw_rad,
-                         "path_length_m": opts.episode.path_length_m}}
+    extra = {
+        "training_command": state["command"],
+        "training_algo": opts.algo,
+        "hyperparameters": h,
+        "randomization": opts.randomize.as_dict(),
+        "episode": {
+            "start_offset_m": opts.episode.start_offset_m,
+            "start_yaw_rad": opts.episode.start_yaw_rad,
+            "path_length_m": opts.episode.path_length_m,
+        },
+    }
 
     def export(m: Any, path: Path) -> Path:
         meta = {**extra, "training_steps": str(int(m.num_timesteps))}
         return export_actor(m, path, cfg, integral, opts.actions, meta)
 
     evaluate = _evaluator(cfg, opts.eval_paths) if opts.eval_every and opts.eval_paths else None
-    monitor = TrainingMonitor(out, done_before + opts.steps, wall_before, evaluate, export,
-                              opts.eval_every, opts.checkpoint_every, state, opts.progress)
+    monitor = TrainingMonitor(
+        out,
+        done_before + opts.steps,
+        wall_before,
+        evaluate,
+        export,
+        opts.eval_every,
+        opts.checkpoint_every,
+        state,
+        opts.progress,
+    )
     remaining = max(0, opts.steps)
     t0 = time.perf_counter()
     try:
-        model.learn(remaining, callback=monitor, reset_num_timesteps=not opts.resume,
-                    progress_bar=False)
+        model.learn(
+            remaining, callback=monitor, reset_num_timesteps=not opts.resume, progress_bar=False
+        )
         monitor.save_checkpoint()
     finally:
         venv.close()
@@ -173,11 +200,15 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state["wall_s"] = round(wall, 1)
     (out / "state.json").write_text(json.dumps(state, indent=2, default=str))
     policy = export(model, out / "policy.onnx")
-    plot_learning_curve(out / "learning_curve.csv", out / "learning_curve.png",
-                        f"{opts.algo.upper()} on straight paths (episode reward)")
+    plot_learning_curve(
+        out / "learning_curve.csv",
+        out / "learning_curve.png",
+        f"{opts.algo.upper()} on straight paths (episode reward)",
+    )
     best = out / "best.onnx"
-    return TrainResult(policy, best if best.exists() else None, int(model.num_timesteps), wall,
-                       state)
+    return TrainResult(
+        policy, best if best.exists() else None, int(model.num_timesteps), wall, state
+    )
 
 
 def summarize_curve(csv_path: Path) -> dict:
@@ -192,6 +223,9 @@ def summarize_curve(csv_path: Path) -> dict:
     reasons: dict[str, int] = {}
     for x in rows[-50:]:
         reasons[x["reason"] or "other"] = reasons.get(x["reason"] or "other", 0) + 1
-    return {"episodes": len(rows), "reward_first20": round(float(r[:20].mean()), 2),
-            "reward_last20": round(float(r[-20:].mean()), 2),
-            "end_reasons_last50": reasons}
+    return {
+        "episodes": len(rows),
+        "reward_first20": round(float(r[:20].mean()), 2),
+        "reward_last20": round(float(r[-20:].mean()), 2),
+        "end_reasons_last50": reasons,
+    }

@@ -213,11 +213,21 @@ def _fail(child: Child, what: str) -> DemoError:
 
 def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     """Run both processes to the end of the path; the summary dict (raises DemoError)."""
+    from hal.errors import ConfigError
     from hal.robot import load_robot
+    from offboard.controllers import UnknownControllerError, controller_class
+    from offboard.paths import make_path
     from offboard.service_config import load_service_config
 
-    cfg = load_service_config(args.config)  # bad config: exit 2 here, before any child starts
+    # Bad config, path or controller: exit 2 here, before any child starts.
+    cfg = load_service_config(args.config)
     robot = load_robot(args.robot)
+    hl = cfg.planner.highlevel
+    make_path(args.path, hl.path.spacing, hl.path)
+    try:
+        controller_class(args.controller)
+    except UnknownControllerError as exc:
+        raise ConfigError("--controller", "", str(exc)) from None
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     robot_id = robot.robot_id

@@ -10,26 +10,56 @@ import sys
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander train`."""
-    parser.add_argument("--algo", required=True, choices=("sac", "sac-ic"),
-                        help="sac: window observation only; sac-ic: with integral compensation")
-    parser.add_argument("--steps", type=int, default=30_000,
-                        help="environment steps (control periods) to train, default 30000")
+    parser.add_argument(
+        "--algo",
+        required=True,
+        choices=("sac", "sac-ic"),
+        help="sac: window observation only; sac-ic: with integral compensation",
+    )
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=30_000,
+        help="environment steps (control periods) to train, default 30000",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    parser.add_argument("--envs", type=int, default=1,
-                        help="parallel environments (SubprocVecEnv when > 1; default 1)")
+    parser.add_argument(
+        "--envs",
+        type=int,
+        default=1,
+        help="parallel environments (SubprocVecEnv when > 1; default 1)",
+    )
     parser.add_argument("--out", required=True, help="run directory (checkpoints, logs, ONNX)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue from OUT/checkpoint.zip and its replay buffer")
-    parser.add_argument("--learning-starts", type=int, default=1000,
-                        help="random-action steps before the first update (default 1000)")
-    parser.add_argument("--eval-every", type=int, default=2500,
-                        help="evaluate the exported policy every N steps, 0 = never (default 2500)")
-    parser.add_argument("--eval-paths", default="straight,sine",
-                        help="comma-separated paths of the periodic evaluation")
-    parser.add_argument("--no-randomization", action="store_true",
-                        help="train on the nominal robot and a perfect mocap")
-    parser.add_argument("--config", default=None,
-                        help="planner config YAML (default: offboard/planner.yaml)")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT/checkpoint.zip and its replay buffer",
+    )
+    parser.add_argument(
+        "--learning-starts",
+        type=int,
+        default=1000,
+        help="random-action steps before the first update (default 1000)",
+    )
+    parser.add_argument(
+        "--eval-every",
+        type=int,
+        default=2500,
+        help="evaluate the exported policy every N steps, 0 = never (default 2500)",
+    )
+    parser.add_argument(
+        "--eval-paths",
+        default="straight,sine",
+        help="comma-separated paths of the periodic evaluation",
+    )
+    parser.add_argument(
+        "--no-randomization",
+        action="store_true",
+        help="train on the nominal robot and a perfect mocap",
+    )
+    parser.add_argument(
+        "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -41,27 +71,41 @@ def run(args: argparse.Namespace) -> int:
     from offboard.training.randomization import NOMINAL, SHIPPED
     from offboard.training.train import TrainOptions, summarize_curve, train
 
-    for flag, value, lo in (("--steps", args.steps, 1), ("--envs", args.envs, 1),
-                            ("--learning-starts", args.learning_starts, 0),
-                            ("--eval-every", args.eval_every, 0)):
+    for flag, value, lo in (
+        ("--steps", args.steps, 1),
+        ("--envs", args.envs, 1),
+        ("--learning-starts", args.learning_starts, 0),
+        ("--eval-every", args.eval_every, 0),
+    ):
         if value < lo:
             print(f"salamander train: {flag} must be >= {lo}, got {value}", file=sys.stderr)
             return 2
     cfg = load_planner_config(args.config)
     opts = TrainOptions(
-        algo=args.algo, steps=args.steps, seed=args.seed, envs=args.envs, out=Path(args.out),
-        resume=args.resume, learning_starts=args.learning_starts, eval_every=args.eval_every,
+        algo=args.algo,
+        steps=args.steps,
+        seed=args.seed,
+        envs=args.envs,
+        out=Path(args.out),
+        resume=args.resume,
+        learning_starts=args.learning_starts,
+        eval_every=args.eval_every,
         eval_paths=tuple(p for p in args.eval_paths.split(",") if p),
         randomize=NOMINAL if args.no_randomization else SHIPPED,
         progress=not args.no_progress,
-        command="salamander train " + shlex.join(sys.argv[sys.argv.index("train") + 1:])
-        if "train" in sys.argv else "salamander train",
+        command="salamander train " + shlex.join(sys.argv[sys.argv.index("train") + 1 :])
+        if "train" in sys.argv
+        else "salamander train",
     )
     res = train(cfg, opts)
-    summary = {"policy": str(res.policy), "best": str(res.best) if res.best else None,
-               "timesteps": res.timesteps, "wall_s": round(res.wall_s, 1),
-               "first_bar": res.state.get("first_bar"),
-               "best_eval": res.state.get("best_eval"),
-               "curve": summarize_curve(Path(args.out) / "learning_curve.csv")}
+    summary = {
+        "policy": str(res.policy),
+        "best": str(res.best) if res.best else None,
+        "timesteps": res.timesteps,
+        "wall_s": round(res.wall_s, 1),
+        "first_bar": res.state.get("first_bar"),
+        "best_eval": res.state.get("best_eval"),
+        "curve": summarize_curve(Path(args.out) / "learning_curve.csv"),
+    }
     print(json.dumps(summary, indent=2, default=str))
     return 0

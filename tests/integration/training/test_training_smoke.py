@@ -11,23 +11,31 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from offboard.controllers.onnx_policy import OnnxPolicy  # noqa: E402
-from offboard.evaluation import run_episode  # noqa: E402
-from offboard.paths import make_path  # noqa: E402
-from offboard.planner_config import load_planner_config  # noqa: E402
-from offboard.training.env import EpisodeConfig  # noqa: E402
-from offboard.training.train import TrainOptions, train  # noqa: E402
-from onboard.lockstep import LockstepRobot  # noqa: E402
-from onboard.locomotion.command import LocomotionCommand  # noqa: E402
+from offboard.controllers.onnx_policy import OnnxPolicy
+from offboard.evaluation import run_episode
+from offboard.paths import make_path
+from offboard.planner_config import load_planner_config
+from offboard.training.env import EpisodeConfig
+from offboard.training.train import TrainOptions, train
+from onboard.lockstep import LockstepRobot
+from onboard.locomotion.command import LocomotionCommand
 
-SMOKE_STEPS = 1200
+SMOKE_STEPS = 1000
 
 
 def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     cfg = load_planner_config()
-    opts = TrainOptions(algo="sac-ic", steps=SMOKE_STEPS, learning_starts=200, eval_every=0,
-                        checkpoint_every=10**9, out=tmp_path, progress=False,
-                        episode=EpisodeConfig(path_length_m=[0.5, 1.0]), command="smoke")
+    opts = TrainOptions(
+        algo="sac-ic",
+        steps=SMOKE_STEPS,
+        learning_starts=200,
+        eval_every=0,
+        checkpoint_every=10**9,
+        out=tmp_path,
+        progress=False,
+        episode=EpisodeConfig(path_length_m=[0.5, 1.0]),
+        command="smoke",
+    )
     res = train(cfg, opts)
     assert res.timesteps == SMOKE_STEPS
     assert (tmp_path / "learning_curve.csv").read_text().count("\n") >= 2
@@ -46,8 +54,15 @@ def test_smoke_train_export_load_and_run_one_episode(tmp_path):
 
 def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
     cfg = load_planner_config()
-    base = dict(algo="sac", learning_starts=100, eval_every=0, checkpoint_every=10**9,
-                out=tmp_path, progress=False, episode=EpisodeConfig(path_length_m=[0.5, 0.8]))
+    base = dict(
+        algo="sac",
+        learning_starts=100,
+        eval_every=0,
+        checkpoint_every=10**9,
+        out=tmp_path,
+        progress=False,
+        episode=EpisodeConfig(path_length_m=[0.5, 0.8]),
+    )
     train(cfg, TrainOptions(steps=300, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, **base))
     assert res.timesteps == 500

@@ -11,24 +11,25 @@ from hypothesis import strategies as st
 
 pytest.importorskip("gymnasium")
 
-from hal.errors import ConfigError  # noqa: E402
-from offboard.planner_config import load_planner_config  # noqa: E402
-from offboard.training.env import (  # noqa: E402
+from hal.errors import ConfigError
+from offboard.planner_config import load_planner_config
+from offboard.training.env import (
     ActionRanges,
     EpisodeConfig,
     SalamanderPathEnv,
     scale_action,
 )
-from offboard.training.randomization import SHIPPED, DomainRandomization  # noqa: E402
-from onboard.locomotion.command import CommandLimits  # noqa: E402
+from offboard.training.randomization import SHIPPED, DomainRandomization
+from onboard.locomotion.command import CommandLimits
 
 SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=40)
 
 
 @pytest.fixture(scope="module")
 def env():
-    e = SalamanderPathEnv(load_planner_config(), integral=True, randomize=SHIPPED, seed=3,
-                          episode=SHORT)
+    e = SalamanderPathEnv(
+        load_planner_config(), integral=True, randomize=SHIPPED, seed=3, episode=SHORT
+    )
     yield e
     e.close()
 

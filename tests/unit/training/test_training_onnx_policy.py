@@ -10,18 +10,18 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import onnx  # noqa: E402
+import onnx
 
-from offboard.controllers.onnx_policy import (  # noqa: E402
+from offboard.controllers.onnx_policy import (
     OnnxPolicy,
     PolicyMismatchError,
     read_metadata,
 )
-from offboard.evaluation import controller_for  # noqa: E402
-from offboard.planner_config import load_planner_config  # noqa: E402
-from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv  # noqa: E402
-from offboard.training.export import export_actor, torch_actions  # noqa: E402
-from onboard.locomotion.command import CommandLimits  # noqa: E402
+from offboard.evaluation import controller_for
+from offboard.planner_config import load_planner_config
+from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
+from offboard.training.export import export_actor, torch_actions
+from onboard.locomotion.command import CommandLimits
 
 ACTIONS = ActionRanges()
 
@@ -38,11 +38,18 @@ def tiny(cfg, tmp_path_factory):
     from stable_baselines3 import SAC
 
     torch.set_num_threads(1)
-    env = SalamanderPathEnv(cfg, integral=True, seed=1,
-                            episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30))
+    env = SalamanderPathEnv(
+        cfg, integral=True, seed=1, episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30)
+    )
     try:
-        model = SAC("MlpPolicy", env, buffer_size=100, seed=0, device="cpu",
-                    policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU})
+        model = SAC(
+            "MlpPolicy",
+            env,
+            buffer_size=100,
+            seed=0,
+            device="cpu",
+            policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU},
+        )
         obs, _ = env.reset(seed=4)
         recorded = [obs]
         for _ in range(25):
@@ -52,8 +59,14 @@ def tiny(cfg, tmp_path_factory):
                 obs, _ = env.reset()
     finally:
         env.close()
-    path = export_actor(model, tmp_path_factory.mktemp("policy") / "tiny.onnx", cfg, True,
-                        ACTIONS, {"training_command": "test"})
+    path = export_actor(
+        model,
+        tmp_path_factory.mktemp("policy") / "tiny.onnx",
+        cfg,
+        True,
+        ACTIONS,
+        {"training_command": "test"},
+    )
     return model, path, np.array(recorded, dtype=np.float32)
 
 
@@ -62,7 +75,9 @@ def test_onnxruntime_actions_match_the_torch_model_to_1e5(cfg, tiny):
     ctrl = OnnxPolicy(cfg, CommandLimits(), path=path)
     # Observations the env produced, plus random ones that drive the tanh into saturation.
     rng = np.random.default_rng(0)
-    obs = np.vstack((observations, rng.normal(0, 3, (20, observations.shape[1])))).astype(np.float32)
+    obs = np.vstack((observations, rng.normal(0, 3, (20, observations.shape[1])))).astype(
+        np.float32
+    )
     np.testing.assert_allclose(ctrl.actions(obs), torch_actions(model, obs, ACTIONS), atol=1e-5)
 
 
@@ -82,8 +97,15 @@ def test_metadata_carries_the_interface_and_provenance(cfg, tiny):
     assert json.loads(meta["action_low"]) == [0.0, 0.0, -0.3]
     names = [f["name"] for f in json.loads(meta["observation_layout"])]
     assert names[:2] == ["x1", "y1"] and names[-2:] == ["sum_x1", "sum_y1"]
-    for key in ("control_period_s", "point_spacing_m", "integral_settings", "observation_version",
-                "format_version", "git_commit", "training_command"):
+    for key in (
+        "control_period_s",
+        "point_spacing_m",
+        "integral_settings",
+        "observation_version",
+        "format_version",
+        "git_commit",
+        "training_command",
+    ):
         assert key in meta
 
 
@@ -92,8 +114,9 @@ def test_the_controller_tells_run_episode_it_needs_the_integral_observation(cfg,
 
 
 def test_a_window_size_mismatch_is_refused_naming_the_field_and_both_values(cfg, tiny):
-    other = replace(cfg, highlevel=replace(cfg.highlevel,
-                                           window=replace(cfg.highlevel.window, n=7)))
+    other = replace(
+        cfg, highlevel=replace(cfg.highlevel, window=replace(cfg.highlevel.window, n=7))
+    )
     with pytest.raises(PolicyMismatchError, match=r"window_n.*trained with 5.*gives 7"):
         OnnxPolicy(other, CommandLimits(), path=tiny[1])
 

@@ -1,0 +1,104 @@
+"""Benchmark training: wall time and env steps of `salamander train --algo sac-ic` until the
+exported policy first meets the straight-path bar (completed, rms <= 0.05 m, |mean| <= 0.015 m on
+`salamander eval --path straight`), checked by the periodic evaluation every ``--eval-every`` steps.
+
+Run: ``python benchmarks/bench_train.py [--steps N] [--eval-every N] [--out DIR]`` (a fresh
+training, minutes), or ``--from-run DIR`` to record the state.json of an existing run made with
+periodic evaluation (e.g. the run that produced policies/sac-ic.onnx). Merges its result into
+benchmarks/results.json under ``"train"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results.json"
+
+
+def main() -> int:
+    """Train (or read a run), print and merge into results.json."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--steps", type=int, default=30_000)
+    ap.add_argument("--eval-every", type=int, default=2500)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="runs/bench-sac-ic")
+    ap.add_argument("--from-run", default=None, help="read DIR/state.json instead of training")
+    args = ap.parse_args()
+    if args.from_run:
+        run_dir = Path(args.from_run)
+        command = f"python benchmarks/bench_train.py --from-run {args.from_run}"
+    else:
+        from offboard.planner_config import load_planner_config
+        from offboard.training.train import TrainOptions, train
+
+        run_dir = Path(args.out)
+        cmd = (
+            f"salamander train --algo sac-ic --steps {args.steps} --seed {args.seed} "
+            f"--eval-every {args.eval_every} --eval-paths straight --out {args.out}"
+        )
+        train(
+            load_planner_config(),
+            TrainOptions(
+                algo="sac-ic",
+                steps=args.steps,
+                seed=args.seed,
+                out=run_dir,
+                eval_every=args.eval_every,
+                eval_paths=("straight",),
+                progress=False,
+                command=cmd,
+            ),
+        )
+        command = (
+            f"python benchmarks/bench_train.py --steps {args.steps} "
+            f"--eval-every {args.eval_every} --seed {args.seed}"
+        )
+    state = json.loads((run_dir / "state.json").read_text())
+    first = state.get("first_bar")
+    out = {
+        "command": command,
+        "training_command": state.get("command"),
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": {
+            "cpu": platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+        },
+        "what": "wall time (training + periodic evaluation) and env steps until the exported "
+        "SAC-IC policy first meets the straight-path bar; target <= 1800 s",
+        "reached_bar": first is not None,
+        "wall_s_to_bar": first["wall_s"] if first else None,
+        "env_steps_to_bar": first["timesteps"] if first else None,
+        "straight_at_bar": (
+            {
+                k: first[k]
+                for k in (
+                    "rms_cross_track_m",
+                    "mean_cross_track_m",
+                    "max_cross_track_m",
+                    "duration_s",
+                )
+            }
+            if first
+            else None
+        ),
+        "total_steps": state.get("timesteps"),
+        "total_wall_s": state.get("wall_s"),
+        "env_steps_per_wall_s": (
+            round(state["timesteps"] / state["wall_s"], 1) if state.get("wall_s") else None
+        ),
+    }
+    print(json.dumps(out, indent=2))
+    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    data["train"] = out
+    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,80 @@
+"""`salamander offboard` and `salamander demo` refuse bad config and flags with exit status 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hal.config import read_yaml
+from hal.errors import ConfigError
+from offboard.planner_config import DEFAULT_CONFIG
+from offboard.service_config import load_service_config
+from salamander.cli import main
+
+
+def _config(tmp_path: Path, offboard: dict) -> Path:
+    data = read_yaml(DEFAULT_CONFIG)
+    data["offboard"] = offboard
+    p = tmp_path / "planner.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_the_shipped_planner_file_loads_with_default_offboard_settings() -> None:
+    cfg = load_service_config()
+    assert cfg.offboard.mocap == {"source": "sim"}
+    assert cfg.offboard.supervisor.corridor_m == cfg.planner.loop.corridor_m
+
+
+def test_an_unknown_offboard_key_names_the_file_and_the_key(tmp_path: Path) -> None:
+    p = _config(tmp_path, {"bogus": 1})
+    with pytest.raises(ConfigError) as err:
+        load_service_config(p)
+    assert err.value.key == "offboard.bogus"
+    assert str(p) in str(err.value)
+
+
+def test_an_out_of_range_value_names_the_allowed_range(tmp_path: Path) -> None:
+    p = _config(tmp_path, {"supervisor": {"mocap_timeout": 100.0}})
+    with pytest.raises(
+        ConfigError, match=r"offboard.supervisor.mocap_timeout.*allowed \[0.001, 10.0\]"
+    ):
+        load_service_config(p)
+
+
+def test_a_wrong_type_in_the_sim_source_is_refused(tmp_path: Path) -> None:
+    p = _config(tmp_path, {"mocap": {"source": "sim", "sim": {"body": 3}}})
+    with pytest.raises(ConfigError, match=r"offboard\.mocap\.sim\.body"):
+        load_service_config(p)
+
+
+def test_an_explicit_supervisor_corridor_wins_over_the_loop_corridor(tmp_path: Path) -> None:
+    p = _config(tmp_path, {"supervisor": {"corridor_m": 0.2}})
+    assert load_service_config(p).offboard.supervisor.corridor_m == 0.2
+
+
+@pytest.mark.parametrize("command", ["offboard", "demo"])
+def test_a_missing_config_file_exits_2_naming_it(command: str, capsys) -> None:
+    rc = main([command, "--path", "sine", "--controller", "pi", "--config", "/nonexistent.yaml"])
+    assert rc == 2
+    assert "/nonexistent.yaml" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["offboard", "demo"])
+def test_an_unknown_controller_exits_2_listing_the_known_ones(command: str, capsys) -> None:
+    rc = main([command, "--path", "sine", "--controller", "nope"])
+    assert rc == 2
+    assert "pure-pursuit" in capsys.readouterr().err
+
+
+def test_an_unknown_path_exits_2(capsys) -> None:
+    assert main(["offboard", "--path", "zigzag", "--controller", "pi"]) == 2
+    assert "zigzag" in capsys.readouterr().err
+
+
+def test_a_bad_endpoint_flag_exits_2(capsys) -> None:
+    rc = main(["offboard", "--path", "sine", "--controller", "pi", "--zenoh-connect", "nonsense"])
+    assert rc == 2
+    assert "nonsense" in capsys.readouterr().err
