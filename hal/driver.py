@@ -111,11 +111,17 @@ class Driver(ABC):
         self.close()
 
     # --- I/O -------------------------------------------------------------------------------
-    def write_targets(self, targets: np.ndarray) -> np.ndarray:
-        """Validate, clamp and send joint position targets (rad, joint order); returns what was sent."""
+    def write_targets(self, targets: np.ndarray, dt: float | None = None) -> np.ndarray:
+        """Validate, clamp and send joint position targets (rad, joint order); returns what was sent.
+
+        ``dt`` is the time since the previous write (default: the control period); a real-time
+        loop passes its measured period so a late tick may move as far as the servo could. It
+        is capped at two periods, so a stall never licenses a jump.
+        """
         self._require(DriverState.ENABLED, "write_targets")
         arr = self.clamp.check_finite(targets)
-        result = self.clamp.apply(arr, self._last_target, self.period)
+        step_dt = self.period if dt is None or not dt > 0.0 else min(dt, 2.0 * self.period)
+        result = self.clamp.apply(arr, self._last_target, step_dt)
         changed = result.position_clamped | result.rate_clamped
         if changed.any():
             self.counters.position += int(result.position_clamped.sum())

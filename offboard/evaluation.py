@@ -73,7 +73,10 @@ def run_episode(
     """Follow ``path`` with ``controller`` from ``start`` until completion, exit or timeout."""
     rng = np.random.default_rng(seed)
     mocap = MocapMock(cfg.sim_mocap, rng)
+    # A learned policy declares which observation it was trained on; classical controllers don't
+    # care (PI's ``integral`` is its ∫e, not a flag, hence the type check).
     want_ic = getattr(controller, "integral", None)
+    want_ic = want_ic if isinstance(want_ic, bool) else None
     tracker = PathTracker(path, cfg.highlevel, want_ic if integral is None else integral)
     if start is None:
         sp = path.start_pose

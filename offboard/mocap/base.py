@@ -268,6 +268,7 @@ SOURCES: dict[str, str] = {
     "qualisys": "offboard.mocap.qualisys:QualisysSource",
     "motioncapture": "offboard.mocap.motioncapture_source:MotionCaptureSource",
     "replay": "offboard.mocap.replay:ReplaySource",
+    "sim": "offboard.mocap.sim:SimSource",
 }
 
 

@@ -118,6 +118,19 @@ def test_rate_limit_holds_towards_a_far_target(drv: RecordingDriver) -> None:
     assert drv.counters.rate > 0
 
 
+def test_a_late_tick_may_move_as_far_as_its_measured_period_allows(drv: RecordingDriver) -> None:
+    start = mid(drv.robot)
+    sent = drv.write_targets(drv.robot.upper, dt=1.5 * PERIOD)
+    np.testing.assert_allclose(np.abs(sent - start),
+                               np.minimum(drv.robot.max_speed * 1.5 * PERIOD, drv.robot.upper - start))
+
+
+def test_a_stalled_loop_never_licenses_more_than_two_periods_of_motion(drv: RecordingDriver) -> None:
+    start = mid(drv.robot)
+    sent = drv.write_targets(drv.robot.upper, dt=10.0)
+    assert np.all(np.abs(sent - start) <= drv.robot.max_speed * 2 * PERIOD + 1e-12)
+
+
 def test_first_write_is_rate_limited_from_the_measured_position(robot: RobotDescription) -> None:
     start = robot.lower.copy()
     d = RecordingDriver(robot, start=start)
