@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hal.rotations import yaw_from_quat
 from offboard.controllers import make_controller
 from offboard.controllers.base import ControlInput, Controller
 from offboard.geometry import Pose2D
@@ -98,9 +99,8 @@ def run_episode(
     while sim.t < limit:
         for frame in mocap.ready(sim.t):
             if frame.tracked:
-                w, x, y, z = frame.quaternion
-                yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-                measured = Pose2D(float(frame.position[0]), float(frame.position[1]), yaw)
+                measured = Pose2D(float(frame.position[0]), float(frame.position[1]),
+                                  yaw_from_quat(frame.quaternion))
         if measured is None:  # no pose yet: stand
             cmd = LocomotionCommand()
         else:

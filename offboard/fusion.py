@@ -26,7 +26,7 @@ import numpy as np
 
 from hal.config import bounded, choice
 from offboard.mocap.base import MocapSample, finite_pose
-from offboard.mocap.transforms import wrap_angle, yaw_from_quat
+from hal.rotations import wrap_angle, yaw_from_quat
 
 
 @dataclass(frozen=True)

@@ -7,13 +7,13 @@ so all three see the same kind of measurement. Time is an argument; randomness i
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from hal.config import bounded
+from hal.rotations import quat_from_yaw, quat_mul
 from hal.types import Pose
 
 
@@ -36,13 +36,6 @@ class MocapFrame:
     position: np.ndarray
     quaternion: np.ndarray
     tracked: bool
-
-
-def _yaw_quat(q: np.ndarray, dyaw: float) -> np.ndarray:
-    c, s = math.cos(dyaw / 2), math.sin(dyaw / 2)
-    w, x, y, z = q
-    # (rotation about world z by dyaw) * q
-    return np.array([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
 
 
 class MocapMock:
@@ -71,7 +64,7 @@ class MocapMock:
         if cfg.noise_m > 0.0:
             pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
         if cfg.noise_rad > 0.0:
-            quat = _yaw_quat(quat, float(self.rng.normal(0.0, cfg.noise_rad)))
+            quat = quat_mul(quat_from_yaw(float(self.rng.normal(0.0, cfg.noise_rad))), quat)
         frame = MocapFrame(t, pos, quat, tracked)
         self._queue.append((t + cfg.latency_s, frame))
 

@@ -27,15 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.errors import CalibrationRefusedError
-from calibration.rotations import (
+from calibration.schema import MocapSection
+from hal.rotations import (
     quat_from_yaw,
     quat_mul,
     quat_to_matrix,
     tilt_of,
     wrap_angle,
-    yaw_of,
+    yaw_from_quat,
 )
-from calibration.schema import MocapSection
 
 #: a point on the trunk a loose marker can be held on: top of the trunk box over the origin (m)
 DEFAULT_REFERENCE_POINT = (0.0, 0.0, 0.03)
@@ -72,7 +72,7 @@ def _yaw_per_cycle(
     t: np.ndarray, pos: np.ndarray, quat: np.ndarray, window_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per gait cycle: body heading minus direction of travel, and the direction of travel."""
-    yaw = np.unwrap([yaw_of(q) for q in quat])
+    yaw = np.unwrap([yaw_from_quat(q) for q in quat])
     deltas, dirs = [], []
     start = 0
     while True:

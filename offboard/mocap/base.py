@@ -21,7 +21,7 @@ import numpy as np
 
 from hal.config import bounded, load_section
 from hal.errors import ConfigError, HalError
-from offboard.mocap.transforms import quat_mul, quat_normalize, quat_rotate, yaw_from_quat
+from hal.rotations import quat_mul, quat_normalize, quat_rotate, yaw_from_quat
 
 
 class MocapError(HalError):

@@ -21,7 +21,7 @@ from types import TracebackType
 
 import numpy as np
 
-from offboard.mocap.transforms import quat_normalize, quat_to_matrix
+from hal.rotations import quat_normalize, quat_to_matrix
 
 HEADER = struct.Struct("<II")
 PACKET_ERROR, PACKET_COMMAND, PACKET_XML, PACKET_DATA = 0, 1, 2, 3

@@ -22,7 +22,7 @@ import numpy as np
 from hal.config import bounded, choice
 from hal.errors import DriverIOError, DriverTimeoutError
 from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset, UnknownBodyError
-from offboard.mocap.transforms import quat_from_euler_xyz, quat_from_matrix
+from hal.rotations import quat_from_euler_xyz, quat_from_matrix
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import pytest
 
 from calibration.errors import CalibrationRefusedError
 from calibration.procedures.mocap_offset import DEFAULT_REFERENCE_POINT, estimate_mocap_offset
-from calibration.rotations import quat_from_yaw, quat_mul, quat_to_matrix
+from hal.rotations import quat_from_yaw, quat_mul, quat_to_matrix
 
 PERIOD = 1.0 / 0.7
 BODY_T = np.array([0.03, -0.02, 0.015])

@@ -13,7 +13,7 @@ from hal.config import load_section
 from hal.errors import ConfigError
 from offboard.fusion import FusionConfig, PoseFusion
 from offboard.mocap.base import MocapSample
-from offboard.mocap.transforms import quat_from_axis_angle, wrap_angle
+from hal.rotations import quat_from_axis_angle, wrap_angle
 
 DT = 0.01  # mocap period of the tests (s)
 

@@ -16,7 +16,7 @@ from offboard.mocap.base import (
     make_source,
     make_source_from_mapping,
 )
-from offboard.mocap.transforms import quat_from_axis_angle
+from hal.rotations import quat_from_axis_angle
 
 
 def sample(body: str = "salamander", t: float = 1.0, pos=(1.0, 2.0, 0.1), yaw: float = 0.0):

@@ -11,7 +11,7 @@ from hal.errors import DriverIOError
 from offboard.mocap.base import UnknownBodyError, make_source
 from offboard.mocap.fake_qtm_server import FakeQtmServer, parameters_xml
 from offboard.mocap.qualisys import QualisysConfig, QualisysSource, body_names
-from offboard.mocap.transforms import quat_from_axis_angle
+from hal.rotations import quat_from_axis_angle
 
 ROBOT_Q = quat_from_axis_angle("z", 0.6)
 

@@ -11,7 +11,7 @@ from qtm_rt.packet import QRTPacket
 
 from offboard.mocap.fake_qtm_server import COMPONENT_6D, COMPONENT_6D_EULER, FakeQtmServer
 from offboard.mocap.qualisys import decode_6d
-from offboard.mocap.transforms import quat_from_matrix, quat_normalize, quat_to_matrix
+from hal.rotations import quat_from_matrix, quat_normalize, quat_to_matrix
 
 quaternions = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
     lambda q: np.linalg.norm(q) > 0.1

@@ -1,4 +1,4 @@
-"""Pure rotation helpers for mocap poses; quaternions are (w, x, y, z) unit quaternions."""
+"""Pure rotation helpers shared by every layer; quaternions are (w, x, y, z) unit quaternions."""
 
 from __future__ import annotations
 
@@ -90,3 +90,13 @@ def yaw_from_quat(q: np.ndarray) -> float:
     """Heading about world z (rad) of the body x axis."""
     w, x, y, z = q
     return float(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def quat_from_yaw(yaw: float) -> np.ndarray:
+    """Quaternion of a rotation by ``yaw`` (rad) about z."""
+    return np.array([math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)])
+
+
+def tilt_of(q: np.ndarray) -> float:
+    """Angle (rad) between the frame's z axis and the world z axis."""
+    return math.acos(max(-1.0, min(1.0, float(quat_to_matrix(q)[2, 2]))))
