@@ -61,11 +61,25 @@ class Link:
         self._subscribers: list[Any] = []
         self._closed = False
 
-    def publisher(self, key: str) -> Callable[[bytes], None]:
-        """A function that publishes bytes on ``key`` (the publisher is declared once)."""
+    def publisher(self, key: str, urgent: bool = False, must_arrive: bool = False
+                  ) -> Callable[[bytes], None]:
+        """A function that publishes bytes on ``key`` (the publisher is declared once).
+
+        ``urgent`` (commands, heartbeats): express (no batching), REAL_TIME priority.
+        ``must_arrive`` (e-stop): block rather than drop under congestion. docs/protocol.md.
+        """
         pub = self._publishers.get(key)
         if pub is None:
-            pub = self.session.declare_publisher(key)
+            import zenoh
+
+            kwargs: dict[str, Any] = {
+                "congestion_control": zenoh.CongestionControl.BLOCK if must_arrive
+                else zenoh.CongestionControl.DROP,
+            }
+            if urgent:
+                kwargs["express"] = True
+                kwargs["priority"] = zenoh.Priority.REAL_TIME
+            pub = self.session.declare_publisher(key, **kwargs)
             self._publishers[key] = pub
         return pub.put
 

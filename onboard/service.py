@@ -159,7 +159,7 @@ class OnboardService:
         self.controller.reset(self._measured)
         rid = self.robot_id
         self._publish_state = self.link.publisher(state_key(rid))
-        self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"))
+        self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"), urgent=True)
         if self._mocap is not None:
             self._publish_mocap = self.link.publisher(mocap_key(rid, self.cfg.sim_mocap.body))
         self.link.subscribe(cmd_key(rid), self._on_command)
@@ -298,8 +298,10 @@ class OnboardService:
     # --- the loop body -------------------------------------------------------------------------
     def tick(self, now: float) -> ModeDecision:
         """One control period at loop time ``now`` (s): modes, controller, driver, publish."""
+        self._last_period = None
         if self._last_tick_t is not None:
-            self._periods.append(now - self._last_tick_t)
+            self._last_period = now - self._last_tick_t
+            self._periods.append(self._last_period)
         self._last_tick_t = now
         with self._lock:
             cmd, cmd_t = self._command, self._command_t
@@ -358,7 +360,8 @@ class OnboardService:
                     self.controller.reset(self._measured)
                     self._holding = False
                 targets = self.controller.step(now, decision.command_to_apply)
-            self._applied = driver.write_targets(targets)
+            # The measured period lets a late tick move as far as the servos could meanwhile.
+            self._applied = driver.write_targets(targets, dt=self._last_period)
         except HalError as exc:
             self._add_fault(str(exc))
 

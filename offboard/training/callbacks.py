@@ -168,6 +168,9 @@ class TrainingMonitor(BaseCallback):
                 s["rms_cross_track_m"] + abs(s["mean_cross_track_m"]) if s["completed"] else 1.0
             )
         straight = results.get("straight")
+        if straight is not None and not passes_bar(straight):
+            score += 1.0  # the straight-path bar comes first
+        shutil.copyfile(onnx_path, self.out / f"eval_{self.num_timesteps}.onnx")
         if straight is not None and passes_bar(straight) and "first_bar" not in self.state:
             self.state["first_bar"] = {
                 "timesteps": self.num_timesteps,

@@ -39,12 +39,13 @@ FIRST_POSE_PERIODS = 20
 class ActionRanges:
     """Ranges of the learned action: strides l_left, l_right (m) and spine offset phi (rad)."""
 
-    # Forward strides only: backing up never helps on these paths and halves the search space.
+    # Forward strides only (backing up never helps on these paths); a small spine range: bending
+    # the spine also swings the trunk (where the mocap body is), which confuses early learning.
     stride: list[float] = field(
         default_factory=lambda: [0.0, 0.08], metadata={"lo": -0.2, "hi": 0.2}
     )
     spine: list[float] = field(
-        default_factory=lambda: [-0.3, 0.3], metadata={"lo": -0.6, "hi": 0.6}
+        default_factory=lambda: [-0.1, 0.1], metadata={"lo": -0.6, "hi": 0.6}
     )
 
     def __post_init__(self) -> None:
@@ -93,7 +94,7 @@ class EpisodeConfig:
     """How training episodes are drawn and scored (the paper's straight paths, randomized)."""
 
     start_offset_m: float = bounded(0.3, 0.0, 2.0)  # lateral start offset ~ U(-v, v)
-    start_yaw_rad: float = bounded(0.5, 0.0, 3.2)  # start heading error ~ U(-v, v)
+    start_yaw_rad: float = bounded(0.3, 0.0, 3.2)  # start heading error ~ U(-v, v)
     path_length_m: list[float] = field(
         default_factory=lambda: [1.5, 3.0], metadata={"lo": 0.2, "hi": 100.0}
     )

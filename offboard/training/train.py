@@ -50,6 +50,7 @@ class TrainOptions:
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     actions: ActionRanges = field(default_factory=ActionRanges)
     progress: bool = True
+    mirror: bool = True  # store mirrored transitions too (offboard/training/buffer.py)
     command: str = ""
     hyper: dict[str, Any] = field(default_factory=lambda: dict(TABLE_I))
 
@@ -134,6 +135,14 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     else:
         for stale in ("learning_curve.csv", "eval.csv", "state.json"):
             (out / stale).unlink(missing_ok=True)
+        buffer_class, buffer_kwargs = None, None
+        if opts.mirror:
+            if opts.actions.spine[0] != -opts.actions.spine[1]:
+                raise ValueError("mirroring needs a symmetric spine range; use mirror=False")
+            from offboard.training.buffer import MirroredReplayBuffer, mirror_indices
+
+            buffer_class = MirroredReplayBuffer
+            buffer_kwargs = {"mirror_y": mirror_indices(cfg.highlevel.window.n, integral)}
         model = SAC(
             "MlpPolicy",
             venv,
@@ -144,7 +153,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             tau=h["tau"],
             gamma=h["gamma"],
             train_freq=1,
-            gradient_steps=1,
+            gradient_steps=-1,  # one update per collected transition, whatever --envs
+            replay_buffer_class=buffer_class,
+            replay_buffer_kwargs=buffer_kwargs,
             ent_coef="auto",
             target_entropy=h["target_entropy"],
             policy_kwargs={"net_arch": list(h["net_arch"]), "activation_fn": torch.nn.ReLU},
@@ -156,6 +167,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state.setdefault("algo", opts.algo)
     state.setdefault("hyper", h)
     state.setdefault("randomization", opts.randomize.as_dict())
+    state.setdefault("mirror", opts.mirror)
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
     done_before = int(model.num_timesteps)
     wall_before = float(state.get("wall_s", 0.0))
@@ -164,6 +176,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         "training_algo": opts.algo,
         "hyperparameters": h,
         "randomization": opts.randomize.as_dict(),
+        "mirrored_replay": state.get("mirror", opts.mirror),
         "episode": {
             "start_offset_m": opts.episode.start_offset_m,
             "start_yaw_rad": opts.episode.start_yaw_rad,

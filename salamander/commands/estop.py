@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     sender = Sender()
     with Link(client_link_config(args)) as link:
         link.subscribe(state_key(robot_id), on_state)
-        publish = link.publisher(estop_key(robot_id))
+        publish = link.publisher(estop_key(robot_id), urgent=True, must_arrive=True)
         deadline = time.monotonic() + args.timeout
         sent = 0
         while time.monotonic() < deadline:

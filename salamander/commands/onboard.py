@@ -46,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
     )
     parser.add_argument(
+        "--calibration",
+        default=None,
+        metavar="FILE",
+        help="joint calibration for a bus driver (default: calibration/robots/<robot_id>.yaml "
+        "when it exists; not used by the simulated robot)",
+    )
+    parser.add_argument(
         "--seconds",
         type=bounded_float("--seconds", 0.0, 1e7, lo_open=True),
         default=None,
@@ -56,6 +63,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _error(text: str) -> int:
     print(f"salamander onboard: error: {text}", file=sys.stderr)
     return EXIT_CONFIG
+
+
+def _with_calibration(cfg, robot, path: str | None):  # noqa: ANN001, ANN202 - OnboardConfig
+    """Give a bus driver the joint offsets and directions of the robot's calibration file.
+
+    Calibration is data (calibration/robots/<robot_id>.yaml); the CLI reads it because the
+    onboard package sits below calibration and must not import it. The simulated robot has no
+    servo offsets to correct, so the mujoco driver gets none.
+    """
+    import dataclasses
+    from pathlib import Path
+
+    from calibration.schema import default_path, load_calibration
+
+    if cfg.driver.name == "mujoco" and path is None:
+        return cfg
+    file = Path(path) if path is not None else default_path(robot.robot_id)
+    if not file.is_file():
+        if path is not None:
+            from hal.errors import ConfigError
+
+            raise ConfigError(str(file), "", "calibration file not found (check --calibration)")
+        return cfg
+    cal = load_calibration(file, robot.joint_names)
+    if cal.joints is None or cfg.driver.name == "mujoco":
+        return cfg
+    mapping = {name: {"direction": j.direction, "offset": j.offset_rad}
+               for name, j in cal.joints.joints.items()}
+    kwargs = {**cfg.driver.kwargs, "calibration": mapping}
+    return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -89,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         changes["link"] = OnboardLinkConfig(**dataclasses.asdict(link))
         cfg = check_config(dataclasses.replace(cfg, **changes), f"{source} with flags")
         robot = load_robot(cfg.robot)
+        cfg = _with_calibration(cfg, robot, args.calibration)
         driver, clock = build_driver(cfg, robot, args.clock_mode)
     except ConfigError as exc:
         return _error(str(exc))

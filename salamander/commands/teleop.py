@@ -211,8 +211,8 @@ def run(args: argparse.Namespace) -> int:
         _cbreak(fd) if interactive else contextlib.nullcontext(),
     ):
         link.subscribe(state_key(robot_id), on_state)
-        pub_cmd = link.publisher(cmd_key(robot_id))
-        pub_estop = link.publisher(estop_key(robot_id))
+        pub_cmd = link.publisher(cmd_key(robot_id), urgent=True)
+        pub_estop = link.publisher(estop_key(robot_id), urgent=True, must_arrive=True)
         pub_hb = link.publisher(heartbeat_key(robot_id, "offboard"))
         if interactive:
             print(f"teleop on {cmd_key(robot_id)}: {KEYS} (Esc quits)", file=sys.stderr)

@@ -60,6 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
     )
+    parser.add_argument("--no-mirror", action="store_true",
+                        help="do not also store left-right mirrored transitions")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -93,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         eval_paths=tuple(p for p in args.eval_paths.split(",") if p),
         randomize=NOMINAL if args.no_randomization else SHIPPED,
         progress=not args.no_progress,
+        mirror=not args.no_mirror,
         command="salamander train " + shlex.join(sys.argv[sys.argv.index("train") + 1 :])
         if "train" in sys.argv
         else "salamander train",

@@ -174,15 +174,18 @@ def no_leaks() -> Iterator[list[Link]]:
     yield links
     for link in links:
         link.close()
-    leaked = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-    assert not leaked, f"test left threads running: {[t.name for t in leaked]}"
+
+    def leaked() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t not in before and t.is_alive()]
+
+    # zenoh's callback threads ("pyo3-closure") end a moment after the session closes.
+    wait_until(lambda: not leaked())
+    assert not leaked(), f"test left threads running: {[t.name for t in leaked()]}"
     assert all(link._closed for link in links), "a zenoh session was left open"
 
 
 @pytest.fixture
-def harness(
-    robot: RobotDescription, no_leaks: list[Link]
-) -> Iterator[Callable[..., Harness]]:
+def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[..., Harness]]:
     """Factory: ``harness(**config sections)`` -> a started, connected Harness."""
     made: list[Harness] = []
 

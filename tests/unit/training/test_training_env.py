@@ -52,13 +52,19 @@ def test_observation_has_the_integral_terms_only_for_sac_ic():
 
 
 def test_action_corners_map_to_the_range_bounds():
-    r = ActionRanges()
+    r = ActionRanges(stride=[0.0, 0.08], spine=[-0.3, 0.3])
     lo = scale_action(np.array([-1.0, -1.0, -1.0]), r)
     hi = scale_action(np.array([1.0, 1.0, 1.0]), r)
     mid = scale_action(np.zeros(3), r)
     assert (lo.left, lo.right, lo.spine) == (0.0, 0.0, -0.3)
     assert (hi.left, hi.right, hi.spine) == pytest.approx((0.08, 0.08, 0.3))
     assert (mid.left, mid.spine) == pytest.approx((0.04, 0.0))
+
+
+def test_default_learning_ranges_are_forward_strides_and_a_small_spine_offset():
+    r = ActionRanges()
+    assert r.stride == [0.0, 0.08]
+    assert r.spine == [-0.1, 0.1]
 
 
 @settings(max_examples=200, deadline=None)

@@ -94,7 +94,8 @@ def test_metadata_carries_the_interface_and_provenance(cfg, tiny):
     meta = read_metadata(tiny[1])
     assert meta["integral"] == "true"
     assert meta["window_n"] == str(cfg.highlevel.window.n)
-    assert json.loads(meta["action_low"]) == [0.0, 0.0, -0.3]
+    assert json.loads(meta["action_low"]) == [float(v) for v in ACTIONS.low]
+    assert json.loads(meta["action_high"]) == [float(v) for v in ACTIONS.high]
     names = [f["name"] for f in json.loads(meta["observation_layout"])]
     assert names[:2] == ["x1", "y1"] and names[-2:] == ["sum_x1", "sum_y1"]
     for key in (

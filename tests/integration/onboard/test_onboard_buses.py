@@ -1,0 +1,80 @@
+"""The onboard loop in real time on the emulated buses: CAN (python-can virtual) and Dynamixel (pty).
+
+The emulators run in this process (python-can's virtual bus only works inside one process), the
+service runs ``run()`` on a RealClock in a thread, and the test commands it over real zenoh for
+several seconds, then injects a bus fault: FAULT latched, torque off, the fault in the state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import pytest
+
+from hal.robot import RobotDescription
+from onboard.clock import RealClock
+from onboard.config import DriverConfig
+from onboard.link import Link, LinkConfig
+from onboard.protocol import Command, Mode, Sender, State, cmd_key, decode, state_key
+from onboard.service import OnboardService
+from tests.contract.rigs import BUILDERS
+from tests.integration.onboard.conftest import ROBOT_ID, lockstep_config, wait_until
+
+WALK_S = 3.0
+FAULTS = {"can": ("no_reply", "RH_knee"), "dynamixel": ("hardware_error", "LF_roll")}
+
+
+@pytest.mark.parametrize("name", ["can", "dynamixel"])
+def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
+    name: str, robot: RobotDescription, no_leaks: list[Link]
+) -> None:
+    rig = BUILDERS[name](robot)
+    cfg = dataclasses.replace(lockstep_config(), driver=DriverConfig(name=name))
+    svc_link = Link(cfg.link)
+    peer = Link(LinkConfig(connect=list(cfg.link.listen)))
+    no_leaks.extend([svc_link, peer])
+    svc = OnboardService(cfg, rig.driver, robot, RealClock(cfg.period), svc_link)
+    states: list[State] = []
+    peer.subscribe(state_key(ROBOT_ID), lambda _k, p: states.append(decode(p, State)))
+    publish = peer.publisher(cmd_key(ROBOT_ID))
+    sender = Sender()
+    loop = threading.Thread(target=svc.run, name=f"onboard-{name}")
+    try:
+        svc.start()
+        loop.start()
+        assert wait_until(lambda: bool(states)), "no state from the onboard"
+
+        def command_for(seconds: float, until=None) -> set[Mode]:
+            modes = set()
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not (until and until()):
+                publish(sender.seal(Command(0.04, 0.04, 0.05), time.time_ns()))
+                modes.add(svc.modes.mode)
+                time.sleep(0.05)
+            return modes
+
+        seen = command_for(WALK_S)
+        assert Mode.WALK in seen
+        assert svc.modes.mode is Mode.WALK, svc.modes.reason
+        assert not svc.faults
+        assert svc.ticks > WALK_S * cfg.loop.rate_hz / 2  # it kept ticking on the bus
+
+        fault, joint = FAULTS[name]
+        rig.inject(fault, joint)
+        command_for(5.0, until=lambda: svc.modes.mode is Mode.FAULT)
+        assert svc.modes.mode is Mode.FAULT
+        assert rig.wait_torque_off()
+        assert wait_until(lambda: states[-1].mode is Mode.FAULT)
+        assert any(joint in f for f in states[-1].faults), states[-1].faults
+        command_for(0.5)
+        assert svc.modes.mode is Mode.FAULT  # latched
+    finally:
+        svc.stop()
+        if loop.is_alive():
+            loop.join(timeout=10)
+        svc.close()
+        peer.close()
+        for stop in rig.teardown:
+            stop()

@@ -1,0 +1,176 @@
+"""`salamander onboard` as a real process, with `monitor`, `teleop` and `estop` talking to it."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.integration.onboard.conftest import free_port
+
+REPO = Path(__file__).resolve().parents[3]
+START_TIMEOUT_S = 60.0  # a cold start imports MuJoCo and zenoh; generous for a loaded machine
+
+
+def salamander(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """Run ``salamander ARGV`` to completion."""
+    return subprocess.run(
+        [sys.executable, "-m", "salamander", *argv],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+class Onboard:
+    """A `salamander onboard` child process; ``ready`` is set on its "onboard ready" line."""
+
+    def __init__(self, argv: list[str]) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "salamander", "onboard", *argv],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self.ready = threading.Event()
+        self.stdout: list[str] = []
+        self.stderr: list[str] = []
+        self._threads = [
+            threading.Thread(target=self._pump, args=(self.proc.stdout, self.stdout), daemon=True),
+            threading.Thread(target=self._pump, args=(self.proc.stderr, self.stderr), daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
+
+    def _pump(self, stream, lines: list[str]) -> None:
+        for line in stream:
+            lines.append(line)
+            if line.strip() == "onboard ready":
+                self.ready.set()
+
+    def stop(self) -> int:
+        """SIGTERM, wait, return the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            rc = self.proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait()
+        for t in self._threads:
+            t.join(timeout=5)
+        return rc
+
+
+@pytest.fixture(scope="module")
+def onboard() -> Iterator[tuple[Onboard, str]]:
+    """One onboard (MuJoCo, real time) on a free loopback port for the module's tests."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    ob = Onboard(["--driver", "mujoco", "--robot-id", "clitest", "--zenoh-listen", ep])
+    if not ob.ready.wait(START_TIMEOUT_S):
+        ob.stop()
+        pytest.fail(f"onboard did not get ready:\n{''.join(ob.stderr)}")
+    yield ob, ep
+    assert ob.stop() == 0, "".join(ob.stderr)
+
+
+def client(ep: str) -> list[str]:
+    return ["--robot-id", "clitest", "--zenoh-connect", ep]
+
+
+def test_monitor_json_prints_one_state_object_per_line(onboard) -> None:
+    _ob, ep = onboard
+    out = salamander("monitor", "--json", "--count", "5", *client(ep))
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert len(lines) == 5
+    for line in lines:
+        d = json.loads(line)
+        assert {"mode", "cmd_seq", "cmd_age_s", "t", "measured", "rejections"} <= d.keys()
+        assert d["driver"] == "mujoco" and len(d["measured"]) == 19
+
+
+def test_teleop_script_makes_it_walk(onboard) -> None:
+    _ob, ep = onboard
+    out = salamander("teleop", "--script", "w*5,.*15", *client(ep))
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout.strip().splitlines()[-1])
+    assert summary["sent"] == 20
+    assert "WALK" in summary["modes_seen"]
+
+
+def test_estop_latches_and_reset_releases(onboard) -> None:
+    _ob, ep = onboard
+    stop = salamander("estop", *client(ep))
+    assert stop.returncode == 0, stop.stderr
+    assert "ESTOP" in stop.stdout
+    state = json.loads(salamander("monitor", "--json", "--count", "1", *client(ep)).stdout)
+    assert state["mode"] == "ESTOP"
+    reset = salamander("estop", "--reset", *client(ep))
+    assert reset.returncode == 0, reset.stderr
+    assert "STAND" in reset.stdout
+
+
+def test_monitor_without_an_onboard_says_so_and_fails() -> None:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    out = salamander("monitor", "--seconds", "1", *client(ep))
+    assert out.returncode == 1
+    assert "no state" in out.stderr
+
+
+def test_bad_config_file_exits_2_naming_file_key_and_range(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("loop:\n  rate_hz: 5000\n")
+    out = salamander("onboard", "--config", str(bad))
+    assert out.returncode == 2
+    assert (
+        str(bad) in out.stderr and "loop.rate_hz" in out.stderr and "[10.0, 1000.0]" in out.stderr
+    )
+
+
+def test_missing_config_file_exits_2(tmp_path) -> None:
+    out = salamander("onboard", "--config", str(tmp_path / "absent.yaml"))
+    assert out.returncode == 2
+    assert "absent.yaml" in out.stderr and "file not found" in out.stderr
+
+
+def test_bad_flags_exit_2_with_the_allowed_values() -> None:
+    out = salamander("onboard", "--driver", "ethercat")
+    assert out.returncode == 2 and "invalid choice" in out.stderr and "mujoco" in out.stderr
+    out = salamander("onboard", "--seconds", "-1")
+    assert out.returncode == 2 and "--seconds" in out.stderr and "out of range" in out.stderr
+    out = salamander("onboard", "--zenoh-listen", "nonsense")
+    assert (
+        out.returncode == 2
+        and "--zenoh-listen" in out.stderr
+        and "tcp/127.0.0.1:7447" in out.stderr
+    )
+    out = salamander("onboard", "--driver", "can", "--lockstep")
+    assert out.returncode == 2 and "lockstep is for mujoco" in out.stderr
+
+
+def test_driver_fault_at_startup_exits_3(tmp_path) -> None:
+    port = f"tcp/127.0.0.1:{free_port()}"
+    cfg = tmp_path / "dxl.yaml"
+    cfg.write_text(f"driver: {{name: dynamixel, kwargs: {{port: {tmp_path}/no-such-tty}}}}\n")
+    out = salamander("onboard", "--config", str(cfg), "--zenoh-listen", port)
+    assert out.returncode == 3, out.stderr
+    assert "driver fault at start-up" in out.stderr
+
+
+def test_lockstep_seconds_runs_and_exits_0() -> None:
+    port = f"tcp/127.0.0.1:{free_port()}"
+    out = salamander("onboard", "--lockstep", "--seconds", "0.5", "--zenoh-listen", port)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "onboard ready"
