@@ -14,9 +14,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import merge  # noqa: E402
-from offboard.evaluation import evaluate  # noqa: E402
-from offboard.planner_config import load_planner_config  # noqa: E402
+from benchmarks.common import merge
+from offboard.evaluation import evaluate
+from offboard.planner_config import load_planner_config
 
 
 def main() -> None:
@@ -37,8 +37,12 @@ def main() -> None:
                 "completed": res.metrics.completed,
                 "rms_cross_track_m": round(res.metrics.rms_cross_track_m, 4),
             }
-    out = {"runs": rows, "command": "salamander eval --path P --controller C --json",
-           "rate_hz": 200, "control_period_s": cfg.loop.control_period_s}
+    out = {
+        "runs": rows,
+        "command": "salamander eval --path P --controller C --json",
+        "rate_hz": 200,
+        "control_period_s": cfg.loop.control_period_s,
+    }
     print(json.dumps(out, indent=2))
     if not a.no_save:
         merge("eval", out)

@@ -15,15 +15,14 @@ import time
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import merge, stats_us  # noqa: E402
-from hal.clamp import JointClamp  # noqa: E402
-from hal.robot import load_robot  # noqa: E402
-from onboard.locomotion.command import LocomotionCommand  # noqa: E402
-from onboard.locomotion.controller import LocomotionController  # noqa: E402
+from benchmarks.common import merge, stats_us
+from hal.clamp import JointClamp
+from hal.robot import load_robot
+from onboard.locomotion.command import LocomotionCommand
+from onboard.locomotion.controller import LocomotionController
 
 
 def controller_tick(ticks: int, rate: float) -> dict:
@@ -38,7 +37,7 @@ def controller_tick(ticks: int, rate: float) -> dict:
         q = ctrl.step(k / rate, cmd)
         prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
         samples.append(time.perf_counter_ns() - t0)
-    return stats_us(samples[ticks // 10:])  # skip the start-up blend
+    return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
 
 def bare_mj_step(seconds: float) -> dict:
@@ -51,22 +50,31 @@ def bare_mj_step(seconds: float) -> dict:
     for _ in range(n):
         mujoco.mj_step(m, d)
     wall = time.perf_counter() - t0
-    return {"steps_per_s": round(n / wall), "rtf": round(n * m.opt.timestep / wall, 1),
-            "timestep_s": m.opt.timestep, "note": "standing robot, home keyframe held"}
+    return {
+        "steps_per_s": round(n / wall),
+        "rtf": round(n * m.opt.timestep / wall, 1),
+        "timestep_s": m.opt.timestep,
+        "note": "standing robot, home keyframe held",
+    }
 
 
 def walk_rtf(seconds: float) -> dict:
-    from salamander.cli import main
-
     import contextlib
     import io
+
+    from salamander.cli import main
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         main(["walk", "--seconds", str(seconds), "--json"])
     out = json.loads(buf.getvalue())
-    return {"rtf": round(out["rtf"], 1), "seconds": seconds, "rate_hz": out["rate_hz"],
-            "speed_mps": round(out["speed_mps"], 4), "command": "salamander walk --json"}
+    return {
+        "rtf": round(out["rtf"], 1),
+        "seconds": seconds,
+        "rate_hz": out["rate_hz"],
+        "speed_mps": round(out["speed_mps"], 4),
+        "command": "salamander walk --json",
+    }
 
 
 def main() -> None:
@@ -76,15 +84,21 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="keep the least disturbed run")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
-    tick = min((controller_tick(a.ticks, 200.0) for _ in range(a.repeats)),
-               key=lambda s: s["p99_us"])
+    tick = min(
+        (controller_tick(a.ticks, 200.0) for _ in range(a.repeats)), key=lambda s: s["p99_us"]
+    )
     bare = max((bare_mj_step(10.0) for _ in range(a.repeats)), key=lambda s: s["rtf"])
     walk = max((walk_rtf(a.seconds) for _ in range(a.repeats)), key=lambda s: s["rtf"])
     walk["bare_mj_step_rtf"] = bare["rtf"]
     walk["ratio_to_bare_mj_step"] = round(walk["rtf"] / bare["rtf"], 3)
-    result = {"controller_tick": {**tick, "target_p99_us": 250,
-                                  "what": "gait + spine + IK (1 DLS iteration) + HAL clamp"},
-              "walk": {**walk, "target_rtf": 20, "bare_mj_step": bare}}
+    result = {
+        "controller_tick": {
+            **tick,
+            "target_p99_us": 250,
+            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp",
+        },
+        "walk": {**walk, "target_rtf": 20, "bare_mj_step": bare},
+    }
     print(json.dumps(result, indent=2))
     if not a.no_save:
         for k, v in result.items():

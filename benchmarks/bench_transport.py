@@ -95,7 +95,6 @@ def measure(n: int, rate: float) -> dict[str, object]:
                 sent[sender.seq] = time.perf_counter_ns()
                 put(buf)
             out, _ = proc.communicate(timeout=30)
-            pub.undeclare()
     finally:
         if proc.poll() is None:
             proc.kill()

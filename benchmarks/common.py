@@ -17,14 +17,22 @@ RESULTS = Path(__file__).resolve().parent / "results.json"
 def stats_us(samples_ns: list[int] | np.ndarray) -> dict[str, float]:
     """Median, p99 and max of durations given in ns, in µs."""
     a = np.asarray(samples_ns, dtype=float) / 1e3
-    return {"median_us": round(float(np.median(a)), 1), "p99_us": round(float(np.percentile(a, 99)), 1),
-            "max_us": round(float(a.max()), 1), "n": int(a.size)}
+    return {
+        "median_us": round(float(np.median(a)), 1),
+        "p99_us": round(float(np.percentile(a, 99)), 1),
+        "max_us": round(float(a.max()), 1),
+        "n": int(a.size),
+    }
 
 
 def machine() -> dict[str, Any]:
     """What the figures were measured on."""
-    return {"cpu": platform.machine(), "cores": os.cpu_count(), "python": platform.python_version(),
-            "load_avg_1min": round(os.getloadavg()[0], 2)}
+    return {
+        "cpu": platform.machine(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+    }
 
 
 def merge(key: str, value: dict[str, Any], path: Path = RESULTS) -> None:

@@ -87,9 +87,9 @@ class MocapSection:
 
     procedure: str
     date: str
-    translation: list[float] = bounded([0.0, 0.0, 0.0], -0.5, 0.5)  # noqa: RUF009
+    translation: list[float] = bounded([0.0, 0.0, 0.0], -0.5, 0.5)
     yaw_rad: float = bounded(0.0, -math.pi, math.pi)
-    quaternion: list[float] = bounded([1.0, 0.0, 0.0, 0.0], -1.0, 1.0)  # noqa: RUF009
+    quaternion: list[float] = bounded([1.0, 0.0, 0.0, 0.0], -1.0, 1.0)
     yaw_spread_rad: float = bounded(0.0, 0.0, 1.0)
     walk_distance_m: float = bounded(0.0, 0.0, 100.0)
 

@@ -36,15 +36,17 @@ class Driver(ABC):
     #: registry name of the backend (set by subclasses)
     name: str = "base"
 
-    def __init__(self, robot: RobotDescription | str = "salamander", period: float = 0.005,
-                 **_: Any) -> None:
+    def __init__(
+        self, robot: RobotDescription | str = "salamander", period: float = 0.005, **_: Any
+    ) -> None:
         self.robot = robot if isinstance(robot, RobotDescription) else load_robot(robot)
         if not period > 0.0:
             raise ValueError(f"control period must be positive, got {period}")
         self.period = float(period)
         self.joint_names = self.robot.joint_names
-        self.clamp = JointClamp(self.joint_names, self.robot.lower, self.robot.upper,
-                                self.robot.max_speed)
+        self.clamp = JointClamp(
+            self.joint_names, self.robot.lower, self.robot.upper, self.robot.max_speed
+        )
         self.counters = ClampCounters(per_joint={n: 0 for n in self.joint_names})
         self.state = DriverState.CLOSED
         self.faults: tuple[str, ...] = ()
@@ -106,8 +108,12 @@ class Driver(ABC):
             self.open()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     # --- I/O -------------------------------------------------------------------------------
@@ -151,9 +157,11 @@ class Driver(ABC):
         if self.state is not state:
             hint = {
                 DriverState.CLOSED: "call open() first",
-                DriverState.OPEN: "call enable() first" if state is DriverState.ENABLED
+                DriverState.OPEN: "call enable() first"
+                if state is DriverState.ENABLED
                 else "it is already open",
-                DriverState.ENABLED: "it is already enabled" if action == "enable"
+                DriverState.ENABLED: "it is already enabled"
+                if action == "enable"
                 else "call disable() first",
                 DriverState.FAULTED: "the driver faulted; close() and open() again",
             }[self.state]

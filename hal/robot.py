@@ -30,7 +30,9 @@ class JointSpec:
 
     def __post_init__(self) -> None:
         if self.lower >= self.upper:
-            raise ValueError(f"joint {self.name}: lower ({self.lower}) must be below upper ({self.upper})")
+            raise ValueError(
+                f"joint {self.name}: lower ({self.lower}) must be below upper ({self.upper})"
+            )
 
 
 @dataclass(frozen=True)
@@ -195,7 +197,9 @@ def load_robot(robot: str | Path = DEFAULT_ROBOT) -> RobotDescription:
     else:
         path = DESCRIPTION_DIR / str(robot) / "robot.yaml"
         if not path.is_file():
-            known = sorted(d.name for d in DESCRIPTION_DIR.iterdir() if (d / "robot.yaml").is_file())
+            known = sorted(
+                d.name for d in DESCRIPTION_DIR.iterdir() if (d / "robot.yaml").is_file()
+            )
             raise ConfigError(str(robot), "", f"unknown robot; known robots: {', '.join(known)}")
     source = str(path)
     spec = load_section(read_yaml(path), RobotFile, source)
@@ -208,7 +212,9 @@ def load_robot(robot: str | Path = DEFAULT_ROBOT) -> RobotDescription:
         raise ConfigError(source, "joints", "servo ids must be unique")
     for leg, ls in spec.legs.items():
         if len(ls.joints) != 4 or any(n not in names for n in ls.joints):
-            raise ConfigError(source, f"legs.{leg}.joints", "must name 4 joints listed under joints")
+            raise ConfigError(
+                source, f"legs.{leg}.joints", "must name 4 joints listed under joints"
+            )
     for n in spec.spine:
         if n not in names:
             raise ConfigError(source, "spine", f"{n!r} is not listed under joints")

@@ -204,7 +204,9 @@ class Simulation:
             x, y, yaw = (float(v) for v in pose)
             if not all(math.isfinite(v) for v in (x, y, yaw)):
                 raise ValueError(f"start pose must be finite, got {pose!r}")
-            body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.robot.spec.trunk_body)
+            body = mujoco.mj_name2id(
+                self.model, mujoco.mjtObj.mjOBJ_BODY, self.robot.spec.trunk_body
+            )
             adr = self.model.jnt_qposadr[self.model.body_jntadr[body]]
             self.data.qpos[adr : adr + 2] = (x, y)
             self.data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))

@@ -49,7 +49,7 @@ class EpisodeResult:
         return out
 
 
-def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:  # noqa: ANN001
+def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:
     """Build controller ``name`` with its section of the planner config."""
     hl = cfg.highlevel
     if name.endswith(".onnx"):  # any exported policy file; "sac"/"sac-ic" are registered names
@@ -87,7 +87,7 @@ def run_episode(
     controller.reset()
     mocap.reset(0.0)
     period = cfg.loop.control_period_s
-    n_ll = max(1, int(round(period / sim.period)))
+    n_ll = max(1, round(period / sim.period))
     limit = cfg.loop.seconds_max if seconds_max is None else seconds_max
     xy: list[tuple[float, float]] = []
     cmds: list[tuple[float, float, float]] = []
@@ -99,8 +99,11 @@ def run_episode(
     while sim.t < limit:
         for frame in mocap.ready(sim.t):
             if frame.tracked:
-                measured = Pose2D(float(frame.position[0]), float(frame.position[1]),
-                                  yaw_from_quat(frame.quaternion))
+                measured = Pose2D(
+                    float(frame.position[0]),
+                    float(frame.position[1]),
+                    yaw_from_quat(frame.quaternion),
+                )
         if measured is None:  # no pose yet: stand
             cmd = LocomotionCommand()
         else:
@@ -108,8 +111,11 @@ def run_episode(
             if step.completed:
                 completed, reason = True, "completed"
                 break
-            cmd = controller.act(ControlInput(sim.t, measured, step.window_robot,
-                                              step.observation, path, step.index, period))
+            cmd = controller.act(
+                ControlInput(
+                    sim.t, measured, step.window_robot, step.observation, path, step.index, period
+                )
+            )
         cmds.append((cmd.left, cmd.right, cmd.spine))
         for _ in range(n_ll):
             sim.tick(cmd)
@@ -126,8 +132,14 @@ def run_episode(
     wall = time.perf_counter() - wall0
     arr = np.array(xy) if xy else np.zeros((0, 2))
     metrics = tracking_metrics(path, arr, sim.t, completed, reason)
-    return EpisodeResult(metrics, path, arr, np.array(cmds), wall,
-                         {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall})
+    return EpisodeResult(
+        metrics,
+        path,
+        arr,
+        np.array(cmds),
+        wall,
+        {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall},
+    )
 
 
 def evaluate(
@@ -169,8 +181,12 @@ def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") 
     path = runs[0][1].path
     ax.plot(path.points[:, 0], path.points[:, 1], "g--", lw=2, label="target path")
     for label, res in runs:
-        ax.plot(res.xy[:, 0], res.xy[:, 1], lw=1.4,
-                label=f"{label} (rms {res.metrics.rms_cross_track_m * 100:.1f} cm)")
+        ax.plot(
+            res.xy[:, 0],
+            res.xy[:, 1],
+            lw=1.4,
+            label=f"{label} (rms {res.metrics.rms_cross_track_m * 100:.1f} cm)",
+        )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hal.config import bounded, choice
-from offboard.mocap.base import MocapSample, finite_pose
 from hal.rotations import wrap_angle, yaw_from_quat
+from offboard.mocap.base import MocapSample, finite_pose
 
 
 @dataclass(frozen=True)

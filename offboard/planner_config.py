@@ -46,5 +46,11 @@ def load_planner_config(path: str | Path | None = None) -> PlannerConfig:
     return PlannerConfig(cfg.highlevel, cfg.loop, cfg.sim_mocap, extra)
 
 
-__all__ = ["DEFAULT_CONFIG", "LoopConfig", "PlannerConfig", "SimMocapConfig", "load_file",
-           "load_planner_config"]
+__all__ = [
+    "DEFAULT_CONFIG",
+    "LoopConfig",
+    "PlannerConfig",
+    "SimMocapConfig",
+    "load_file",
+    "load_planner_config",
+]

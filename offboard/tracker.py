@@ -55,5 +55,6 @@ class PathTracker:
         advanced = self.manager.update(pose)
         window = self.manager.window_robot(pose)
         obs = self.observation.build(window, advanced)
-        return TrackingStep(window, obs, self.reward(window), advanced, self.manager.index,
-                            self.manager.completed)
+        return TrackingStep(
+            window, obs, self.reward(window), advanced, self.manager.index, self.manager.completed
+        )

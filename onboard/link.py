@@ -61,8 +61,9 @@ class Link:
         self._subscribers: list[Any] = []
         self._closed = False
 
-    def publisher(self, key: str, urgent: bool = False, must_arrive: bool = False
-                  ) -> Callable[[bytes], None]:
+    def publisher(
+        self, key: str, urgent: bool = False, must_arrive: bool = False
+    ) -> Callable[[bytes], None]:
         """A function that publishes bytes on ``key`` (the publisher is declared once).
 
         ``urgent`` (commands, heartbeats): express (no batching), REAL_TIME priority.
@@ -73,7 +74,8 @@ class Link:
             import zenoh
 
             kwargs: dict[str, Any] = {
-                "congestion_control": zenoh.CongestionControl.BLOCK if must_arrive
+                "congestion_control": zenoh.CongestionControl.BLOCK
+                if must_arrive
                 else zenoh.CongestionControl.DROP,
             }
             if urgent:

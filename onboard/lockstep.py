@@ -76,7 +76,7 @@ class LockstepRobot:
 
     def run(self, cmd: LocomotionCommand, seconds: float) -> None:
         """Hold ``cmd`` for ``seconds`` of simulated time."""
-        for _ in range(int(round(seconds / self.period))):
+        for _ in range(round(seconds / self.period)):
             self.tick(cmd)
 
     def trunk_pose(self) -> Pose:

@@ -95,8 +95,14 @@ class WalkMetrics:
 
 
 def walk_metrics(
-    t: np.ndarray, xy: np.ndarray, quat: np.ndarray, margins: np.ndarray, clamped: int,
-    wall_s: float, gait_period_s: float, fall_angle: float = math.radians(30.0),
+    t: np.ndarray,
+    xy: np.ndarray,
+    quat: np.ndarray,
+    margins: np.ndarray,
+    clamped: int,
+    wall_s: float,
+    gait_period_s: float,
+    fall_angle: float = math.radians(30.0),
 ) -> WalkMetrics:
     """Metrics from trunk positions ``xy`` (N, 2), orientations (N, 4) and support margins (N,).
 
@@ -114,7 +120,7 @@ def walk_metrics(
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     path_len = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
     dt = duration / (len(t) - 1) if len(t) > 1 else 1.0
-    sway = _sway_rms(xy, int(round(gait_period_s / dt)))
+    sway = _sway_rms(xy, round(gait_period_s / dt))
     turn = abs(path_len / yaw[-1]) if abs(yaw[-1]) > 1e-3 else math.inf
     return WalkMetrics(
         distance_m=float(fwd[-1]),

@@ -154,9 +154,7 @@ class MujocoDriver(Driver):
             return self._sim.foot_positions()
 
     # --- simulation control ------------------------------------------------------------------
-    def reset(
-        self, keyframe: str = "home", pose: tuple[float, float, float] | None = None
-    ) -> None:
+    def reset(self, keyframe: str = "home", pose: tuple[float, float, float] | None = None) -> None:
         """Reset to a keyframe (trunk at ``pose`` = x, y, yaw if given), applying randomization."""
         with self._lock:
             self._sim.reset(keyframe, pose)

@@ -70,8 +70,8 @@ def _vector(values: list[float], n: int, name: str) -> np.ndarray:
 class TrunkOffset:
     """Fixed pose of the trunk frame in the rigid-body frame (from calibration): metres, (w, x, y, z)."""
 
-    translation: list[float] = bounded([0.0, 0.0, 0.0], -2.0, 2.0)  # noqa: RUF009
-    quaternion: list[float] = bounded([1.0, 0.0, 0.0, 0.0], -1.0, 1.0)  # noqa: RUF009
+    translation: list[float] = bounded([0.0, 0.0, 0.0], -2.0, 2.0)
+    quaternion: list[float] = bounded([1.0, 0.0, 0.0, 0.0], -1.0, 1.0)
 
     def __post_init__(self) -> None:
         _vector(self.translation, 3, "translation")

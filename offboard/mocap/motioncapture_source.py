@@ -35,7 +35,7 @@ class MotionCaptureConfig:
     system: str = choice("vicon", SYSTEMS)
     hostname: str = "localhost"
     body: str = "salamander"
-    options: dict[str, str] = bounded({})  # noqa: RUF009 - a fresh dict per instance
+    options: dict[str, str] = bounded({})
     connect_timeout_s: float = bounded(5.0, 0.1, 120.0)
     trunk_offset: TrunkOffset | None = None
 

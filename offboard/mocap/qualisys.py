@@ -21,8 +21,8 @@ import numpy as np
 
 from hal.config import bounded, choice
 from hal.errors import DriverIOError, DriverTimeoutError
-from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset, UnknownBodyError
 from hal.rotations import quat_from_euler_xyz, quat_from_matrix
+from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset, UnknownBodyError
 
 
 @dataclass(frozen=True)

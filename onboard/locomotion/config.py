@@ -43,7 +43,9 @@ class IKConfig:
     """Damped least squares (eq. 8-10): damping only near a singularity, posture in null space."""
 
     damping: float = bounded(0.002, 0.0, 1.0)  # lambda_0 (m^2)
-    singular_threshold: float = bounded(0.02, 0.0, 1.0)  # sigma_min of J (m/rad) below which damping is on
+    singular_threshold: float = bounded(
+        0.02, 0.0, 1.0
+    )  # sigma_min of J (m/rad) below which damping is on
     iterations: int = bounded(1, 1, 50)
     tolerance_m: float = bounded(1e-4, 1e-7, 0.01)
     max_step_rad: float = bounded(0.15, 0.001, 1.0)  # per iteration and per tick

@@ -39,8 +39,12 @@ class ControllerStatus:
 class LocomotionController:
     """Gait + foot trajectories + DLS IK + spine oscillator, for one robot description."""
 
-    def __init__(self, robot: RobotDescription, cfg: LocomotionConfig | None = None,
-                 kinematics: LegKinematics | None = None) -> None:
+    def __init__(
+        self,
+        robot: RobotDescription,
+        cfg: LocomotionConfig | None = None,
+        kinematics: LegKinematics | None = None,
+    ) -> None:
         self.robot = robot
         self.cfg = cfg if cfg is not None else load_locomotion_config(robot)
         self.kin = kinematics if kinematics is not None else LegKinematics(robot)
@@ -58,7 +62,7 @@ class LocomotionController:
         self.reset()
 
     @property
-    def limits(self):  # noqa: ANN201 - CommandLimits, re-exported for callers
+    def limits(self):
         """The command ranges this controller accepts."""
         return self.cfg.limits
 
@@ -69,9 +73,12 @@ class LocomotionController:
         self._t_last: float | None = None
         self._last_cmd: LocomotionCommand | None = None
         self._last_clipped = LocomotionCommand()
-        self._q_legs = (self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]).tolist()
-        self.status = ControllerStatus(0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4),
-                                       np.zeros(4, bool))
+        self._q_legs = (
+            self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]
+        ).tolist()
+        self.status = ControllerStatus(
+            0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4), np.zeros(4, bool)
+        )
 
     def _ramp(self, cmd: LocomotionCommand, dt: float) -> None:
         r = self.cfg.ramp
@@ -114,6 +121,12 @@ class LocomotionController:
         q[self.leg_idx] = q_legs
         q[self.spine_idx] = self.spine.angles(phase, a.spine, self._activity)
         e = np.array(err)
-        self.status = ControllerStatus(phase % 1.0, self._activity, a, np.array(stance), e,
-                                       e > max(self.cfg.ik.tolerance_m, 1e-3))
+        self.status = ControllerStatus(
+            phase % 1.0,
+            self._activity,
+            a,
+            np.array(stance),
+            e,
+            e > max(self.cfg.ik.tolerance_m, 1e-3),
+        )
         return q

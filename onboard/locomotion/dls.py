@@ -29,7 +29,11 @@ def sym3_min_eig(a: float, b: float, c: float, d: float, e: float, f: float) -> 
 
 
 def dls_step(
-    cols: list[Vec3], dp: Vec3, posture_err: list[float], lam0: float, sigma_threshold: float,
+    cols: list[Vec3],
+    dp: Vec3,
+    posture_err: list[float],
+    lam0: float,
+    sigma_threshold: float,
     posture_gain: float,
 ) -> tuple[list[float], bool]:
     """Joint step for one leg: Jᵀ(JJᵀ + λI)⁻¹Δp plus a posture term in J's null space.
@@ -68,8 +72,12 @@ def dls_step(
     wx = (i00 * px + i01 * py + i02 * pz) / det
     wy = (i01 * px + i11 * py + i12 * pz) / det
     wz = (i02 * px + i12 * py + i22 * pz) / det
-    dq = [x0 * wx + y0 * wy + z0 * wz, x1 * wx + y1 * wy + z1 * wz,
-          x2 * wx + y2 * wy + z2 * wz, x3 * wx + y3 * wy + z3 * wz]
+    dq = [
+        x0 * wx + y0 * wy + z0 * wz,
+        x1 * wx + y1 * wy + z1 * wz,
+        x2 * wx + y2 * wy + z2 * wz,
+        x3 * wx + y3 * wy + z3 * wz,
+    ]
     if posture_gain > 0.0:
         # Null space of a rank-3 J (3x4): the signed 3x3 minors with one column removed.
         n0 = x1 * (y2 * z3 - z2 * y3) - x2 * (y1 * z3 - z1 * y3) + x3 * (y1 * z2 - z1 * y2)
@@ -78,8 +86,15 @@ def dls_step(
         n3 = -(x0 * (y1 * z2 - z1 * y2) - x1 * (y0 * z2 - z0 * y2) + x2 * (y0 * z1 - z0 * y1))
         nn = n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3
         if nn > 1e-24:
-            g = posture_gain * (
-                n0 * posture_err[0] + n1 * posture_err[1] + n2 * posture_err[2] + n3 * posture_err[3]
-            ) / nn
+            g = (
+                posture_gain
+                * (
+                    n0 * posture_err[0]
+                    + n1 * posture_err[1]
+                    + n2 * posture_err[2]
+                    + n3 * posture_err[3]
+                )
+                / nn
+            )
             dq = [dq[0] + g * n0, dq[1] + g * n1, dq[2] + g * n2, dq[3] + g * n3]
     return dq, damped

@@ -20,7 +20,9 @@ def leg_phases(phase: float, cfg: GaitConfig) -> list[float]:
     return [(phase - cfg.phase_offsets[leg]) % 1.0 for leg in LEG_ORDER]
 
 
-def foot_offset(leg_phase: float, stride: float, lift: float, duty: float) -> tuple[float, float, bool]:
+def foot_offset(
+    leg_phase: float, stride: float, lift: float, duty: float
+) -> tuple[float, float, bool]:
     """Foot displacement (dx, dz) m from nominal in the girdle frame, and whether in stance.
 
     In stance the foot sweeps from +L/2 to -L/2 at constant speed (``stride`` L is signed, so a
@@ -74,5 +76,7 @@ class BodyShift:
         phi = 2.0 * math.pi * phase
         basis = (1.0, math.cos(phi), math.sin(phi), math.cos(2 * phi), math.sin(2 * phi))
         c = self._coef
-        return (sum(b * c[i][0] for i, b in enumerate(basis)),
-                sum(b * c[i][1] for i, b in enumerate(basis)))
+        return (
+            sum(b * c[i][0] for i, b in enumerate(basis)),
+            sum(b * c[i][1] for i, b in enumerate(basis)),
+        )

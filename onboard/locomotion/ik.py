@@ -8,9 +8,8 @@ and the redundant joint follows a posture term in the null space of J.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -57,8 +56,9 @@ class LegIK:
             tx, ty, tz = target[k]
             dp = (tx - fx, ty - fy, tz - fz)
             perr = [post[k][j] - qk[j] for j in range(4)]
-            dq, dmp = dls_step(cols[k], dp, perr, cfg.damping, cfg.singular_threshold,
-                               cfg.posture_gain)
+            dq, dmp = dls_step(
+                cols[k], dp, perr, cfg.damping, cfg.singular_threshold, cfg.posture_gain
+            )
             row = []
             lok, hik = lo[k], hi[k]
             for j in range(4):

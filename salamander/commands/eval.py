@@ -10,28 +10,53 @@ from salamander.common import add_robot_args, bounded_float
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander eval`."""
-    parser.add_argument("--path", required=True,
-                        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)")
-    parser.add_argument("--controller", required=True,
-                        help="pi, pure-pursuit, sac, sac-ic, or an .onnx policy file")
-    parser.add_argument("--config", default=None,
-                        help="planner config YAML (default: offboard/planner.yaml)")
-    parser.add_argument("--seconds-max", type=bounded_float("--seconds-max", 0.0, 36000.0,
-                                                            lo_open=True), default=None,
-                        help="give up after this many simulated seconds (default: config)")
+    parser.add_argument(
+        "--path",
+        required=True,
+        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
+    )
+    parser.add_argument(
+        "--controller", required=True, help="pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
+    )
+    parser.add_argument(
+        "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
+    )
+    parser.add_argument(
+        "--seconds-max",
+        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
+        default=None,
+        help="give up after this many simulated seconds (default: config)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the mocap noise (default 0)")
-    parser.add_argument("--start-offset", type=bounded_float("--start-offset", -2.0, 2.0),
-                        default=0.0, help="start this far left of the path start, m (default 0)")
-    parser.add_argument("--start-yaw", type=bounded_float("--start-yaw", -3.2, 3.2), default=0.0,
-                        help="start heading relative to the path, rad (default 0)")
-    parser.add_argument("--mocap-noise", type=bounded_float("--mocap-noise", 0.0, 0.1),
-                        default=None, help="mocap position noise std, m (default: config)")
-    parser.add_argument("--mocap-latency", type=bounded_float("--mocap-latency", 0.0, 0.5),
-                        default=None, help="mocap latency, s (default: config)")
+    parser.add_argument(
+        "--start-offset",
+        type=bounded_float("--start-offset", -2.0, 2.0),
+        default=0.0,
+        help="start this far left of the path start, m (default 0)",
+    )
+    parser.add_argument(
+        "--start-yaw",
+        type=bounded_float("--start-yaw", -3.2, 3.2),
+        default=0.0,
+        help="start heading relative to the path, rad (default 0)",
+    )
+    parser.add_argument(
+        "--mocap-noise",
+        type=bounded_float("--mocap-noise", 0.0, 0.1),
+        default=None,
+        help="mocap position noise std, m (default: config)",
+    )
+    parser.add_argument(
+        "--mocap-latency",
+        type=bounded_float("--mocap-latency", 0.0, 0.5),
+        default=None,
+        help="mocap latency, s (default: config)",
+    )
     add_robot_args(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--plot", default=None, metavar="FILE.png",
-                        help="draw target path and trajectory")
+    parser.add_argument(
+        "--plot", default=None, metavar="FILE.png", help="draw target path and trajectory"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,8 +73,16 @@ def run(args: argparse.Namespace) -> int:
     if args.mocap_latency is not None:
         mocap = replace(mocap, latency_s=args.mocap_latency)
     cfg = replace(cfg, sim_mocap=mocap)
-    result = evaluate(args.path, args.controller, cfg, args.seed, args.seconds_max,
-                      args.start_offset, args.start_yaw, args.robot)
+    result = evaluate(
+        args.path,
+        args.controller,
+        cfg,
+        args.seed,
+        args.seconds_max,
+        args.start_offset,
+        args.start_yaw,
+        args.robot,
+    )
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "seed": args.seed})
     if args.plot:

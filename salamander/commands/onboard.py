@@ -65,7 +65,7 @@ def _error(text: str) -> int:
     return EXIT_CONFIG
 
 
-def _with_calibration(cfg, robot, path: str | None):  # noqa: ANN001, ANN202 - OnboardConfig
+def _with_calibration(cfg, robot, path: str | None):
     """Give a bus driver the joint offsets and directions of the robot's calibration file.
 
     Calibration is data (calibration/robots/<robot_id>.yaml); the CLI reads it because the
@@ -89,8 +89,10 @@ def _with_calibration(cfg, robot, path: str | None):  # noqa: ANN001, ANN202 - O
     cal = load_calibration(file, robot.joint_names)
     if cal.joints is None or cfg.driver.name == "mujoco":
         return cfg
-    mapping = {name: {"direction": j.direction, "offset": j.offset_rad}
-               for name, j in cal.joints.joints.items()}
+    mapping = {
+        name: {"direction": j.direction, "offset": j.offset_rad}
+        for name, j in cal.joints.joints.items()
+    }
     kwargs = {**cfg.driver.kwargs, "calibration": mapping}
     return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 

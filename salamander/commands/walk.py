@@ -16,14 +16,30 @@ CONTACT_EVERY = 4
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander walk`."""
-    parser.add_argument("--left", type=bounded_float("--left"), default=None,
-                        help="left stride length in m (default: robot.yaml default_stride_m)")
-    parser.add_argument("--right", type=bounded_float("--right"), default=None,
-                        help="right stride length in m (default: robot.yaml default_stride_m)")
-    parser.add_argument("--spine", type=bounded_float("--spine"), default=0.0,
-                        help="spine offset phi in rad (default 0)")
-    parser.add_argument("--seconds", type=bounded_float("--seconds", 0.0, 3600.0, lo_open=True),
-                        default=20.0, help="simulated seconds to walk (default 20)")
+    parser.add_argument(
+        "--left",
+        type=bounded_float("--left"),
+        default=None,
+        help="left stride length in m (default: robot.yaml default_stride_m)",
+    )
+    parser.add_argument(
+        "--right",
+        type=bounded_float("--right"),
+        default=None,
+        help="right stride length in m (default: robot.yaml default_stride_m)",
+    )
+    parser.add_argument(
+        "--spine",
+        type=bounded_float("--spine"),
+        default=0.0,
+        help="spine offset phi in rad (default 0)",
+    )
+    parser.add_argument(
+        "--seconds",
+        type=bounded_float("--seconds", 0.0, 3600.0, lo_open=True),
+        default=20.0,
+        help="simulated seconds to walk (default 20)",
+    )
     add_rate_arg(parser)
     add_robot_args(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -33,9 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Walk, measure and print."""
     from hal.robot import load_robot
+    from onboard.lockstep import LockstepRobot
     from onboard.locomotion.command import LocomotionCommand
     from onboard.locomotion.config import load_locomotion_config
-    from onboard.lockstep import LockstepRobot
     from onboard.walk_metrics import walk_metrics
 
     robot = load_robot(args.robot)
@@ -55,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             f"[{-lim.spine_max:g}, {lim.spine_max:g}] rad (robot.yaml locomotion.limits)"
         )
     cmd = LocomotionCommand(left, right, args.spine)
-    ticks = int(round(args.seconds * args.rate))
+    ticks = round(args.seconds * args.rate)
     t = np.empty(ticks)
     xy = np.empty((ticks, 2))
     quat = np.empty((ticks, 4))

@@ -17,9 +17,21 @@ ROOT = Path(__file__).resolve().parents[2]
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(out), str(ROOT)],
-        check=True, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(out),
+            str(ROOT),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
     )
     (whl,) = out.glob("salamander_stack-*.whl")
     return whl
@@ -39,17 +51,40 @@ def test_the_wheel_holds_the_robot_description_and_default_configs(wheel: Path) 
 def test_an_installed_wheel_runs_outside_the_checkout(wheel: Path, tmp_path: Path) -> None:
     # The project comes from the wheel only (first on the path); dependencies from this venv.
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
-                    str(target), str(wheel)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(wheel),
+        ],
+        check=True,
+        capture_output=True,
+    )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(target), "PYTHONNOUSERSITE": "1"}
-    run = subprocess.run([sys.executable, "-m", "salamander", "walk", "--seconds", "1", "--json"],
-                         cwd=elsewhere, capture_output=True, text=True, env=env)
+    run = subprocess.run(
+        [sys.executable, "-m", "salamander", "walk", "--seconds", "1", "--json"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert run.returncode == 0, run.stderr
     assert '"distance_m"' in run.stdout
-    where = subprocess.run([sys.executable, "-c", "import hal; print(hal.__file__)"],
-                           cwd=elsewhere, capture_output=True, text=True, env=env).stdout
+    where = subprocess.run(
+        [sys.executable, "-c", "import hal; print(hal.__file__)"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+        env=env,
+    ).stdout
     assert where.startswith(str(target))  # really the installed copy, not the checkout
 
 

@@ -17,7 +17,7 @@ from salamander.commands.onboard import _with_calibration
 SHIPPED = Path(__file__).resolve().parents[3] / "calibration" / "robots" / "salamander.yaml"
 
 
-def bus_config(name: str = "can"):  # noqa: ANN201
+def bus_config(name: str = "can"):
     return dataclasses.replace(load_onboard_config(), driver=DriverConfig(name=name))
 
 
@@ -45,8 +45,21 @@ def test_a_calibration_file_with_an_unknown_joint_is_refused(tmp_path: Path) -> 
     file = tmp_path / "cal.yaml"
     file.write_text(SHIPPED.read_text().replace("spine_1:", "spine_9:"))
     out = subprocess.run(
-        [sys.executable, "-m", "salamander", "onboard", "--driver", "can", "--calibration",
-         str(file), "--seconds", "0.1"], capture_output=True, text=True, timeout=60,
+        [
+            sys.executable,
+            "-m",
+            "salamander",
+            "onboard",
+            "--driver",
+            "can",
+            "--calibration",
+            str(file),
+            "--seconds",
+            "0.1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert out.returncode == 2
     assert str(file) in out.stderr and "spine_9" in out.stderr

@@ -20,7 +20,9 @@ def walk(capsys: pytest.CaptureFixture[str], *flags: str) -> dict:
 def default_walk() -> dict:
     out = subprocess.run(
         [sys.executable, "-m", "salamander", "walk", "--seconds", "30", "--json"],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(out.stdout)
 
@@ -71,7 +73,8 @@ def test_a_spine_offset_alone_turns_the_robot(capsys: pytest.CaptureFixture[str]
     ],
 )
 def test_bad_flags_are_refused_with_a_clear_message(flags: list[str], message: str) -> None:
-    out = subprocess.run([sys.executable, "-m", "salamander", "walk", *flags],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "salamander", "walk", *flags], capture_output=True, text=True
+    )
     assert out.returncode == 2
     assert message in out.stderr

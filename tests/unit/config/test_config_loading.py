@@ -42,7 +42,9 @@ def test_a_wrong_type_is_named() -> None:
 
 
 def test_an_out_of_range_value_names_the_allowed_range() -> None:
-    with pytest.raises(ConfigError, match=r"f.yaml: inner.gain: 11.0 is out of range; allowed \[0.0, 10.0\]"):
+    with pytest.raises(
+        ConfigError, match=r"f.yaml: inner.gain: 11.0 is out of range; allowed \[0.0, 10.0\]"
+    ):
         load_section({"inner": {"gain": 11.0}}, Outer, "f.yaml")
 
 

@@ -121,11 +121,15 @@ def test_rate_limit_holds_towards_a_far_target(drv: RecordingDriver) -> None:
 def test_a_late_tick_may_move_as_far_as_its_measured_period_allows(drv: RecordingDriver) -> None:
     start = mid(drv.robot)
     sent = drv.write_targets(drv.robot.upper, dt=1.5 * PERIOD)
-    np.testing.assert_allclose(np.abs(sent - start),
-                               np.minimum(drv.robot.max_speed * 1.5 * PERIOD, drv.robot.upper - start))
+    np.testing.assert_allclose(
+        np.abs(sent - start),
+        np.minimum(drv.robot.max_speed * 1.5 * PERIOD, drv.robot.upper - start),
+    )
 
 
-def test_a_stalled_loop_never_licenses_more_than_two_periods_of_motion(drv: RecordingDriver) -> None:
+def test_a_stalled_loop_never_licenses_more_than_two_periods_of_motion(
+    drv: RecordingDriver,
+) -> None:
     start = mid(drv.robot)
     sent = drv.write_targets(drv.robot.upper, dt=10.0)
     assert np.all(np.abs(sent - start) <= drv.robot.max_speed * 2 * PERIOD + 1e-12)

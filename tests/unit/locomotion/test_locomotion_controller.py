@@ -34,18 +34,26 @@ def test_standing_holds_the_home_pose(controller: LocomotionController) -> None:
     np.testing.assert_allclose(q[-1], controller.q_home, atol=1e-3)
 
 
-def test_targets_stay_inside_the_yaml_limits_while_walking(controller: LocomotionController,
-                                                           robot: RobotDescription) -> None:
-    q = run(controller, [(3.0, LocomotionCommand(0.08, 0.08, 0.3)),
-                         (3.0, LocomotionCommand(-0.08, 0.08, -0.3))])
+def test_targets_stay_inside_the_yaml_limits_while_walking(
+    controller: LocomotionController, robot: RobotDescription
+) -> None:
+    q = run(
+        controller,
+        [(3.0, LocomotionCommand(0.08, 0.08, 0.3)), (3.0, LocomotionCommand(-0.08, 0.08, -0.3))],
+    )
     assert np.isfinite(q).all()
     assert (q >= robot.lower).all() and (q <= robot.upper).all()
 
 
 def test_a_command_change_makes_no_jump_in_the_targets(controller: LocomotionController) -> None:
-    q = run(controller, [(2.0, LocomotionCommand(0.06, 0.06, 0.0)),
-                         (2.0, LocomotionCommand(-0.08, 0.08, 0.3)),
-                         (2.0, LocomotionCommand())])
+    q = run(
+        controller,
+        [
+            (2.0, LocomotionCommand(0.06, 0.06, 0.0)),
+            (2.0, LocomotionCommand(-0.08, 0.08, 0.3)),
+            (2.0, LocomotionCommand()),
+        ],
+    )
     per_tick = np.abs(np.diff(q, axis=0)).max()
     # The servos' 7.5 rad/s rate limit would allow 0.0375 rad per tick; the gait stays under it.
     assert per_tick < 0.0375
@@ -61,16 +69,20 @@ def test_stop_ramps_strides_to_zero_and_stands_still(controller: LocomotionContr
 def test_out_of_range_commands_are_clipped_to_the_limits(controller: LocomotionController) -> None:
     run(controller, [(5.0, LocomotionCommand(1.0, -1.0, 5.0))])
     lim = controller.limits
-    assert controller.status.applied == LocomotionCommand(lim.stride_max, lim.stride_min,
-                                                          lim.spine_max)
+    assert controller.status.applied == LocomotionCommand(
+        lim.stride_max, lim.stride_min, lim.spine_max
+    )
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True,
-       allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True))
-def test_any_command_gives_finite_targets_inside_limits(controller: LocomotionController,
-                                                        left: float, right: float,
-                                                        spine: float) -> None:
+@given(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True),
+)
+def test_any_command_gives_finite_targets_inside_limits(
+    controller: LocomotionController, left: float, right: float, spine: float
+) -> None:
     controller.reset()
     cmd = LocomotionCommand(left, right, spine)
     robot = controller.robot

@@ -55,7 +55,9 @@ def test_stance_sweeps_the_stride_at_constant_speed_against_the_walking_directio
 
 @settings(max_examples=100, deadline=None)
 @given(st.floats(-0.08, 0.08), st.floats(0.0, 0.06), st.floats(0.76, 0.95))
-def test_foot_trajectory_is_continuous_over_the_cycle(stride: float, lift: float, duty: float) -> None:
+def test_foot_trajectory_is_continuous_over_the_cycle(
+    stride: float, lift: float, duty: float
+) -> None:
     ps = np.linspace(0.0, 1.0, 4001)
     pts = np.array([foot_offset(p % 1.0, stride, lift, duty)[:2] for p in ps])
     steps = np.abs(np.diff(pts, axis=0)).max()
@@ -64,8 +66,9 @@ def test_foot_trajectory_is_continuous_over_the_cycle(stride: float, lift: float
     assert min(pts[:, 1]) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_body_shift_puts_the_centre_inside_each_support_triangle(robot: RobotDescription,
-                                                                 kin: LegKinematics) -> None:
+def test_body_shift_puts_the_centre_inside_each_support_triangle(
+    robot: RobotDescription, kin: LegKinematics
+) -> None:
     cfg = load_locomotion_config(robot).gait
     feet, _ = kin.forward(kin.home_legs(), jacobian=False)
     nominal = (feet + kin._girdle_pos)[:, :2]
@@ -93,8 +96,10 @@ def test_spine_oscillator_follows_eq_11_to_13() -> None:
     osc = SpineOscillator(cfg)
     for phase in (0.0, 0.1, 0.37):
         q = osc.angles(phase, offset=0.05)
-        expected = [a * math.cos(2 * math.pi * phase + p) + 0.05
-                    for a, p in zip([0.1, 0.2, 0.3], [0.0, math.pi, 0.0], strict=True)]
+        expected = [
+            a * math.cos(2 * math.pi * phase + p) + 0.05
+            for a, p in zip([0.1, 0.2, 0.3], [0.0, math.pi, 0.0], strict=True)
+        ]
         assert q == pytest.approx(expected)
 
 

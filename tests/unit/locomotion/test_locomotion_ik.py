@@ -138,7 +138,7 @@ def test_smallest_eigenvalue_formula_matches_numpy(values: list) -> None:
 
 def test_posture_term_moves_only_in_the_null_space(kin: LegKinematics) -> None:
     q = kin.home_legs() + np.array([0.0, 0.0, 0.3, 0.0])  # twist away from posture
-    feet, J = kin.forward(q)
+    _, J = kin.forward(q)
     cols = [tuple(J[0][:, j]) for j in range(4)]
     dq, _ = dls_step(cols, (0.0, 0.0, 0.0), list(kin.home_legs()[0] - q[0]), 0.0, 0.0, 0.5)
     assert np.linalg.norm(dq) > 1e-3  # it does move toward the posture...

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hal.errors import ConfigError
+from hal.rotations import quat_from_axis_angle
 from offboard.mocap.base import (
     MocapSample,
     PushConfig,
@@ -16,7 +17,6 @@ from offboard.mocap.base import (
     make_source,
     make_source_from_mapping,
 )
-from hal.rotations import quat_from_axis_angle
 
 
 def sample(body: str = "salamander", t: float = 1.0, pos=(1.0, 2.0, 0.1), yaw: float = 0.0):

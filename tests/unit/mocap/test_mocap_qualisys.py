@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from hal.errors import DriverIOError
+from hal.rotations import quat_from_axis_angle
 from offboard.mocap.base import UnknownBodyError, make_source
 from offboard.mocap.fake_qtm_server import FakeQtmServer, parameters_xml
 from offboard.mocap.qualisys import QualisysConfig, QualisysSource, body_names
-from hal.rotations import quat_from_axis_angle
 
 ROBOT_Q = quat_from_axis_angle("z", 0.6)
 

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from qtm_rt.packet import QRTPacket
 
+from hal.rotations import quat_from_matrix, quat_normalize, quat_to_matrix
 from offboard.mocap.fake_qtm_server import COMPONENT_6D, COMPONENT_6D_EULER, FakeQtmServer
 from offboard.mocap.qualisys import decode_6d
-from hal.rotations import quat_from_matrix, quat_normalize, quat_to_matrix
 
 quaternions = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
     lambda q: np.linalg.norm(q) > 0.1
