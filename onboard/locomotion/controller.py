@@ -59,7 +59,20 @@ class LocomotionController:
         feet_trunk = (self.nominal_feet + self.kin._girdle_pos)[:, :2]
         self.body_shift = BodyShift([tuple(p) for p in feet_trunk.tolist()], self.cfg.gait)
         self._nominal = self.nominal_feet.tolist()
+        # Where each of the 19 joints comes from: ("spine", i) or ("leg", k, j).
+        source: list[tuple[int, ...]] = [()] * len(robot.joint_names)
+        for i, idx in enumerate(self.spine_idx.tolist()):
+            source[idx] = (i,)
+        for k in range(4):
+            for j in range(4):
+                source[int(self.leg_idx[k, j])] = (k, j)
+        if any(len(s) == 0 for s in source):
+            raise ValueError("every joint must be a spine joint or a leg joint")
+        self._source = source
         self.reset()
+
+    def _assemble(self, spine: list[float], legs: list[list[float]]) -> list[float]:
+        return [spine[s[0]] if len(s) == 1 else legs[s[0]][s[1]] for s in self._source]
 
     @property
     def limits(self):
@@ -117,9 +130,9 @@ class LocomotionController:
         for _ in range(self.cfg.ik.iterations):
             q_legs, err, _damped = self.ik.update(q_legs, rows)
         self._q_legs = q_legs
-        q = self.q_home.copy()
-        q[self.leg_idx] = q_legs
-        q[self.spine_idx] = self.spine.angles(phase, a.spine, self._activity)
+        # One flat list in robot.yaml order, then a single array: cheaper than fancy indexing.
+        flat = self._assemble(self.spine.angles(phase, a.spine, self._activity), q_legs)
+        q = np.array(flat)
         e = np.array(err)
         self.status = ControllerStatus(
             phase % 1.0,
