@@ -172,10 +172,12 @@ class TrainingMonitor(BaseCallback):
             score += 1.0  # the straight-path bar comes first
         shutil.copyfile(onnx_path, self.out / f"eval_{self.num_timesteps}.onnx")
         if straight is not None and passes_bar(straight) and "first_bar" not in self.state:
+            # The episode's own wall_s would shadow the training wall time: keep both, named.
             self.state["first_bar"] = {
+                **straight,
+                "episode_wall_s": straight.get("wall_s"),
                 "timesteps": self.num_timesteps,
                 "wall_s": round(self.wall_s, 1),
-                **straight,
             }
         best = self.state.get("best_score")
         if best is None or score < best:

@@ -125,6 +125,20 @@ def export_actor(
     return out
 
 
+def update_metadata(path: str | Path, updates: dict[str, str]) -> None:
+    """Set metadata_props entries of an exported policy in place (weights untouched)."""
+    import onnx
+
+    proto = onnx.load(str(path))
+    props = {p.key: p.value for p in proto.metadata_props}
+    props.update(updates)
+    del proto.metadata_props[:]
+    for k, v in props.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = k, v
+    onnx.save(proto, str(path), save_as_external_data=False)
+
+
 def torch_actions(model: Any, observations: np.ndarray, actions: ActionRanges) -> np.ndarray:
     """Deterministic actions (B, 3) of the torch model, rescaled as the exported graph does."""
     obs = np.asarray(observations, dtype=np.float32)

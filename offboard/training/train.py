@@ -129,6 +129,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         model = SAC.load(ckpt, env=venv, device="cpu")
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
+        if model.learning_rate != h["learning_rate"]:  # e.g. a lower rate to fine-tune
+            model.learning_rate = h["learning_rate"]
+            model._setup_lr_schedule()
         state = (
             json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
         )
@@ -172,7 +175,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     done_before = int(model.num_timesteps)
     wall_before = float(state.get("wall_s", 0.0))
     extra = {
-        "training_command": state["command"],
+        "training_command": " && ".join(r["command"] for r in state["runs"]),
         "training_algo": opts.algo,
         "hyperparameters": h,
         "randomization": opts.randomize.as_dict(),

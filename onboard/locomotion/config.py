@@ -24,6 +24,8 @@ class GaitConfig:
     # Body shift away from the swinging foot (m), keeps the CoM inside the support triangle.
     body_shift_m: float = bounded(0.025, 0.0, 0.08)
     body_shift_lead: float = bounded(0.05, -0.25, 0.25)  # cycles
+    # 0..1: how much of the arc-consistent sideways sweep turning strides get (0: skid-steer).
+    turn_sweep: float = bounded(0.5, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,9 @@ class IKConfig:
     )  # sigma_min of J (m/rad) below which damping is on
     iterations: int = bounded(1, 1, 50)
     tolerance_m: float = bounded(1e-4, 1e-7, 0.01)
-    max_step_rad: float = bounded(0.15, 0.001, 1.0)  # per iteration and per tick
+    # Per iteration and per tick; just under the servos' 7.5 rad/s x 5 ms, so the IK never asks for
+    # a jump the HAL would have to clamp (near a singularity it lags instead).
+    max_step_rad: float = bounded(0.035, 0.001, 1.0)
     posture_gain: float = bounded(0.2, 0.0, 1.0)
     limit_margin_rad: float = bounded(0.02, 0.0, 0.2)
 

@@ -57,6 +57,9 @@ class LocomotionController:
         self.nominal_feet, _ = self.kin.forward(self.home_legs, jacobian=False)
         self.nominal_feet = self.nominal_feet.copy()
         feet_trunk = (self.nominal_feet + self.kin._girdle_pos)[:, :2]
+        self._foot_x = feet_trunk[:, 0].tolist()
+        left = np.array(IS_LEFT)
+        self._track = float(feet_trunk[left, 1].mean() - feet_trunk[~left, 1].mean())
         self.body_shift = BodyShift([tuple(p) for p in feet_trunk.tolist()], self.cfg.gait)
         self._nominal = self.nominal_feet.tolist()
         # Where each of the 19 joints comes from: ("spine", i) or ("leg", k, j).
@@ -120,11 +123,16 @@ class LocomotionController:
         lift = g.lift_height_m * self._activity
         sx, sy = self.body_shift(phase)
         sx, sy = sx * self._activity, sy * self._activity
+        # A stride difference means a body rotation per stride of (right - left) / track; each
+        # foot's sweep gets the matching sideways part (ω × r), so the feet follow the arc
+        # instead of dragging sideways (skid-steering).
+        turn = (a.right - a.left) / self._track * g.turn_sweep
         rows, stance = [], []
         for k in range(4):
-            dx, dz, st = foot_offset(lp[k], a.left if IS_LEFT[k] else a.right, lift, g.duty_factor)
+            u, dz, st = foot_offset(lp[k], 1.0, lift, g.duty_factor)
             nx, ny, nz = self._nominal[k]
-            rows.append((nx + dx - sx, ny - sy, nz + dz))
+            length = a.left if IS_LEFT[k] else a.right
+            rows.append((nx + u * length - sx, ny + u * turn * self._foot_x[k] - sy, nz + dz))
             stance.append(st)
         q_legs = self._q_legs
         for _ in range(self.cfg.ik.iterations):

@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figures", default=str(ROOT / "docs" / "figures"), help="plot directory")
     parser.add_argument("--config", default=None, help="planner config YAML (default: shipped)")
     parser.add_argument(
+        "--jobs", type=int, default=1, help="episodes run in parallel processes (default 1)"
+    )
+    parser.add_argument(
         "--quick",
         action="store_true",
         help="one seed, no robustness section (a check that it runs)",
@@ -83,6 +86,22 @@ def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
             sp.x - math.sin(sp.yaw) * offset, sp.y + math.cos(sp.yaw) * offset, sp.yaw
         )
         return run_episode(sim, path, ctrl, cfg, seed, start)
+
+
+def _episode_task(task: tuple):
+    return _episode(*task)
+
+
+def _run_all(tasks: dict[tuple, tuple], jobs: int) -> dict:
+    """Every episode of ``tasks`` (key -> _episode arguments), in ``jobs`` processes."""
+    keys = list(tasks)
+    if jobs == 1:
+        return {k: _episode_task(tasks[k]) for k in keys}
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(jobs) as pool:
+        done = pool.map(_episode_task, [tasks[k] for k in keys], chunksize=2)
+        return dict(zip(keys, done, strict=True))
 
 
 def _agg(results) -> dict:
@@ -140,12 +159,26 @@ def run(args: argparse.Namespace) -> int:
         "",
     ]
     data: dict = {}
+    tasks: dict[tuple, tuple] = {}
+    for name in CONTROLLERS:
+        tasks[("eval", name)] = (name, "straight", base, 0, 0.0, None)
+        for o in STRAIGHT_OFFSETS:
+            for sd in range(seeds):
+                tasks[("straight", name, o, sd)] = (name, "straight", noisy, sd, o, None)
+        for spec in OTHER_PATHS:
+            for sd in range(seeds):
+                tasks[(spec, name, sd)] = (name, spec, noisy, sd, 0.0, None)
+    if not args.quick:
+        for label, p in PERTURBATIONS.items():
+            for spec in ("straight", "sine"):
+                for name in ("sac-ic", "sac", "pi"):
+                    tasks[("robust", label, spec, name)] = (name, spec, base, 0, 0.0, p)
+    res = _run_all(tasks, max(1, args.jobs))
 
     # `salamander eval` headline: default config, seed 0, no noise (the issue's Must show).
     lines += ["## `salamander eval --path straight` (default config, seed 0)", "", HEADER]
     for name in CONTROLLERS:
-        r = _episode(name, "straight", base, 0)
-        a = _agg([r])
+        a = _agg([res[("eval", name)]])
         data[f"eval/straight/{name}"] = a
         lines.append(_row(name, a))
     lines.append("")
@@ -160,8 +193,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     for name in CONTROLLERS:
         runs = {
-            o: [_episode(name, "straight", noisy, s, o) for s in range(seeds)]
-            for o in STRAIGHT_OFFSETS
+            o: [res[("straight", name, o, sd)] for sd in range(seeds)] for o in STRAIGHT_OFFSETS
         }
         a = _agg([r for rs in runs.values() for r in rs])
         data[f"straight/{name}"] = a
@@ -180,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
         lines += [f"## {title}", "", HEADER]
         plots = []
         for name in CONTROLLERS:
-            rs = [_episode(name, spec, noisy, s) for s in range(seeds)]
+            rs = [res[(spec, name, sd)] for sd in range(seeds)]
             a = _agg(rs)
             data[f"{spec}/{name}"] = a
             lines.append(_row(name, a))
@@ -199,15 +231,16 @@ def run(args: argparse.Namespace) -> int:
             "mean (cm) | time (s) |",
             "|---|---|---|---|---|---|---|---|",
         ]
-        for label, p in PERTURBATIONS.items():
+        for label in PERTURBATIONS:
             for spec in ("straight", "sine"):
                 for name in ("sac-ic", "sac", "pi"):
-                    r = _episode(name, spec, base, 0, 0.0, p)
-                    m = r.metrics
+                    m = res[("robust", label, spec, name)].metrics
                     data[f"robust/{label}/{spec}/{name}"] = m.as_dict()
+                    done = "yes" if m.completed else m.reason
                     lines.append(
-                        f"| {label} | {spec} | {name} | {'yes' if m.completed else m.reason}"
-                        f" | {m.rms_cross_track_m * 100:.2f} | {m.max_cross_track_m * 100:.1f}"
+                        f"| {label} | {spec} | {name} | {done}"
+                        f" | {m.rms_cross_track_m * 100:.2f}"
+                        f" | {m.max_cross_track_m * 100:.1f}"
                         f" | {m.mean_cross_track_m * 100:+.2f} | {m.duration_s:.1f} |"
                     )
         lines.append("")

@@ -60,8 +60,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
     )
-    parser.add_argument("--no-mirror", action="store_true",
-                        help="do not also store left-right mirrored transitions")
+    parser.add_argument(
+        "--learning-rate",
+        type=float,
+        default=2e-3,
+        help="SAC learning rate (Table I: 2e-3; e.g. lower to fine-tune on --resume)",
+    )
+    parser.add_argument(
+        "--no-mirror", action="store_true", help="do not also store left-right mirrored transitions"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -71,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
     from offboard.planner_config import load_planner_config
     from offboard.training.randomization import NOMINAL, SHIPPED
-    from offboard.training.train import TrainOptions, summarize_curve, train
+    from offboard.training.train import TABLE_I, TrainOptions, summarize_curve, train
 
     for flag, value, lo in (
         ("--steps", args.steps, 1),
@@ -96,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         randomize=NOMINAL if args.no_randomization else SHIPPED,
         progress=not args.no_progress,
         mirror=not args.no_mirror,
+        hyper={**TABLE_I, "learning_rate": args.learning_rate},
         command="salamander train " + shlex.join(sys.argv[sys.argv.index("train") + 1 :])
         if "train" in sys.argv
         else "salamander train",

@@ -53,6 +53,7 @@ locomotion:
     phase_offsets: {RF: 0.0, LH: 0.25, LF: 0.5, RH: 0.75}
     body_shift_m: 0.025
     body_shift_lead: 0.05
+    turn_sweep: 0.5
   spine:
     amplitudes_rad: [0.1, 0.1, 0.1]
     phases_rad: [0.0, 3.141592653589793, 0.0]

@@ -28,7 +28,7 @@ def test_reachable_targets_are_solved_to_below_a_millimetre(kin: LegKinematics) 
     for _ in range(20):
         q_goal = random_reachable(kin, rng)
         target, _ = kin.forward(q_goal, jacobian=False)
-        res = ik.solve(kin.home_legs(), target.copy(), iterations=40)
+        res = ik.solve(kin.home_legs(), target.copy(), iterations=150)
         err = ik.foot_error(res.q, target)
         assert err.max() < 1e-3, err
         assert not res.unreachable.any()

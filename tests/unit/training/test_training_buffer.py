@@ -10,9 +10,9 @@ from hypothesis.extra.numpy import arrays
 
 pytest.importorskip("stable_baselines3")
 
-from gymnasium import spaces  # noqa: E402
+from gymnasium import spaces
 
-from offboard.training.buffer import (  # noqa: E402
+from offboard.training.buffer import (
     MirroredReplayBuffer,
     mirror_action,
     mirror_indices,
