@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hal.rotations import yaw_from_quat
-from offboard.controllers import make_controller
 from offboard.controllers.base import ControlInput, Controller
+from offboard.controllers.factory import controller_from_config
 from offboard.geometry import Pose2D
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
@@ -51,14 +51,7 @@ class EpisodeResult:
 
 def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:
     """Build controller ``name`` with its section of the planner config."""
-    hl = cfg.highlevel
-    if name.endswith(".onnx"):  # any exported policy file; "sac"/"sac-ic" are registered names
-        from offboard.controllers.onnx_policy import OnnxPolicy
-
-        return OnnxPolicy(cfg, limits, path=name)
-    # Learned policies take the whole planner config (they check their metadata against it).
-    section = {"pi": hl.pi, "pure-pursuit": hl.pure_pursuit, "sac": cfg, "sac-ic": cfg}.get(name)
-    return make_controller(name, section, limits)
+    return controller_from_config(name, cfg, limits)
 
 
 def run_episode(

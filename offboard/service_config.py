@@ -95,7 +95,3 @@ def load_service_config(path: str | Path | None = None) -> ServiceConfig:
     return ServiceConfig(planner, load_offboard_section(planner, str(p)), str(p))
 
 
-def controller_section(planner: PlannerConfig, name: str) -> Any:
-    """The planner-config section of controller ``name`` (None: the controller's defaults)."""
-    hl = planner.highlevel
-    return {"pi": hl.pi, "pure-pursuit": hl.pure_pursuit}.get(name)

@@ -1,7 +1,7 @@
 # Calibration of one robot, written by `salamander calibrate` (docs/calibration.md).
 # Edit only by re-running the procedure; the previous version is kept as <name>.prev.
 robot_id: salamander
-date: '2026-12-13T03:37:12+00:00'
+date: '2026-12-13T04:27:22+00:00'
 tool_version: 0.1.0
 schema_version: 1
 joints:
@@ -38,12 +38,13 @@ mocap:
   walk_distance_m: 0.765328718
 turning:
   procedure: 'turning: circles per command, circle fit (sim)'
-  date: '2026-12-13T03:37:01+00:00'
+  date: '2026-12-13T04:27:03+00:00'
   rows:
-  - {left_m: 0.07, right_m: 0.05, spine_rad: 0.0, curvature_per_m: -0.252164894, radius_m: 3.96565908,
-    yaw_rate_rad_s: -0.0165692151, speed_mps: 0.0657078583, fit_rms_m: 0.0, seconds: 24.975}
-  - {left_m: 0.08, right_m: 0.03, spine_rad: 0.0, curvature_per_m: -0.648877795, radius_m: 1.54112224,
-    yaw_rate_rad_s: -0.0408877487, speed_mps: 0.0626331773, fit_rms_m: 0.000107172393,
+  - {left_m: 0.07, right_m: 0.05, spine_rad: 0.0, curvature_per_m: -0.369564595, radius_m: 2.70588691,
+    yaw_rate_rad_s: -0.0242935356, speed_mps: 0.0652843045, fit_rms_m: 0.000291704562,
+    seconds: 24.975}
+  - {left_m: 0.08, right_m: 0.03, spine_rad: 0.0, curvature_per_m: -0.984914685, radius_m: 1.01531637,
+    yaw_rate_rad_s: -0.0601244906, speed_mps: 0.0610673181, fit_rms_m: 0.000175912779,
     seconds: 24.975}
   - {left_m: 0.06, right_m: 0.06, spine_rad: 0.15, curvature_per_m: -0.121554582,
     radius_m: 8.2267569, yaw_rate_rad_s: -0.00796405853, speed_mps: 0.0655183735,
@@ -51,9 +52,10 @@ turning:
   - {left_m: 0.06, right_m: 0.06, spine_rad: 0.25, curvature_per_m: -0.233827922,
     radius_m: 4.27664922, yaw_rate_rad_s: -0.0160337931, speed_mps: 0.0685709088,
     fit_rms_m: 0.0, seconds: 24.975}
-  - {left_m: 0.05, right_m: 0.07, spine_rad: 0.0, curvature_per_m: 0.249836958, radius_m: 4.00261038,
-    yaw_rate_rad_s: 0.0164154592, speed_mps: 0.0657046874, fit_rms_m: 0.0, seconds: 24.975}
+  - {left_m: 0.05, right_m: 0.07, spine_rad: 0.0, curvature_per_m: 0.376673564, radius_m: 2.65481864,
+    yaw_rate_rad_s: 0.0244203361, speed_mps: 0.0653836657, fit_rms_m: 0.000137624524,
+    seconds: 24.975}
   - {left_m: 0.06, right_m: 0.06, spine_rad: -0.2, curvature_per_m: 0.176592423, radius_m: 5.66275712,
     yaw_rate_rad_s: 0.0119056078, speed_mps: 0.0674185651, fit_rms_m: 0.0, seconds: 24.975}
-  model: {curvature0: -0.00143955654, per_stride_difference: -12.8521057, per_spine: -0.893765929,
-    mean_stride_m: 0.0591666667, max_relative_error: 0.102947644}
+  model: {curvature0: -0.00103641792, per_stride_difference: -19.429902, per_spine: -0.894410951,
+    mean_stride_m: 0.0591666667, max_relative_error: 0.100914747}

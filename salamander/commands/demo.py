@@ -34,10 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander demo`."""
     parser.add_argument(
         "--path",
-        required=True,
-        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
+        default="sine",
+        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y) (default: sine)",
     )
-    parser.add_argument("--controller", required=True, help="pi or pure-pursuit")
+    parser.add_argument(
+        "--controller",
+        default="sac-ic",
+        help="sac-ic (the shipped policy, default), sac, pi, pure-pursuit, or an .onnx file",
+    )
     parser.add_argument(
         "--config",
         default=None,

@@ -27,7 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         required=True,
         help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
     )
-    parser.add_argument("--controller", required=True, help="pi or pure-pursuit")
+    parser.add_argument(
+        "--controller", required=True, help="pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
+    )
     parser.add_argument(
         "--config",
         default=None,
@@ -65,10 +67,11 @@ def run(args: argparse.Namespace) -> int:
     """Build the service from config and flags, run it, print the metrics."""
     from hal.errors import ConfigError
     from hal.robot import load_robot
-    from offboard.controllers import UnknownControllerError, make_controller
+    from offboard.controllers import UnknownControllerError
+    from offboard.controllers.factory import controller_from_config
     from offboard.paths import make_path
     from offboard.service import OffboardService, log_path
-    from offboard.service_config import controller_section, load_service_config
+    from offboard.service_config import load_service_config
     from onboard.link import Link
     from onboard.locomotion.config import load_locomotion_config
     from onboard.protocol.keys import validate_name
@@ -84,9 +87,7 @@ def run(args: argparse.Namespace) -> int:
     hl = cfg.planner.highlevel
     path = make_path(args.path, hl.path.spacing, hl.path)
     try:
-        controller = make_controller(
-            args.controller, controller_section(cfg.planner, args.controller), limits
-        )
+        controller = controller_from_config(args.controller, cfg.planner, limits)
     except UnknownControllerError as exc:
         raise ConfigError("--controller", "", str(exc)) from None
     link_cfg = link_config_from_args(args, cfg.offboard.link)

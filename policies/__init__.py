@@ -1,0 +1,1 @@
+"""Shipped policies (ONNX files with their training record); data only."""

@@ -1,0 +1,34 @@
+"""The shipped policies load with the default planner config and resolve by name (no torch)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from offboard.controllers.onnx_policy import POLICY_DIR, OnnxPolicy, SacIcPolicy, SacPolicy
+from offboard.evaluation import controller_for
+from offboard.planner_config import load_planner_config
+from onboard.locomotion.command import CommandLimits
+
+SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
+
+
+@pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
+def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cls, integral):
+    if not (POLICY_DIR / f"{name}.onnx").is_file():
+        pytest.skip(f"policies/{name}.onnx not shipped in this checkout")
+    ctrl = controller_for(name, load_planner_config(), CommandLimits())
+    assert isinstance(ctrl, cls)
+    assert ctrl.integral is integral
+
+
+@pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
+def test_shipped_policy_commands_stay_inside_the_limits(name, cls, integral):
+    if not (POLICY_DIR / f"{name}.onnx").is_file():
+        pytest.skip(f"policies/{name}.onnx not shipped in this checkout")
+    ctrl: OnnxPolicy = cls(load_planner_config(), CommandLimits())
+    obs = np.random.default_rng(0).normal(0, 2, (64, 12 if integral else 10))
+    a = ctrl.actions(obs)
+    assert a.shape == (64, 3)
+    assert np.all(a[:, :2] >= 0.0) and np.all(a[:, :2] <= 0.08 + 1e-6)
+    assert np.all(np.abs(a[:, 2]) <= 0.1 + 1e-6)
