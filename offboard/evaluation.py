@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hal.rotations import yaw_from_quat
+from offboard.closed_loop import HighLevelLoop
 from offboard.controllers.base import ControlInput, Controller
 from offboard.controllers.factory import controller_from_config
-from offboard.geometry import Pose2D
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
@@ -25,7 +24,6 @@ from offboard.tracker import PathTracker
 from onboard.lockstep import LockstepRobot, StartPose
 from onboard.locomotion.command import LocomotionCommand
 from onboard.sim_mocap import MocapMock
-from onboard.walk_metrics import quat_to_rpy
 
 FALL_ANGLE = math.radians(30.0)
 
@@ -66,61 +64,52 @@ def run_episode(
 ) -> EpisodeResult:
     """Follow ``path`` with ``controller`` from ``start`` until completion, exit or timeout."""
     rng = np.random.default_rng(seed)
-    mocap = MocapMock(cfg.sim_mocap, rng)
+    want_ic = getattr(controller, "integral", None)
     # A learned policy declares which observation it was trained on; classical controllers don't
     # care (PI's ``integral`` is its ∫e, not a flag, hence the type check).
-    want_ic = getattr(controller, "integral", None)
     want_ic = want_ic if isinstance(want_ic, bool) else None
     tracker = PathTracker(path, cfg.highlevel, want_ic if integral is None else integral)
+    loop = HighLevelLoop(
+        sim,
+        path,
+        tracker,
+        MocapMock(cfg.sim_mocap, rng),
+        cfg.loop.control_period_s,
+        cfg.loop.corridor_m,
+    )
     if start is None:
         sp = path.start_pose
         start = StartPose(sp.x, sp.y, sp.yaw)
-    sim.reset(start)
-    tracker.reset()
+    loop.reset(start)
     controller.reset()
-    mocap.reset(0.0)
-    period = cfg.loop.control_period_s
-    n_ll = max(1, round(period / sim.period))
     limit = cfg.loop.seconds_max if seconds_max is None else seconds_max
     xy: list[tuple[float, float]] = []
     cmds: list[tuple[float, float, float]] = []
-    measured: Pose2D | None = None
-    cmd = LocomotionCommand()
-    reason = "timeout"
-    completed = False
+    reason, completed = "timeout", False
     wall0 = time.perf_counter()
     while sim.t < limit:
-        for frame in mocap.ready(sim.t):
-            if frame.tracked:
-                measured = Pose2D(
-                    float(frame.position[0]),
-                    float(frame.position[1]),
-                    yaw_from_quat(frame.quaternion),
-                )
-        if measured is None:  # no pose yet: stand
+        step = loop.observe()
+        if step is None:  # no pose yet: stand
             cmd = LocomotionCommand()
+        elif step.completed:
+            completed, reason = True, "completed"
+            break
         else:
-            step = tracker.step(measured)
-            if step.completed:
-                completed, reason = True, "completed"
-                break
             cmd = controller.act(
                 ControlInput(
-                    sim.t, measured, step.window_robot, step.observation, path, step.index, period
+                    sim.t,
+                    loop.measured,
+                    step.window_robot,
+                    step.observation,
+                    path,
+                    step.index,
+                    loop.period,
                 )
             )
         cmds.append((cmd.left, cmd.right, cmd.spine))
-        for _ in range(n_ll):
-            sim.tick(cmd)
-            pose = sim.trunk_pose()
-            xy.append((float(pose.position[0]), float(pose.position[1])))
-            mocap.capture(sim.t, pose)
-        roll, pitch, _ = quat_to_rpy(pose.quaternion)
-        if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
-            reason = "fell"
-            break
-        if abs(path.cross_track(np.array(xy[-1]))) > cfg.loop.corridor_m:
-            reason = "left the corridor"
+        failure = loop.advance(cmd, xy)
+        if failure is not None:
+            reason = failure
             break
     wall = time.perf_counter() - wall0
     arr = np.array(xy) if xy else np.zeros((0, 2))

@@ -93,5 +93,3 @@ def load_service_config(path: str | Path | None = None) -> ServiceConfig:
     p = Path(path) if path is not None else DEFAULT_CONFIG
     planner = load_planner_config(p)
     return ServiceConfig(planner, load_offboard_section(planner, str(p)), str(p))
-
-

@@ -17,10 +17,10 @@ import numpy as np
 
 from hal.config import bounded
 from hal.errors import ConfigError
+from offboard.closed_loop import HighLevelLoop
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
 from offboard.tracker import PathTracker
-from offboard.training.loop import HighLevelLoop
 from offboard.training.randomization import (
     NOMINAL,
     DomainRandomization,

@@ -1,9 +1,8 @@
-"""One high-level period of the closed loop, as `offboard.evaluation.run_episode` runs it.
+"""One high-level period of the closed loop in lockstep: what eval and training both run.
 
 Mocap frames due by now update the measured pose, the path tracker turns it into window,
 observation and reward, and one command walks the lockstep robot for one control period while the
-mocap mock samples the true trunk pose. The training env uses it; run_episode does the same steps
-inline (a candidate to call this helper, with no change in behaviour).
+mocap mock samples the true trunk pose.
 """
 
 from __future__ import annotations
@@ -12,6 +11,7 @@ import math
 
 import numpy as np
 
+from hal.rotations import yaw_from_quat
 from offboard.geometry import Pose2D
 from offboard.paths import Path2D
 from offboard.tracker import PathTracker, TrackingStep
@@ -20,7 +20,7 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.sim_mocap import MocapMock
 from onboard.walk_metrics import quat_to_rpy
 
-FALL_ANGLE = math.radians(30.0)  # as offboard.evaluation
+FALL_ANGLE = math.radians(30.0)
 
 
 class HighLevelLoop:
@@ -57,20 +57,27 @@ class HighLevelLoop:
         """Take the mocap frames due now; the tracker step for the newest pose (None: no pose yet)."""
         for frame in self.mocap.ready(self.sim.t):
             if frame.tracked:
-                w, x, y, z = frame.quaternion
-                yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-                self.measured = Pose2D(float(frame.position[0]), float(frame.position[1]), yaw)
+                self.measured = Pose2D(
+                    float(frame.position[0]),
+                    float(frame.position[1]),
+                    yaw_from_quat(frame.quaternion),
+                )
         if self.measured is None:
             return None
         return self.tracker.step(self.measured)
 
-    def advance(self, cmd: LocomotionCommand) -> str | None:
-        """Walk one control period with ``cmd``; the failure ("fell", "left the corridor") or None."""
+    def advance(self, cmd: LocomotionCommand, trajectory: list | None = None) -> str | None:
+        """Walk one control period with ``cmd``; the failure ("fell", "left the corridor") or None.
+
+        ``trajectory``, if given, receives the true trunk (x, y) of every tick.
+        """
         sim, mocap = self.sim, self.mocap
         for _ in range(self.n_ll):
             sim.tick(cmd)
             pose = sim.trunk_pose()
             mocap.capture(sim.t, pose)
+            if trajectory is not None:
+                trajectory.append((float(pose.position[0]), float(pose.position[1])))
         self.last_xy = np.array((float(pose.position[0]), float(pose.position[1])))
         roll, pitch, _ = quat_to_rpy(pose.quaternion)
         if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
