@@ -9,8 +9,6 @@ import json
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
 from offboard.controllers.onnx_policy import OnnxPolicy
 from offboard.evaluation import run_episode
 from offboard.paths import make_path
@@ -23,6 +21,7 @@ from onboard.locomotion.command import LocomotionCommand
 SMOKE_STEPS = 1000
 
 
+@pytest.mark.smoke
 def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     cfg = load_planner_config()
     opts = TrainOptions(
@@ -52,6 +51,7 @@ def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     assert all(limits.contains(LocomotionCommand(*c)) for c in result.commands)
 
 
+@pytest.mark.smoke
 def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
     cfg = load_planner_config()
     base = dict(
