@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gymnasium import spaces
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-pytest.importorskip("stable_baselines3")
-
-from gymnasium import spaces
 
 from offboard.training.buffer import (
     MirroredReplayBuffer,

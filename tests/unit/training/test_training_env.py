@@ -9,8 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-pytest.importorskip("gymnasium")
-
 from hal.errors import ConfigError
 from offboard.planner_config import load_planner_config
 from offboard.training.env import (

@@ -6,11 +6,8 @@ import json
 from dataclasses import replace
 
 import numpy as np
-import pytest
-
-pytest.importorskip("stable_baselines3")
-
 import onnx
+import pytest
 
 from offboard.controllers.onnx_policy import (
     OnnxPolicy,

@@ -15,8 +15,7 @@ SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
 
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cls, integral):
-    if not (POLICY_DIR / f"{name}.onnx").is_file():
-        pytest.skip(f"policies/{name}.onnx not shipped in this checkout")
+    assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
     ctrl = controller_for(name, load_planner_config(), CommandLimits())
     assert isinstance(ctrl, cls)
     assert ctrl.integral is integral
@@ -24,8 +23,7 @@ def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cl
 
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_commands_stay_inside_the_limits(name, cls, integral):
-    if not (POLICY_DIR / f"{name}.onnx").is_file():
-        pytest.skip(f"policies/{name}.onnx not shipped in this checkout")
+    assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
     ctrl: OnnxPolicy = cls(load_planner_config(), CommandLimits())
     obs = np.random.default_rng(0).normal(0, 2, (64, 12 if integral else 10))
     a = ctrl.actions(obs)
