@@ -186,3 +186,21 @@ def add_client_args(parser: argparse.ArgumentParser) -> None:
 def client_link_config(args: argparse.Namespace) -> LinkConfig:
     """A session that connects to the onboard (default tcp/127.0.0.1:7447) and listens nowhere."""
     return link_config_from_args(args, default_connect=(DEFAULT_ONBOARD_ENDPOINT,))
+
+
+PATH_HELP = "straight, sine, circle, figure-8, or a waypoint CSV file (x,y)"
+CONTROLLER_HELP = "pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
+
+
+def add_path_controller_args(
+    parser: argparse.ArgumentParser, path: str | None = None, controller: str | None = None
+) -> None:
+    """--path and --controller (required unless a default is given)."""
+    for flag, default, text in (
+        ("--path", path, PATH_HELP),
+        ("--controller", controller, CONTROLLER_HELP),
+    ):
+        if default is None:
+            parser.add_argument(flag, required=True, help=text)
+        else:
+            parser.add_argument(flag, default=default, help=f"{text} (default: {default})")

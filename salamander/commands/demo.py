@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from salamander.common import add_robot_args, bounded_float
+from salamander.common import add_path_controller_args, add_robot_args, bounded_float
 
 READY_LINE = "onboard ready"
 PR_SET_PDEATHSIG = 1
@@ -32,16 +32,7 @@ PR_SET_PDEATHSIG = 1
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander demo`."""
-    parser.add_argument(
-        "--path",
-        default="sine",
-        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y) (default: sine)",
-    )
-    parser.add_argument(
-        "--controller",
-        default="sac-ic",
-        help="sac-ic (the shipped policy, default), sac, pi, pure-pursuit, or an .onnx file",
-    )
+    add_path_controller_args(parser, path="sine", controller="sac-ic")
     parser.add_argument(
         "--config",
         default=None,

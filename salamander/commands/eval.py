@@ -5,19 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 
-from salamander.common import add_robot_args, bounded_float
+from salamander.common import add_path_controller_args, add_robot_args, bounded_float
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander eval`."""
-    parser.add_argument(
-        "--path",
-        required=True,
-        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
-    )
-    parser.add_argument(
-        "--controller", required=True, help="pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
-    )
+    add_path_controller_args(parser)
     parser.add_argument(
         "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
     )

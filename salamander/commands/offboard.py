@@ -12,6 +12,7 @@ import signal
 import sys
 
 from salamander.common import (
+    add_path_controller_args,
     add_robot_args,
     add_robot_id_arg,
     add_zenoh_args,
@@ -22,14 +23,7 @@ from salamander.common import (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander offboard`."""
-    parser.add_argument(
-        "--path",
-        required=True,
-        help="straight, sine, circle, figure-8, or a waypoint CSV file (x,y)",
-    )
-    parser.add_argument(
-        "--controller", required=True, help="pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
-    )
+    add_path_controller_args(parser)
     parser.add_argument(
         "--config",
         default=None,
