@@ -14,6 +14,7 @@ import argparse
 import dataclasses
 import json
 import platform
+import sys
 import time
 import uuid
 from pathlib import Path
@@ -28,6 +29,9 @@ from hal.drivers.mit_protocol import bus_load, frame_bits_worst_case
 from hal.emulators.can_motor import emulate_driver_buses
 from hal.emulators.dynamixel_chain import EmulatedDynamixelChain
 from hal.robot import load_robot
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 RATE_HZ = 200.0
@@ -121,9 +125,7 @@ def main() -> None:
         "date": time.strftime("%Y-%m-%d"),
     }
     print(json.dumps(result, indent=2))
-    data = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-    data["bus"] = result
-    RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+    store("bus", result)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -22,6 +23,9 @@ from onboard.protocol import (
     decode,
     encode,
 )
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).with_name("results.json")
 
@@ -79,9 +83,7 @@ def main() -> int:
     result = measure(args.n)
     print(json.dumps(result, indent=2))
     if not args.no_write:
-        data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-        data["codec"] = result
-        RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        store("codec", result)
     return 0
 
 

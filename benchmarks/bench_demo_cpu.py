@@ -19,6 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
+
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
 
@@ -76,9 +79,7 @@ def main() -> None:
     }
     print(json.dumps(result, indent=2))
     if not a.no_write:
-        data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-        data["demo_cpu"] = result
-        RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        store("demo_cpu", result)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -21,6 +22,9 @@ import numpy as np
 from offboard.planner_config import load_planner_config
 from offboard.training.env import SalamanderPathEnv
 from offboard.training.randomization import SHIPPED
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
@@ -97,9 +101,7 @@ def main() -> int:
         "resets": env["resets"],
     }
     print(json.dumps(out, indent=2))
-    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-    data["env"] = out
-    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    store("env", out)
     return 0
 
 

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +27,9 @@ from offboard.highlevel_config import ObservationConfig, WindowConfig
 from offboard.observation import ObservationBuilder
 from offboard.path_manager import PathManager
 from offboard.paths import make_path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).with_name("results.json")
 TARGET_P99_US = 100.0
@@ -104,9 +108,7 @@ def main() -> int:
     print(json.dumps({"highlevel_step": section}, indent=2))
     if not args.no_write:
         # Read-modify-write: other benchmark scripts own the other keys of the file.
-        data = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-        data["highlevel_step"] = section
-        RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        store("highlevel_step", section)
     return 0
 
 

@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -18,6 +19,9 @@ import numpy as np
 
 from hal.drivers.mujoco import MujocoDriver
 from hal.robot import load_robot
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
@@ -100,11 +104,7 @@ def bench_lockstep(ticks: int, rate_hz: float, wave: float) -> dict[str, float]:
 
 def merge_results(key: str, value: dict) -> None:
     """Read-modify-write the shared results file, keeping other benchmarks' entries."""
-    data = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-    data[key] = value
-    tmp = RESULTS.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, RESULTS)
+    store(key, value)
 
 
 def main() -> None:

@@ -14,10 +14,14 @@ import argparse
 import json
 import platform
 import socket
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
@@ -116,9 +120,7 @@ def main() -> None:
     result = {c: bench(a.steps, c, a.path) for c in (a.controller, "pi")}
     print(json.dumps(result, indent=2))
     if not a.no_write:
-        data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-        data["offboard_step"] = result
-        RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        store("offboard_step", result)
 
 
 if __name__ == "__main__":

@@ -16,11 +16,15 @@ import json
 import os
 import platform
 import socket
+import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).with_name("results.json")
 
@@ -99,9 +103,7 @@ def main() -> None:
     args = ap.parse_args()
     res = measure(args.seconds)
     print(json.dumps(res, indent=2))
-    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-    data["onboard_jitter"] = res
-    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    store("onboard_jitter", res)
 
 
 if __name__ == "__main__":

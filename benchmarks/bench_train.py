@@ -14,8 +14,12 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
@@ -94,9 +98,7 @@ def main() -> int:
         ),
     }
     print(json.dumps(out, indent=2))
-    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-    data["train"] = out
-    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    store("train", out)
     return 0
 
 

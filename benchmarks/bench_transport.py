@@ -24,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.common import store
+
 RESULTS = Path(__file__).with_name("results.json")
 ROBOT_ID = "bench"
 
@@ -134,9 +137,7 @@ def main() -> None:
         return
     res = measure(args.n, args.rate)
     print(json.dumps(res, indent=2))
-    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-    data["transport"] = res
-    RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    store("transport", res)
 
 
 if __name__ == "__main__":

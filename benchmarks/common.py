@@ -35,9 +35,15 @@ def machine() -> dict[str, Any]:
     }
 
 
-def merge(key: str, value: dict[str, Any], path: Path = RESULTS) -> None:
-    """Write ``value`` under ``key`` in the results file, keeping the other keys."""
+def store(key: str, value: Any, path: Path = RESULTS) -> None:
+    """Write ``value`` under ``key`` in the results file, keeping the other scripts' keys."""
     data = json.loads(path.read_text()) if path.exists() else {}
-    value = {**value, "date": time.strftime("%Y-%m-%d"), "machine": machine()}
     data[key] = value
-    path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)  # atomic: two scripts never leave a half-written file
+
+
+def merge(key: str, value: dict[str, Any], path: Path = RESULTS) -> None:
+    """Like :func:`store`, stamping the date and the machine the figures were measured on."""
+    store(key, {**value, "date": time.strftime("%Y-%m-%d"), "machine": machine()}, path)
