@@ -100,3 +100,12 @@ def quat_from_yaw(yaw: float) -> np.ndarray:
 def tilt_of(q: np.ndarray) -> float:
     """Angle (rad) between the frame's z axis and the world z axis."""
     return math.acos(max(-1.0, min(1.0, float(quat_to_matrix(q)[2, 2]))))
+
+
+def quat_to_rpy(q: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw

@@ -11,14 +11,13 @@ import math
 
 import numpy as np
 
-from hal.rotations import yaw_from_quat
+from hal.rotations import quat_to_rpy, yaw_from_quat
 from offboard.geometry import Pose2D
 from offboard.paths import Path2D
 from offboard.tracker import PathTracker, TrackingStep
 from onboard.lockstep import LockstepRobot, StartPose
 from onboard.locomotion.command import LocomotionCommand
 from onboard.sim_mocap import MocapMock
-from onboard.walk_metrics import quat_to_rpy
 
 FALL_ANGLE = math.radians(30.0)
 

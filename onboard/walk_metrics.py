@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hal.rotations import quat_to_rpy
+
 
 def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Counter-clockwise convex hull (monotone chain) of 2-D points."""
@@ -65,15 +67,6 @@ def polygon_margin(cx: float, cy: float, ccw: list[tuple[float, float]]) -> floa
         if d < margin:
             margin = d
     return margin
-
-
-def quat_to_rpy(q: np.ndarray) -> tuple[float, float, float]:
-    """Roll, pitch, yaw (rad) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in q)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 @dataclass(frozen=True)
