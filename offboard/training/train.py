@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hal.errors import ConfigError
 from offboard.planner_config import PlannerConfig
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED, DomainRandomization
@@ -129,6 +130,15 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         model = SAC.load(ckpt, env=venv, device="cpu")
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
+            saved = model.replay_buffer.n_envs
+            if saved != opts.envs:
+                venv.close()
+                raise ConfigError(
+                    "--envs",
+                    "",
+                    f"the run in {out} stored its replay buffer with --envs {saved}; "
+                    f"resume it with --envs {saved}",
+                )
         if model.learning_rate != h["learning_rate"]:  # e.g. a lower rate to fine-tune
             model.learning_rate = h["learning_rate"]
             model._setup_lr_schedule()

@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from hal.errors import ConfigError
 from offboard.controllers.onnx_policy import OnnxPolicy
 from offboard.evaluation import run_episode
 from offboard.paths import make_path
@@ -66,4 +67,6 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
     train(cfg, TrainOptions(steps=300, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, **base))
     assert res.timesteps == 500
+    with pytest.raises(ConfigError, match="stored its replay buffer with --envs 1; resume it"):
+        train(cfg, TrainOptions(steps=200, resume=True, envs=2, **base))
     assert len(json.loads((tmp_path / "state.json").read_text())["runs"]) == 2
