@@ -7,6 +7,8 @@ from enum import Enum
 
 import numpy as np
 
+from hal.rotations import yaw_from_quat
+
 
 class DriverState(Enum):
     """Lifecycle states of a driver (see :class:`hal.driver.Driver`)."""
@@ -41,8 +43,7 @@ class Pose:
     @property
     def yaw(self) -> float:
         """Heading about world z (rad)."""
-        w, x, y, z = self.quaternion
-        return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        return yaw_from_quat(self.quaternion)
 
 
 @dataclass

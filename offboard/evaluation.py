@@ -25,8 +25,6 @@ from onboard.lockstep import LockstepRobot, StartPose
 from onboard.locomotion.command import LocomotionCommand
 from onboard.sim_mocap import MocapMock
 
-FALL_ANGLE = math.radians(30.0)
-
 
 @dataclass
 class EpisodeResult:
@@ -45,11 +43,6 @@ class EpisodeResult:
         out["wall_s"] = self.wall_s
         out.update(self.extra)
         return out
-
-
-def controller_for(name: str, cfg: PlannerConfig, limits) -> Controller:
-    """Build controller ``name`` with its section of the planner config."""
-    return controller_from_config(name, cfg, limits)
 
 
 def run_episode(
@@ -139,7 +132,7 @@ def evaluate(
     path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
     sim = LockstepRobot(robot, **(driver_kwargs or {}))
     try:
-        controller = controller_for(controller_name, cfg, sim.controller.limits)
+        controller = controller_from_config(controller_name, cfg, sim.controller.limits)
         sp = path.start_pose
         # Offsets are to the left of the path's start heading, as in the paper's Fig. 5.
         start = StartPose(

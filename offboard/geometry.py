@@ -10,8 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_TWO_PI = 2.0 * math.pi
-
 
 @dataclass(frozen=True)
 class Pose2D:
@@ -26,14 +24,6 @@ class Pose2D:
         """Project a 3-D :class:`hal.types.Pose` (position, quaternion) onto the ground plane."""
         position = pose.position  # type: ignore[attr-defined]
         return cls(float(position[0]), float(position[1]), float(pose.yaw))  # type: ignore[attr-defined]
-
-
-def wrap_angle(angle: float) -> float:
-    """The angle in [-pi, pi) equivalent to ``angle`` (rad)."""
-    wrapped = math.fmod(angle + math.pi, _TWO_PI)
-    if wrapped < 0.0:
-        wrapped += _TWO_PI
-    return wrapped - math.pi
 
 
 def world_to_robot(pose: Pose2D, points: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hal.config import bounded, load_file, load_section
+from hal.config import bounded, load_section
 from offboard.highlevel_config import HighLevelConfig
 from onboard.sim_mocap import SimMocapConfig
 
@@ -44,13 +44,3 @@ def load_planner_config(path: str | Path | None = None) -> PlannerConfig:
     extra = {k: v for k, v in data.items() if k not in KNOWN}
     cfg = load_section(known, PlannerConfig, str(p))
     return PlannerConfig(cfg.highlevel, cfg.loop, cfg.sim_mocap, extra)
-
-
-__all__ = [
-    "DEFAULT_CONFIG",
-    "LoopConfig",
-    "PlannerConfig",
-    "SimMocapConfig",
-    "load_file",
-    "load_planner_config",
-]

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 
+from hal.rotations import wrap_angle
 from offboard.controllers.base import (
     ControlInput,
     Controller,
     differential_command,
     local_projection,
 )
-from offboard.geometry import wrap_angle
 from offboard.highlevel_config import PIConfig
 from onboard.locomotion.command import CommandLimits, LocomotionCommand
 

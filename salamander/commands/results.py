@@ -57,7 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
-    from offboard.evaluation import controller_for, run_episode
+    from offboard.controllers.factory import controller_from_config
+    from offboard.evaluation import run_episode
     from offboard.paths import make_path
     from onboard.lockstep import LockstepRobot, StartPose
 
@@ -80,7 +81,7 @@ def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
                 perturb.get("kp", 1.0),
                 perturb.get("latency"),
             )
-        ctrl = controller_for(name, cfg, sim.controller.limits)
+        ctrl = controller_from_config(name, cfg, sim.controller.limits)
         sp = path.start_pose
         start = StartPose(
             sp.x - math.sin(sp.yaw) * offset, sp.y + math.cos(sp.yaw) * offset, sp.yaw

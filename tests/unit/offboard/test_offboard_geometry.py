@@ -7,8 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.rotations import wrap_angle
 from hal.types import Pose
-from offboard.geometry import Pose2D, robot_to_world, world_to_robot, wrap_angle
+from offboard.geometry import Pose2D, robot_to_world, world_to_robot
 
 
 def test_point_ahead_of_robot_at_origin_facing_x_is_on_robot_x_axis():

@@ -9,12 +9,12 @@ import numpy as np
 import onnx
 import pytest
 
+from offboard.controllers.factory import controller_from_config
 from offboard.controllers.onnx_policy import (
     OnnxPolicy,
     PolicyMismatchError,
     read_metadata,
 )
-from offboard.evaluation import controller_for
 from offboard.planner_config import load_planner_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.export import export_actor, torch_actions
@@ -147,5 +147,5 @@ def test_a_file_without_policy_metadata_is_refused(cfg, tiny, tmp_path):
 
 
 def test_eval_resolves_a_path_to_an_onnx_file(cfg, tiny):
-    ctrl = controller_for(str(tiny[1]), cfg, CommandLimits())
+    ctrl = controller_from_config(str(tiny[1]), cfg, CommandLimits())
     assert isinstance(ctrl, OnnxPolicy)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from offboard.controllers.factory import controller_from_config
 from offboard.controllers.onnx_policy import POLICY_DIR, OnnxPolicy, SacIcPolicy, SacPolicy
-from offboard.evaluation import controller_for
 from offboard.planner_config import load_planner_config
 from onboard.locomotion.command import CommandLimits
 
@@ -16,7 +16,7 @@ SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cls, integral):
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
-    ctrl = controller_for(name, load_planner_config(), CommandLimits())
+    ctrl = controller_from_config(name, load_planner_config(), CommandLimits())
     assert isinstance(ctrl, cls)
     assert ctrl.integral is integral
 
