@@ -24,6 +24,39 @@ from benchmarks.common import store
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
 
+def sustained_bar(eval_csv: Path) -> dict:
+    """The first periodic evaluation from which every later straight-path evaluation meets the bar.
+
+    The first pass alone can be a policy that has learned nothing yet: from a zero start offset,
+    walking straight ahead meets the bar. Holding it from then on is the learned behaviour.
+    """
+    import csv
+
+    if not eval_csv.exists():
+        return {"sustained_bar": None}
+    with eval_csv.open() as f:
+        rows = [r for r in csv.DictReader(f) if r["path"] == "straight"]
+    start = None
+    for r in rows:
+        # A failed evaluation restarts the search: the bar must hold from `start` to the end.
+        start = (start or r) if r["passes_bar"] == "True" else None
+    return {
+        "sustained_bar": (
+            {
+                "env_steps": int(start["timesteps"]),
+                "wall_s": float(start["wall_s"]),
+                "evaluations_after": sum(
+                    int(r["timesteps"]) >= int(start["timesteps"]) for r in rows
+                ),
+            }
+            if start
+            else None
+        ),
+        "what_sustained": "first evaluation from which the straight-path bar holds at every "
+        "later periodic evaluation of the run",
+    }
+
+
 def main() -> int:
     """Train (or read a run), print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -97,6 +130,7 @@ def main() -> int:
             round(state["timesteps"] / state["wall_s"], 1) if state.get("wall_s") else None
         ),
     }
+    out.update(sustained_bar(run_dir / "eval.csv"))
     print(json.dumps(out, indent=2))
     store("train", out)
     return 0

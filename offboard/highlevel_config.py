@@ -50,9 +50,9 @@ class ObservationConfig:
 
     integral: bool = False
     position_scale: float = bounded(2.0, 1e-6, 1e6)
-    ic_scale: float = bounded(0.2, 1e-6, 1e6)
-    ic_bound_x: float = bounded(5.0, 0.0, 1e6)
-    ic_bound_y: float = bounded(5.0, 0.0, 1e6)
+    ic_scale: float = bounded(2.0, 1e-6, 1e6)
+    ic_bound_x: float = bounded(0.5, 0.0, 1e6)
+    ic_bound_y: float = bounded(0.5, 0.0, 1e6)
     ic_reset_advance: int = bounded(3, 0, 1000)
     ic_reset_mode: str = choice("reset", ("reset", "decay"))
     ic_decay: float = bounded(0.5, 0.0, 1.0)
@@ -60,11 +60,16 @@ class ObservationConfig:
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Eq. 7 weights k_i: an explicit list (``weights``) or ``k1 * decay**(i-1)`` when it is empty."""
+    """Eq. 7 weights k_i: an explicit list (``weights``) or ``k1 * decay**(i-1)`` when it is empty.
+
+    ``lateral_weight`` w multiplies the y terms, r = -sum k_i (x_i^2 + w y_i^2); w = 1 is the paper's
+    eq. 7 (docs/training.md says why the shipped policies use more).
+    """
 
     weights: list[float] = field(default_factory=list, metadata={"lo": 0.0, "hi": None})
     k1: float = bounded(1.0, 1e-9, 1e6)
     decay: float = bounded(0.7, 1e-6, 1.0)
+    lateral_weight: float = bounded(1.0, 1e-6, 1e6)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import numpy as np
 
 from offboard.highlevel_config import ObservationConfig
 
-OBSERVATION_VERSION = 1
+OBSERVATION_VERSION = 2
 
 
 @dataclass(frozen=True)

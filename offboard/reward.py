@@ -1,4 +1,7 @@
-"""The high-level reward, paper eq. 7: r = -sum_i k_i (x_i^2 + y_i^2) over the robot-frame window."""
+"""The high-level reward, paper eq. 7: r = -sum_i k_i (x_i^2 + w y_i^2) over the robot-frame window.
+
+w (``lateral_weight``) is 1 in the paper.
+"""
 
 from __future__ import annotations
 
@@ -35,9 +38,11 @@ class Reward:
     """Eq. 7 with the validated weights of ``cfg`` for a window of ``n_points``."""
 
     def __init__(self, cfg: RewardConfig | None = None, n_points: int = 5) -> None:
-        self.weights = reward_weights(cfg if cfg is not None else RewardConfig(), n_points)
+        cfg = cfg if cfg is not None else RewardConfig()
+        self.weights = reward_weights(cfg, n_points)
+        self.axis_weights = np.array((1.0, cfg.lateral_weight))
 
     def __call__(self, window_robot: np.ndarray) -> float:
         """The reward (<= 0) of the robot-frame window (n, 2)."""
         w = np.asarray(window_robot, dtype=float)
-        return -float(self.weights @ (w * w).sum(axis=1))
+        return -float(self.weights @ ((w * w) @ self.axis_weights))

@@ -200,6 +200,13 @@ class MujocoDriver(Driver):
             self._faults.append(f"{joint}: {message}")
 
     # --- calibration error model -------------------------------------------------------------
+    def set_joint_offsets(self, offsets: Mapping[str, float]) -> None:
+        """Replace the injected zero offsets (rad; unnamed joints get 0), e.g. per training episode."""
+        arr = self._per_joint(offsets, 0.0, "joint_offsets")
+        with self._lock:
+            self._offset = arr
+            self._identity = not (arr.any() or (self._direction != 1.0).any())
+
     def _to_servo(self, true_angle: np.ndarray) -> np.ndarray:
         return true_angle if self._identity else self._direction * true_angle + self._offset
 

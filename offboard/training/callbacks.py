@@ -71,8 +71,10 @@ class TrainingMonitor(BaseCallback):
         checkpoint_every: int,
         state: dict,
         progress: bool = True,
+        average: Any = None,
     ) -> None:
         super().__init__()
+        self.average = average  # ActorAverage or None: updated after every gradient step
         self.out = out
         self.total = total_steps
         self.wall_before = wall_before
@@ -115,6 +117,9 @@ class TrainingMonitor(BaseCallback):
             self._task = self._bar.add_task("train", total=self.total, completed=n, info="")
 
     def _on_step(self) -> bool:
+        if self.average is not None and self.num_timesteps > self.model.learning_starts:
+            # gradient_steps=-1: one update per collected transition, n_envs per callback step.
+            self.average.update(self.model.policy.actor, self.model.n_envs)
         for info in self.locals.get("infos", []):
             ep = info.get("episode")
             if ep is None:
@@ -197,6 +202,8 @@ class TrainingMonitor(BaseCallback):
         """Model, replay buffer and state, enough for ``--resume``."""
         self.model.save(self.out / "checkpoint.zip")
         self.model.save_replay_buffer(self.out / "replay.pkl")
+        if self.average is not None:
+            self.average.save(self.out / "actor_average.pt")
         self._save_state()
 
     def _on_training_end(self) -> None:

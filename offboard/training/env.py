@@ -101,10 +101,10 @@ class EpisodeConfig:
     random_direction: bool = True  # path heading ~ U(-pi, pi); otherwise +x
     max_steps: int = bounded(600, 1, 100000)  # truncation (control periods)
     # Eq. 7 is multiplied by reward_scale; a fall or corridor exit costs failure_penalty once,
-    # more than any continuation is worth (|r| < 0.3 per step, 1/(1-gamma) = 100 steps), so ending
-    # the negative reward stream early never pays.
+    # several times what recovering from the worst start costs (about 30 with lateral_weight 8:
+    # 0.3 m off for ~40 steps), so ending the negative reward stream early never pays.
     reward_scale: float = bounded(1.0, 1e-6, 1e6)
-    failure_penalty: float = bounded(30.0, 0.0, 1e6)
+    failure_penalty: float = bounded(200.0, 0.0, 1e6)
 
 
 class SalamanderPathEnv(gym.Env):

@@ -90,13 +90,17 @@ def export_actor(
     integral: bool,
     actions: ActionRanges,
     extra: dict[str, Any] | None = None,
+    actor: nn.Module | None = None,
 ) -> Path:
-    """Write the deterministic actor of SB3 SAC ``model`` to ``out`` (.onnx) with metadata."""
+    """Write the deterministic actor of SB3 SAC ``model`` (or ``actor``, e.g. an average of its
+    weights) to ``out`` (.onnx) with metadata."""
     import onnx
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    module = DeterministicActor(model.policy.actor, actions.low, actions.high).eval()
+    module = DeterministicActor(
+        actor if actor is not None else model.policy.actor, actions.low, actions.high
+    ).eval()
     n_obs = int(model.observation_space.shape[0])
     dummy = torch.zeros(1, n_obs, dtype=torch.float32)
     tmp = out.with_suffix(".tmp.onnx")
@@ -139,9 +143,16 @@ def update_metadata(path: str | Path, updates: dict[str, str]) -> None:
     onnx.save(proto, str(path), save_as_external_data=False)
 
 
-def torch_actions(model: Any, observations: np.ndarray, actions: ActionRanges) -> np.ndarray:
-    """Deterministic actions (B, 3) of the torch model, rescaled as the exported graph does."""
+def torch_actions(
+    model: Any, observations: np.ndarray, actions: ActionRanges, actor: nn.Module | None = None
+) -> np.ndarray:
+    """Deterministic actions (B, 3) of the torch model (or ``actor``), rescaled as the exported
+    graph does."""
     obs = np.asarray(observations, dtype=np.float32)
-    a, _ = model.predict(obs, deterministic=True)
+    if actor is None:
+        a, _ = model.predict(obs, deterministic=True)
+    else:
+        with torch.no_grad():
+            a = actor(torch.as_tensor(obs), deterministic=True).numpy()
     lo, hi = actions.low, actions.high
     return (lo + 0.5 * (np.asarray(a, dtype=np.float64) + 1.0) * (hi - lo)).astype(np.float32)

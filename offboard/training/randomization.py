@@ -37,6 +37,11 @@ class DomainRandomization:
     mocap_latency_s: list[float] = field(
         default_factory=lambda: [0.0, 0.0], metadata={"lo": 0.0, "hi": 0.5}
     )
+    # A zero-offset residual shared by the spine servos (rad): the robot walks with a constant
+    # turn bias, the systematic error that integral compensation exists to remove.
+    spine_offset_rad: list[float] = field(
+        default_factory=lambda: [0.0, 0.0], metadata={"lo": -0.3, "hi": 0.3}
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -62,6 +67,7 @@ SHIPPED = DomainRandomization(
     command_latency_s=[0.0, 0.02],
     mocap_noise_m=[0.0, 0.002],
     mocap_latency_s=[0.0, 0.02],
+    spine_offset_rad=[-0.05, 0.05],
 )
 
 
@@ -78,6 +84,9 @@ def apply_dynamics(driver, rand: DomainRandomization, rng: np.random.Generator) 
         draw(rand.kp_scale),
         None if lat == [0.0, 0.0] else draw(lat),
     )
+    if rand.spine_offset_rad != [0.0, 0.0]:
+        bias = draw(rand.spine_offset_rad)
+        driver.set_joint_offsets({j: bias for j in driver.robot.spec.spine})
 
 
 def sample_mocap(

@@ -7,7 +7,9 @@ periodic evaluation).
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +34,9 @@ TABLE_I = {
     "buffer_size": 1_000_000,
 }
 
+#: Scenarios of the periodic evaluation (:func:`_validation_scenarios`).
+EVAL_SCENARIOS = ("straight", "straight-offset", "validation-curve")
+
 
 @dataclass
 class TrainOptions:
@@ -45,13 +50,16 @@ class TrainOptions:
     resume: bool = False
     learning_starts: int = 1000
     eval_every: int = 2500
-    eval_paths: tuple[str, ...] = ("straight", "sine")
+    eval_paths: tuple[str, ...] = EVAL_SCENARIOS
     checkpoint_every: int = 10_000
     randomize: DomainRandomization = field(default_factory=lambda: SHIPPED)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     actions: ActionRanges = field(default_factory=ActionRanges)
     progress: bool = True
     mirror: bool = True  # store mirrored transitions too (offboard/training/buffer.py)
+    # Evaluate and export a Polyak average of the actor (offboard/training/averaging.py); None
+    # exports the live actor.
+    actor_average_tau: float | None = 0.001
     command: str = ""
     hyper: dict[str, Any] = field(default_factory=lambda: dict(TABLE_I))
 
@@ -85,22 +93,43 @@ def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable
     return build
 
 
-def _evaluator(cfg: PlannerConfig, paths: tuple[str, ...]):
-    """A function: ONNX file -> {path: `salamander eval` summary} on the nominal robot."""
+#: Held-out validation scenarios of the periodic evaluation (name -> path builder, start offset
+#: left of the path, m). "straight" is the issue's bar; the others are not paths that
+#: docs/results.md reports, so choosing the snapshot does not peek at the test paths.
+def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
+    from dataclasses import replace
+
+    from offboard.paths import make_path
+
+    gentle = replace(hl.path, sine_amplitude=0.15, sine_wavelength=2.0, sine_length=4.0)
+    return {
+        "straight": (make_path("straight", hl.path.spacing, hl.path), 0.0),
+        "straight-offset": (make_path("straight", hl.path.spacing, hl.path), 0.2),
+        "validation-curve": (make_path("sine", hl.path.spacing, gentle), 0.0),
+    }
+
+
+def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
+    """A function: ONNX file -> {scenario: `salamander eval` summary} on the nominal robot."""
     from offboard.controllers.onnx_policy import OnnxPolicy
     from offboard.evaluation import run_episode
-    from offboard.paths import make_path
-    from onboard.lockstep import LockstepRobot
+    from onboard.lockstep import LockstepRobot, StartPose
 
     sim = LockstepRobot("salamander")
-    hl = cfg.highlevel
-    built = {p: make_path(p, hl.path.spacing, hl.path) for p in paths}
+    scenarios = _validation_scenarios(cfg.highlevel)
+    unknown = [n for n in names if n not in scenarios]
+    if unknown:
+        raise ValueError(f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}")
+
+    def start(path: Any, offset: float) -> StartPose:
+        sp = path.start_pose
+        return StartPose(sp.x - math.sin(sp.yaw) * offset, sp.y + math.cos(sp.yaw) * offset, sp.yaw)
 
     def evaluate(onnx_path: Path) -> dict[str, dict]:
         ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
         return {
-            name: run_episode(sim, path, ctrl, cfg, seed=0).summary()
-            for name, path in built.items()
+            name: run_episode(sim, path, ctrl, cfg, seed=0, start=start(path, off)).summary()
+            for name, (path, off) in ((n, scenarios[n]) for n in names)
         }
 
     return evaluate
@@ -181,6 +210,14 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state.setdefault("hyper", h)
     state.setdefault("randomization", opts.randomize.as_dict())
     state.setdefault("mirror", opts.mirror)
+    state.setdefault("actor_average_tau", opts.actor_average_tau)
+    average = None
+    if state["actor_average_tau"] is not None:
+        from offboard.training.averaging import ActorAverage
+
+        average = ActorAverage(model.policy.actor, float(state["actor_average_tau"]))
+        if opts.resume and (out / "actor_average.pt").exists():
+            average.load(out / "actor_average.pt")
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
     done_before = int(model.num_timesteps)
     wall_before = float(state.get("wall_s", 0.0))
@@ -190,16 +227,20 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         "hyperparameters": h,
         "randomization": opts.randomize.as_dict(),
         "mirrored_replay": state.get("mirror", opts.mirror),
+        "actor_average_tau": state["actor_average_tau"],
         "episode": {
             "start_offset_m": opts.episode.start_offset_m,
             "start_yaw_rad": opts.episode.start_yaw_rad,
             "path_length_m": opts.episode.path_length_m,
+            "failure_penalty": opts.episode.failure_penalty,
         },
+        "reward": dataclasses.asdict(cfg.highlevel.reward),
     }
 
     def export(m: Any, path: Path) -> Path:
         meta = {**extra, "training_steps": str(int(m.num_timesteps))}
-        return export_actor(m, path, cfg, integral, opts.actions, meta)
+        actor = average.actor if average is not None else None
+        return export_actor(m, path, cfg, integral, opts.actions, meta, actor)
 
     evaluate = _evaluator(cfg, opts.eval_paths) if opts.eval_every and opts.eval_paths else None
     monitor = TrainingMonitor(
@@ -212,6 +253,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         opts.checkpoint_every,
         state,
         opts.progress,
+        average,
     )
     remaining = max(0, opts.steps)
     t0 = time.perf_counter()

@@ -49,8 +49,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--eval-paths",
-        default="straight,sine",
-        help="comma-separated paths of the periodic evaluation",
+        default="straight,straight-offset,validation-curve",
+        help="comma-separated scenarios of the periodic evaluation: straight (the bar), "
+        "straight-offset (start 0.2 m off), validation-curve (a sine none of the results use)",
+    )
+    parser.add_argument(
+        "--actor-average",
+        type=float,
+        default=0.001,
+        help="evaluate and export a Polyak average of the actor with this tau per update; "
+        "0 = the live actor (default 0.001)",
     )
     parser.add_argument(
         "--no-randomization",
@@ -69,16 +77,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-mirror", action="store_true", help="do not also store left-right mirrored transitions"
     )
+    parser.add_argument(
+        "--start-offset",
+        type=float,
+        default=None,
+        help="training episodes start up to this far (m) left or right of the path "
+        "(default: EpisodeConfig, 0.3)",
+    )
+    parser.add_argument(
+        "--start-yaw",
+        type=float,
+        default=None,
+        help="training episodes start with up to this heading error (rad) "
+        "(default: EpisodeConfig, 0.3)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     """Train, export, and print a JSON summary."""
+    from dataclasses import replace
     from pathlib import Path
 
     from offboard.planner_config import load_planner_config
+    from offboard.training.env import EpisodeConfig
     from offboard.training.randomization import NOMINAL, SHIPPED
-    from offboard.training.train import TABLE_I, TrainOptions, summarize_curve, train
+    from offboard.training.train import (
+        EVAL_SCENARIOS,
+        TABLE_I,
+        TrainOptions,
+        summarize_curve,
+        train,
+    )
 
     for flag, value, lo in (
         ("--steps", args.steps, 1),
@@ -89,8 +119,35 @@ def run(args: argparse.Namespace) -> int:
         if value < lo:
             print(f"salamander train: {flag} must be >= {lo}, got {value}", file=sys.stderr)
             return 2
+    scenarios = tuple(p for p in args.eval_paths.split(",") if p)
+    unknown = [p for p in scenarios if p not in EVAL_SCENARIOS]
+    if unknown:
+        print(
+            f"salamander train: --eval-paths: unknown scenario {', '.join(unknown)}; "
+            f"use {', '.join(EVAL_SCENARIOS)}",
+            file=sys.stderr,
+        )
+        return 2
+    if not 0.0 <= args.actor_average <= 1.0:
+        print(
+            f"salamander train: --actor-average must be in [0, 1], got {args.actor_average}",
+            file=sys.stderr,
+        )
+        return 2
+    episode = EpisodeConfig()
+    for flag, value, name, hi in (
+        ("--start-offset", args.start_offset, "start_offset_m", 2.0),
+        ("--start-yaw", args.start_yaw, "start_yaw_rad", 3.2),
+    ):
+        if value is None:
+            continue
+        if not 0.0 <= value <= hi:
+            print(f"salamander train: {flag} must be in [0, {hi}], got {value}", file=sys.stderr)
+            return 2
+        episode = replace(episode, **{name: value})
     cfg = load_planner_config(args.config)
     opts = TrainOptions(
+        episode=episode,
         algo=args.algo,
         steps=args.steps,
         seed=args.seed,
@@ -99,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         learning_starts=args.learning_starts,
         eval_every=args.eval_every,
-        eval_paths=tuple(p for p in args.eval_paths.split(",") if p),
+        eval_paths=scenarios,
+        actor_average_tau=args.actor_average or None,
         randomize=NOMINAL if args.no_randomization else SHIPPED,
         progress=not args.no_progress,
         mirror=not args.no_mirror,

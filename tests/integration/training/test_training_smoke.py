@@ -6,6 +6,8 @@ Convergence is shown by the committed training logs under policies/, not here.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -70,3 +72,36 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
     with pytest.raises(ConfigError, match="stored its replay buffer with --envs 1; resume it"):
         train(cfg, TrainOptions(steps=200, resume=True, envs=2, **base))
     assert len(json.loads((tmp_path / "state.json").read_text())["runs"]) == 2
+    assert (tmp_path / "actor_average.pt").exists()  # the exported average survives a resume
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--start-yaw", "5"], "--start-yaw must be in"),
+        (["--start-offset", "-1"], "--start-offset must be in"),
+        (["--eval-paths", "straight,sine"], "unknown scenario sine"),
+        (["--actor-average", "2"], "--actor-average must be in"),
+        (["--steps", "0"], "--steps must be >= 1"),
+    ],
+)
+def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, message):
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "salamander",
+            "train",
+            "--algo",
+            "sac",
+            "--out",
+            str(tmp_path),
+            *flags,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2, out.stderr
+    assert message in out.stderr
+    assert not any(tmp_path.iterdir())  # nothing started

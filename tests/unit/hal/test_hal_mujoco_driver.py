@@ -441,3 +441,19 @@ def test_close_and_open_recovers_from_a_divergence(
     drv.enable()
     drv.write_targets(home(drv))
     assert drv.read_state().t == pytest.approx(PERIOD)
+
+
+def test_set_joint_offsets_replaces_the_injected_offsets(robot: RobotDescription) -> None:
+    with MujocoDriver(robot, joint_offsets={"LF_knee": -0.05}) as d:
+        true = true_positions(d)
+        d.set_joint_offsets({"spine_2": 0.04})
+        reading = d.read_state().position
+        assert reading[robot.index("spine_2")] == pytest.approx(true[robot.index("spine_2")] + 0.04)
+        assert reading[robot.index("LF_knee")] == pytest.approx(true[robot.index("LF_knee")])
+        d.set_joint_offsets({})
+        np.testing.assert_allclose(d.read_state().position, true_positions(d), atol=1e-12)
+
+
+def test_set_joint_offsets_refuses_an_unknown_joint(robot: RobotDescription) -> None:
+    with MujocoDriver(robot) as d, pytest.raises(ConfigError, match=r"joint_offsets\.tail"):
+        d.set_joint_offsets({"tail": 0.1})

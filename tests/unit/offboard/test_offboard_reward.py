@@ -43,3 +43,16 @@ def test_non_positive_weights_are_refused():
 def test_weights_must_match_the_window_size():
     with pytest.raises(ConfigError, match="one weight per window point: 5, got 2"):
         reward_weights(RewardConfig(weights=[1.0, 0.5]), 5)
+
+
+def test_lateral_weight_scales_only_the_y_terms():
+    w = np.array([[0.1, 0.02], [0.2, -0.03]])
+    cfg = RewardConfig(weights=[1.0, 0.5], lateral_weight=8.0)
+    expected = -(1.0 * (0.1**2 + 8 * 0.02**2) + 0.5 * (0.2**2 + 8 * 0.03**2))
+    assert Reward(cfg, 2)(w) == pytest.approx(expected)
+
+
+def test_lateral_weight_one_is_the_papers_eq_7():
+    w = np.array([[0.1, 0.02], [0.2, -0.03]])
+    plain = Reward(RewardConfig(weights=[1.0, 0.5]), 2)(w)
+    assert plain == pytest.approx(-(0.1**2 + 0.02**2 + 0.5 * (0.2**2 + 0.03**2)))

@@ -120,3 +120,34 @@ def test_same_seed_gives_the_same_episode():
         finally:
             e.close()
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_spine_offset_randomization_gives_all_spine_servos_one_residual_per_episode():
+    from offboard.training.randomization import apply_dynamics
+
+    e = SalamanderPathEnv(load_planner_config(), integral=True, randomize=SHIPPED, seed=5)
+    try:
+        drv = e.sim.driver
+        spine = [drv.joint_names.index(j) for j in drv.robot.spec.spine]
+        seen = []
+        for seed in range(3):
+            apply_dynamics(drv, SHIPPED, np.random.default_rng(seed))
+            offsets = drv._offset  # the injected calibration error, by design not in the API
+            assert np.all(offsets[spine] == offsets[spine[0]])
+            assert abs(offsets[spine[0]]) <= SHIPPED.spine_offset_rad[1]
+            assert np.count_nonzero(offsets) == len(spine)
+            seen.append(offsets[spine[0]])
+        assert len(set(seen)) == 3
+    finally:
+        e.close()
+
+
+def test_nominal_randomization_leaves_the_servos_calibrated():
+    from offboard.training.randomization import NOMINAL, apply_dynamics
+
+    e = SalamanderPathEnv(load_planner_config(), integral=False, seed=5)
+    try:
+        apply_dynamics(e.sim.driver, NOMINAL, np.random.default_rng(0))
+        assert not e.sim.driver._offset.any()
+    finally:
+        e.close()
