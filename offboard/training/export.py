@@ -156,3 +156,15 @@ def torch_actions(
             a = actor(torch.as_tensor(obs), deterministic=True).numpy()
     lo, hi = actions.low, actions.high
     return (lo + 0.5 * (np.asarray(a, dtype=np.float64) + 1.0) * (hi - lo)).astype(np.float32)
+
+
+def record_observations(env: Any, steps: int, seed: int) -> np.ndarray:
+    """Observations (steps + 1, n_obs) of ``env`` under random actions, for golden export checks."""
+    obs, _ = env.reset(seed=seed)
+    recorded = [obs]
+    for _ in range(steps):
+        obs, _r, terminated, truncated, _i = env.step(env.action_space.sample())
+        recorded.append(obs)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return np.array(recorded, dtype=np.float32)

@@ -134,6 +134,39 @@ HEADER = (
 )
 
 
+def training_offsets(policies: Path = ROOT / "policies", last: int = 5) -> list[str]:
+    """Markdown: the straight-path mean offset at the last periodic evaluations of each run."""
+    import csv
+
+    lines = [
+        "## Steady-state offset during training",
+        "",
+        f"The signed mean cross-track error on `salamander eval --path straight` at the last {last} "
+        "periodic evaluations of each shipped policy's run (policies/*_eval.csv, every 2500 steps, "
+        "nominal robot). One evaluation can land near zero by chance; how much the offset wanders "
+        "from one evaluation to the next is the steady-state behaviour.",
+        "",
+        "| policy | steps | mean, signed (cm) | mean of \\|mean\\| (cm) | largest \\|mean\\| (cm) |",
+        "|---|---|---|---|---|",
+    ]
+    for name in ("sac-ic", "sac"):
+        f = Path(policies) / f"{name}_eval.csv"
+        if not f.exists():
+            continue
+        with f.open() as fh:
+            rows = [r for r in csv.DictReader(fh) if r["path"] == "straight"][-last:]
+        if not rows:
+            continue
+        means = [float(r["mean_cross_track_m"]) * 100 for r in rows]
+        lines.append(
+            f"| {name} | {rows[0]['timesteps']}-{rows[-1]['timesteps']} | "
+            + " ".join(f"{m:+.2f}" for m in means)
+            + f" | {sum(abs(m) for m in means) / len(means):.2f} | {max(abs(m) for m in means):.2f} |"
+        )
+    lines.append("")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     """Run every episode, write the markdown and the plots."""
     from offboard.evaluation import plot_runs
@@ -246,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
                     )
         lines.append("")
 
+    lines += training_offsets()
     lines += [
         "## Learning curves",
         "",

@@ -9,6 +9,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from hal.errors import ConfigError
@@ -16,12 +17,12 @@ from offboard.controllers.onnx_policy import OnnxPolicy
 from offboard.evaluation import run_episode
 from offboard.paths import make_path
 from offboard.planner_config import load_planner_config
-from offboard.training.env import EpisodeConfig
+from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.train import TrainOptions, train
 from onboard.lockstep import LockstepRobot
 from onboard.locomotion.command import LocomotionCommand
 
-SMOKE_STEPS = 1000
+SMOKE_STEPS = 2000  # "a few thousand": 1800 SAC updates after learning_starts (200)
 
 
 @pytest.mark.smoke
@@ -52,6 +53,26 @@ def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     assert len(result.commands) > 50
     limits = sim.controller.limits
     assert all(limits.contains(LocomotionCommand(*c)) for c in result.commands)
+
+    # Golden check on the trained model: the exported actor is the averaged one, so its torch
+    # weights come from the checkpoint's actor_average.pt.
+    from stable_baselines3 import SAC
+
+    from offboard.training.averaging import ActorAverage
+    from offboard.training.export import record_observations, torch_actions
+
+    model = SAC.load(tmp_path / "checkpoint.zip", device="cpu")
+    average = ActorAverage(model.policy.actor, opts.actor_average_tau)
+    average.load(tmp_path / "actor_average.pt")
+    env = SalamanderPathEnv(cfg, integral=True, seed=7, episode=opts.episode)
+    try:
+        observations = record_observations(env, 40, seed=7)
+    finally:
+        env.close()
+    expected = torch_actions(model, observations, ActionRanges(), actor=average.actor)
+    np.testing.assert_allclose(ctrl.actions(observations), expected, atol=1e-5)
+    live = torch_actions(model, observations, ActionRanges())
+    assert not np.allclose(live, expected, atol=1e-5)  # what was exported is the average
 
 
 @pytest.mark.smoke

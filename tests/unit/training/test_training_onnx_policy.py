@@ -17,7 +17,7 @@ from offboard.controllers.onnx_policy import (
 )
 from offboard.planner_config import load_planner_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
-from offboard.training.export import export_actor, torch_actions
+from offboard.training.export import export_actor, record_observations, torch_actions
 from onboard.locomotion.command import CommandLimits
 
 ACTIONS = ActionRanges()
@@ -47,13 +47,7 @@ def tiny(cfg, tmp_path_factory):
             device="cpu",
             policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU},
         )
-        obs, _ = env.reset(seed=4)
-        recorded = [obs]
-        for _ in range(25):
-            obs, _r, term, trunc, _i = env.step(env.action_space.sample())
-            recorded.append(obs)
-            if term or trunc:
-                obs, _ = env.reset()
+        recorded = record_observations(env, 25, seed=4)
     finally:
         env.close()
     path = export_actor(
@@ -64,7 +58,7 @@ def tiny(cfg, tmp_path_factory):
         ACTIONS,
         {"training_command": "test"},
     )
-    return model, path, np.array(recorded, dtype=np.float32)
+    return model, path, recorded
 
 
 def test_onnxruntime_actions_match_the_torch_model_to_1e5(cfg, tiny):
