@@ -117,6 +117,14 @@ def run_episode(
     )
 
 
+def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> StartPose:
+    """A start ``offset_m`` to the left of the path's start heading (paper Fig. 5), turned ``yaw_rad``."""
+    sp = path.start_pose
+    return StartPose(
+        sp.x - math.sin(sp.yaw) * offset_m, sp.y + math.cos(sp.yaw) * offset_m, sp.yaw + yaw_rad
+    )
+
+
 def evaluate(
     path_spec: str,
     controller_name: str,
@@ -133,13 +141,7 @@ def evaluate(
     sim = LockstepRobot(robot, **(driver_kwargs or {}))
     try:
         controller = controller_from_config(controller_name, cfg, sim.controller.limits)
-        sp = path.start_pose
-        # Offsets are to the left of the path's start heading, as in the paper's Fig. 5.
-        start = StartPose(
-            sp.x - math.sin(sp.yaw) * start_offset_m,
-            sp.y + math.cos(sp.yaw) * start_offset_m,
-            sp.yaw + start_yaw_rad,
-        )
+        start = start_beside(path, start_offset_m, start_yaw_rad)
         return run_episode(sim, path, controller, cfg, seed, start, seconds_max)
     finally:
         sim.close()

@@ -18,6 +18,7 @@ import numpy as np
 from hal.config import bounded
 from hal.errors import ConfigError
 from offboard.closed_loop import HighLevelLoop
+from offboard.evaluation import start_beside
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
 from offboard.tracker import PathTracker
@@ -159,10 +160,9 @@ class SalamanderPathEnv(gym.Env):
 
     def _start(self, path: Path2D) -> StartPose:
         ep, rng = self.episode, self._rng
-        sp = path.start_pose
         d = float(rng.uniform(-ep.start_offset_m, ep.start_offset_m))
         dyaw = float(rng.uniform(-ep.start_yaw_rad, ep.start_yaw_rad))
-        return StartPose(sp.x - math.sin(sp.yaw) * d, sp.y + math.cos(sp.yaw) * d, sp.yaw + dyaw)
+        return start_beside(path, d, dyaw)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

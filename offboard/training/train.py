@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,10 +92,12 @@ def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable
     return build
 
 
-#: Held-out validation scenarios of the periodic evaluation (name -> path builder, start offset
-#: left of the path, m). "straight" is the issue's bar; the others are not paths that
-#: docs/results.md reports, so choosing the snapshot does not peek at the test paths.
 def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
+    """The periodic evaluation's scenarios: name -> (path, start offset left of it, m).
+
+    "straight" is the issue's bar; the curve is one no result in docs/results.md uses, so choosing
+    the snapshot never looks at the sine, circle or figure-8 that the results report.
+    """
     from dataclasses import replace
 
     from offboard.paths import make_path
@@ -112,8 +113,8 @@ def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
 def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
     """A function: ONNX file -> {scenario: `salamander eval` summary} on the nominal robot."""
     from offboard.controllers.onnx_policy import OnnxPolicy
-    from offboard.evaluation import run_episode
-    from onboard.lockstep import LockstepRobot, StartPose
+    from offboard.evaluation import run_episode, start_beside
+    from onboard.lockstep import LockstepRobot
 
     sim = LockstepRobot("salamander")
     scenarios = _validation_scenarios(cfg.highlevel)
@@ -121,14 +122,10 @@ def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
     if unknown:
         raise ValueError(f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}")
 
-    def start(path: Any, offset: float) -> StartPose:
-        sp = path.start_pose
-        return StartPose(sp.x - math.sin(sp.yaw) * offset, sp.y + math.cos(sp.yaw) * offset, sp.yaw)
-
     def evaluate(onnx_path: Path) -> dict[str, dict]:
         ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
         return {
-            name: run_episode(sim, path, ctrl, cfg, seed=0, start=start(path, off)).summary()
+            name: run_episode(sim, path, ctrl, cfg, seed=0, start=start_beside(path, off)).summary()
             for name, (path, off) in ((n, scenarios[n]) for n in names)
         }
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -58,9 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
     from offboard.controllers.factory import controller_from_config
-    from offboard.evaluation import run_episode
+    from offboard.evaluation import run_episode, start_beside
     from offboard.paths import make_path
-    from onboard.lockstep import LockstepRobot, StartPose
+    from onboard.lockstep import LockstepRobot
 
     perturb = perturb or {}
     if "mocap_latency" in perturb or "mocap_noise" in perturb:
@@ -82,11 +81,7 @@ def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
                 perturb.get("latency"),
             )
         ctrl = controller_from_config(name, cfg, sim.controller.limits)
-        sp = path.start_pose
-        start = StartPose(
-            sp.x - math.sin(sp.yaw) * offset, sp.y + math.cos(sp.yaw) * offset, sp.yaw
-        )
-        return run_episode(sim, path, ctrl, cfg, seed, start)
+        return run_episode(sim, path, ctrl, cfg, seed, start_beside(path, offset))
 
 
 def _episode_task(task: tuple):
