@@ -71,7 +71,7 @@ class MujocoDriver(Driver):
         if not np.all(np.abs(self._direction) == 1.0):
             bad = self.joint_names[int(np.flatnonzero(np.abs(self._direction) != 1.0)[0])]
             raise ConfigError("mujoco driver", f"joint_directions.{bad}", "must be +1 or -1")
-        self._identity = not (self._offset.any() or (self._direction != 1.0).any())
+        self._refresh_identity()
         self.step_hook = step_hook
         self._want_viewer = viewer
         self._viewer: Any = None
@@ -205,7 +205,11 @@ class MujocoDriver(Driver):
         arr = self._per_joint(offsets, 0.0, "joint_offsets")
         with self._lock:
             self._offset = arr
-            self._identity = not (arr.any() or (self._direction != 1.0).any())
+            self._refresh_identity()
+
+    def _refresh_identity(self) -> None:
+        # The calibrated case skips the per-tick mapping entirely (hot path at 200 Hz).
+        self._identity = not (self._offset.any() or (self._direction != 1.0).any())
 
     def _to_servo(self, true_angle: np.ndarray) -> np.ndarray:
         return true_angle if self._identity else self._direction * true_angle + self._offset
