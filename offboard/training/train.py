@@ -103,9 +103,10 @@ def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
     from offboard.paths import make_path
 
     gentle = replace(hl.path, sine_amplitude=0.15, sine_wavelength=2.0, sine_length=4.0)
+    straight = make_path("straight", hl.path.spacing, hl.path)
     return {
-        "straight": (make_path("straight", hl.path.spacing, hl.path), 0.0),
-        "straight-offset": (make_path("straight", hl.path.spacing, hl.path), 0.2),
+        "straight": (straight, 0.0),
+        "straight-offset": (straight, 0.2),
         "validation-curve": (make_path("sine", hl.path.spacing, gentle), 0.0),
     }
 

@@ -96,7 +96,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Train, export, and print a JSON summary."""
-    from dataclasses import replace
+    from dataclasses import fields, replace
     from pathlib import Path
 
     from offboard.planner_config import load_planner_config
@@ -135,14 +135,19 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     episode = EpisodeConfig()
-    for flag, value, name, hi in (
-        ("--start-offset", args.start_offset, "start_offset_m", 2.0),
-        ("--start-yaw", args.start_yaw, "start_yaw_rad", 3.2),
+    bounds = {f.name: f.metadata for f in fields(EpisodeConfig)}  # the ranges live there only
+    for flag, value, name in (
+        ("--start-offset", args.start_offset, "start_offset_m"),
+        ("--start-yaw", args.start_yaw, "start_yaw_rad"),
     ):
         if value is None:
             continue
-        if not 0.0 <= value <= hi:
-            print(f"salamander train: {flag} must be in [0, {hi}], got {value}", file=sys.stderr)
+        lo, hi = bounds[name]["lo"], bounds[name]["hi"]
+        if not lo <= value <= hi:
+            print(
+                f"salamander train: {flag} must be in [{lo:g}, {hi:g}], got {value}",
+                file=sys.stderr,
+            )
             return 2
         episode = replace(episode, **{name: value})
     cfg = load_planner_config(args.config)
