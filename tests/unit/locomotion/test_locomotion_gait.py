@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hal.robot import RobotDescription
@@ -55,10 +55,12 @@ def test_stance_sweeps_the_stride_at_constant_speed_against_the_walking_directio
 
 @settings(max_examples=100, deadline=None)
 @given(st.floats(-0.08, 0.08), st.floats(0.0, 0.06), st.floats(0.76, 0.95))
+@example(0.0, 0.0546875, 0.9417368383129839)  # a short swing whose apex fell between grid samples
 def test_foot_trajectory_is_continuous_over_the_cycle(
     stride: float, lift: float, duty: float
 ) -> None:
-    ps = np.linspace(0.0, 1.0, 4001)
+    # The grid plus the swing apex itself (mid-swing), so the height check is exact.
+    ps = np.sort(np.append(np.linspace(0.0, 1.0, 4001), 0.5 * (1.0 - duty)))
     pts = np.array([foot_offset(p % 1.0, stride, lift, duty)[:2] for p in ps])
     steps = np.abs(np.diff(pts, axis=0)).max()
     assert steps < 0.002  # no jump larger than 2 mm between 1/4000-cycle samples
