@@ -2,6 +2,11 @@
 
 Loopback-only by default: peer mode, multicast scouting off, explicit tcp endpoints, so tests and
 the demo never reach beyond 127.0.0.1. zenoh is imported here only, when a session is opened.
+
+Every session caps what zenoh will reassemble at the protocol's largest message (plus zenoh's own
+framing), so an oversized sample is dropped by the transport before it costs memory or time in
+this process; the protocol's size check is the second line. Shared memory is off because zenoh
+hands a same-host sample over through it whole, around the reassembly limit.
 """
 
 from __future__ import annotations
@@ -12,8 +17,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hal.config import bounded, choice
+from onboard.protocol.codec import MAX_MESSAGE_BYTES
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: zenoh's framing around one protocol message: key expression (at most ~110 bytes for the
+#: longest robot id and body name), encoding, extensions and the batch header.
+ZENOH_FRAMING_BYTES = 1024
+#: The largest zenoh message (and batch) a session sends or accepts: bigger samples are cut into
+#: fragments by the sender and the receiver drops the fragments past this size.
+TRANSPORT_MAX_BYTES = MAX_MESSAGE_BYTES + ZENOH_FRAMING_BYTES
 
 
 @dataclass(frozen=True)
@@ -38,6 +50,12 @@ def zenoh_config(cfg: LinkConfig) -> Any:
     conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
     conf.insert_json5("transport/link/tx/lease", json.dumps(cfg.lease_ms))
+    # A peer's batch size is negotiated down to the smaller side's, so these bound what any peer
+    # can make this process buffer, whatever its own configuration.
+    conf.insert_json5("transport/link/tx/batch_size", json.dumps(TRANSPORT_MAX_BYTES))
+    conf.insert_json5("transport/link/rx/buffer_size", json.dumps(TRANSPORT_MAX_BYTES))
+    conf.insert_json5("transport/link/rx/max_message_size", json.dumps(TRANSPORT_MAX_BYTES))
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     return conf
 
 

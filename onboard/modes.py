@@ -1,36 +1,69 @@
 """The onboard mode machine (pure: time and inputs are arguments).
 
-STAND (start-up) -> WALK on fresh commands -> SAFE_STOP when commands go stale, the link is lost
-or a STOP command arrives -> WALK again on fresh commands. ESTOP and FAULT are latched: ESTOP until
-an explicit reset, FAULT until a reset once the fault has cleared; both then return to STAND, and
-WALK needs a fresh command after that. Rules and rationale: ``docs/safety.md``.
+STAND (start-up, disarmed) -> an operator arms -> WALK on fresh commands -> SAFE_STOP when
+commands go stale, the link is lost or a STOP command arrives -> WALK again on fresh commands (or,
+for a cause configured ``arm``, only after the operator arms again). ESTOP and FAULT are latched:
+ESTOP until an explicit reset, FAULT until a reset once the fault has cleared; both then return to
+STAND disarmed, so a reset alone never restarts motion. Rules and rationale: ``docs/safety.md``.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from hal.config import bounded
+from hal.config import bounded, choice
 from onboard.locomotion.command import STOP, LocomotionCommand
 from onboard.protocol.messages import Mode
 
-__all__ = ["Mode", "ModeConfig", "ModeDecision", "ModeEvent", "ModeMachine"]
+__all__ = [
+    "DISARMED",
+    "Mode",
+    "ModeConfig",
+    "ModeDecision",
+    "ModeEvent",
+    "ModeMachine",
+    "SafeStopRecovery",
+]
+
+#: Every reason given while the robot is disarmed starts with this (State carries it).
+DISARMED = "disarmed"
+WAITING_FOR_ARM = "waiting for arm"
+RECOVERY_CHOICES = ("auto", "arm")
+
+
+@dataclass(frozen=True)
+class SafeStopRecovery:
+    """How the robot leaves SAFE_STOP, per cause: ``auto`` (fresh commands resume walking) or
+    ``arm`` (the cause disarms the robot; walking needs an operator's arm first)."""
+
+    command_stale: str = choice("auto", RECOVERY_CHOICES)
+    link_lost: str = choice("auto", RECOVERY_CHOICES)
+    stop_command: str = choice("auto", RECOVERY_CHOICES)
+    command_not_finite: str = choice("auto", RECOVERY_CHOICES)
+
+    def for_cause(self, cause: str) -> str:
+        """The recovery of a SAFE_STOP cause as it appears in the reason (``command stale``)."""
+        return str(getattr(self, cause.replace(" ", "_")))
 
 
 @dataclass(frozen=True)
 class ModeConfig:
-    """Watchdog timeout (s), e-stop torque policy and how many mode events to keep."""
+    """Watchdog timeout (s), e-stop torque policy, SAFE_STOP recovery per cause, event history."""
 
     cmd_timeout: float = bounded(0.25, 0.01, 5.0)
     estop_torque_off: bool = False
     history: int = bounded(64, 1, 100_000)
+    recovery: SafeStopRecovery = field(default_factory=SafeStopRecovery)
 
 
 @dataclass(frozen=True)
 class ModeEvent:
-    """A mode change at time ``t`` (s, loop time) with the reason for it."""
+    """A mode change at time ``t`` (s, loop time) with the reason for it.
+
+    Arming and disarming without a mode change are events too (``previous == mode``).
+    """
 
     t: float
     previous: Mode
@@ -56,12 +89,13 @@ class ModeDecision:
 
 
 class ModeMachine:
-    """Decides the onboard mode each tick from command freshness, e-stop, reset and faults."""
+    """Decides the onboard mode each tick from command freshness, arming, e-stop, reset, faults."""
 
     def __init__(self, cfg: ModeConfig | None = None) -> None:
         self.cfg = cfg or ModeConfig()
         self.mode = Mode.STAND
-        self.reason = "start-up"
+        self.armed = False
+        self.reason = f"{DISARMED}: {WAITING_FOR_ARM}"
         self.since = 0.0
         self.events: deque[ModeEvent] = deque(maxlen=self.cfg.history)
 
@@ -83,14 +117,17 @@ class ModeMachine:
         fault: str | None,
         *,
         link_lost: bool = False,
+        arm: bool = False,
     ) -> ModeDecision:
-        """Advance one tick; ``estop``/``reset`` are requests received since the last tick."""
-        mode, reason = self._next(command_fresh, command, estop, reset, fault, link_lost)
+        """Advance one tick; ``estop``/``reset``/``arm`` are requests received since the last tick."""
+        mode, reason, armed = self._next(command_fresh, command, estop, reset, fault, link_lost, arm)
         event = None
-        if mode != self.mode:
+        if mode != self.mode or armed != self.armed:
             event = ModeEvent(now, self.mode, mode, reason)
             self.events.append(event)
-            self.mode, self.reason, self.since = mode, reason, now
+            if mode != self.mode:
+                self.since = now
+        self.mode, self.reason, self.armed = mode, reason, armed
         return self._decision(command, event)
 
     def _next(
@@ -101,31 +138,49 @@ class ModeMachine:
         reset: bool,
         fault: str | None,
         link_lost: bool,
-    ) -> tuple[Mode, str]:
-        current = (self.mode, self.reason)
-        # Latches first, in order of severity; a latch is released on this tick, walking waits
-        # for the next one so the reset shows as its own event.
+        arm: bool,
+    ) -> tuple[Mode, str, bool]:
+        current = (self.mode, self.reason, self.armed)
+        # Latches first, in order of severity; a latch is released on this tick disarmed, and an
+        # arm on that same tick is ignored, so a release and an arm are always two acts.
         if fault is not None:
-            return current if self.mode == Mode.FAULT else (Mode.FAULT, f"fault: {fault}")
+            return current if self.mode == Mode.FAULT else (Mode.FAULT, f"fault: {fault}", False)
         if self.mode == Mode.FAULT:
             # Only a reset leaves FAULT; an e-stop requested at the same time must not be lost.
             if not reset:
                 return current
-            return (
-                (Mode.ESTOP, "e-stop") if estop else (Mode.STAND, "reset after the fault cleared")
-            )
+            if estop:
+                return Mode.ESTOP, "e-stop", False
+            return Mode.STAND, _disarmed("reset after the fault cleared"), False
         if estop:
-            return current if self.mode == Mode.ESTOP else (Mode.ESTOP, "e-stop")
+            return current if self.mode == Mode.ESTOP else (Mode.ESTOP, "e-stop", False)
         if self.mode == Mode.ESTOP:
-            return (Mode.STAND, "reset after e-stop") if reset else current
+            return (Mode.STAND, _disarmed("reset after e-stop"), False) if reset else current
+        mode, reason, armed = current
+        if arm and not armed:
+            armed, reason = True, "armed"
+        stop_cause = self._stop_cause(fresh, command, link_lost)
+        if stop_cause is not None:
+            if mode != Mode.WALK:
+                return mode, reason, armed
+            if self.cfg.recovery.for_cause(stop_cause) == "arm":
+                return Mode.SAFE_STOP, _disarmed(stop_cause), False
+            return Mode.SAFE_STOP, stop_cause, armed
+        if mode == Mode.WALK:
+            return current
+        if not armed:
+            return mode, reason, armed
+        return Mode.WALK, "fresh command", True
+
+    @staticmethod
+    def _stop_cause(fresh: bool, command: LocomotionCommand | None, link_lost: bool) -> str | None:
         if link_lost or not fresh or command is None:
-            cause = "link lost" if link_lost else "command stale"
-            return (Mode.SAFE_STOP, cause) if self.mode == Mode.WALK else current
+            return "link lost" if link_lost else "command stale"
         if not _finite(command):
-            return (Mode.SAFE_STOP, "command not finite") if self.mode == Mode.WALK else current
+            return "command not finite"
         if command.is_stop:
-            return (Mode.SAFE_STOP, "stop command") if self.mode == Mode.WALK else current
-        return current if self.mode == Mode.WALK else (Mode.WALK, "fresh command")
+            return "stop command"
+        return None
 
     def _decision(self, command: LocomotionCommand | None, event: ModeEvent | None) -> ModeDecision:
         if self.mode == Mode.WALK:
@@ -136,6 +191,10 @@ class ModeMachine:
         if self.mode == Mode.FAULT:
             return ModeDecision(self.mode, self.reason, STOP, False, True, event)
         return ModeDecision(self.mode, self.reason, STOP, True, False, event)
+
+
+def _disarmed(why: str) -> str:
+    return f"{DISARMED}: {why}, {WAITING_FOR_ARM}"
 
 
 def _finite(cmd: LocomotionCommand) -> bool:

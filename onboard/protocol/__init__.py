@@ -15,6 +15,7 @@ from onboard.protocol.errors import (
     OutOfRange,
     ProtocolError,
     Replayed,
+    SeqJump,
     Stale,
     TooLarge,
     TruncatedMessage,
@@ -51,6 +52,7 @@ from onboard.protocol.messages import (
 from onboard.protocol.sender import Sender
 from onboard.protocol.validator import (
     CommandValidator,
+    EStopValidator,
     MessageValidator,
     SequenceTracker,
     ValidatorConfig,
@@ -67,6 +69,7 @@ __all__ = [
     "BadMagic",
     "Command",
     "CommandValidator",
+    "EStopValidator",
     "EStop",
     "EStopAction",
     "FromFuture",
@@ -85,6 +88,7 @@ __all__ = [
     "ProtocolError",
     "Replayed",
     "Role",
+    "SeqJump",
     "Sender",
     "SequenceTracker",
     "Stale",

@@ -76,6 +76,12 @@ class OutOfOrder(ProtocolError):
     reason = "out_of_order"
 
 
+class SeqJump(ProtocolError):
+    """The sequence number is further ahead of the sender's last one than the allowed window."""
+
+    reason = "seq_jump"
+
+
 class Stale(ProtocolError):
     """The message is older than the allowed age (or the sender's clock is far behind)."""
 
@@ -108,6 +114,7 @@ REASONS: tuple[str, ...] = tuple(
         OutOfRange,
         Replayed,
         OutOfOrder,
+        SeqJump,
         Stale,
         FromFuture,
         LeaseHeld,

@@ -46,10 +46,11 @@ class Role(IntEnum):
 
 
 class EStopAction(IntEnum):
-    """E-stop request: latch the e-stop, or reset the latch."""
+    """Operator request: latch the e-stop, reset the latch, or arm the robot for walking."""
 
     ESTOP = 1
     RESET = 2
+    ARM = 3
 
 
 #: Command flag bits; all other bits are reserved and must be zero.
@@ -133,7 +134,7 @@ class Heartbeat:
 
 @dataclass(frozen=True)
 class EStop:
-    """Latch the e-stop or reset it."""
+    """An operator request on the e-stop key: latch the e-stop, reset it, or arm the robot."""
 
     action: EStopAction
     header: Header = field(default_factory=Header)

@@ -1,7 +1,8 @@
-"""Receive-side validation: sequence order, age and (for commands) limits and the lease.
+"""Receive-side validation: sequence order and window, age and (for commands) limits and the lease.
 
 Pure: the receiver's clock is the argument ``now_ns`` (wall clock, ns since the Unix epoch, the
-same clock senders stamp with; hosts must be NTP-synced when they differ).
+same clock senders stamp with; hosts must be NTP-synced when they differ). An e-stop request is
+the exception: once it decodes it is applied whatever its stamp or sequence (``EStopValidator``).
 """
 
 from __future__ import annotations
@@ -20,32 +21,41 @@ from onboard.protocol.errors import (
     OutOfRange,
     ProtocolError,
     Replayed,
+    SeqJump,
     Stale,
 )
-from onboard.protocol.messages import Command, Header
+from onboard.protocol.messages import Command, EStop, EStopAction, Header
 
 T = TypeVar("T")
 
 
 @dataclass(frozen=True)
 class ValidatorConfig:
-    """Receive rules: max message age and clock skew (s), command lease (s), sessions remembered."""
+    """Receive rules: max message age and clock skew (s), command lease (s), sessions remembered,
+    and how far one message may move a session's sequence number ahead."""
 
     max_age_s: float = bounded(0.1, 0.001, 10.0)
     max_future_s: float = bounded(0.05, 0.0, 10.0)
     lease_timeout_s: float = bounded(0.5, 0.01, 60.0)
     max_sessions: int = bounded(64, 1, 4096)
+    max_seq_jump: int = bounded(1_000_000, 1, 2**63)
 
 
 class SequenceTracker:
-    """Last accepted sequence number per sender session (least recently used ones forgotten)."""
+    """Last accepted sequence number per sender session (least recently used ones forgotten).
 
-    def __init__(self, max_sessions: int = 64) -> None:
+    A sender counts every message it sends on all keys, so gaps are normal; a jump beyond
+    ``max_jump`` is not, and accepting it would let one forged packet lock the session out.
+    """
+
+    def __init__(self, max_sessions: int = 64, max_jump: int = 1_000_000) -> None:
         self._last: OrderedDict[int, int] = OrderedDict()
         self._max = max_sessions
+        self._max_jump = max_jump
 
     def check(self, header: Header) -> None:
-        """Raise Replayed / OutOfOrder unless ``header.seq`` is above the sender's last one."""
+        """Raise Replayed / OutOfOrder / SeqJump unless ``header.seq`` is within
+        (last, last + max_jump] for a known sender."""
         last = self._last.get(header.session)
         if last is None:
             return
@@ -55,6 +65,11 @@ class SequenceTracker:
             raise OutOfOrder(
                 f"seq {header.seq} from session {header.session:016x} is below the last "
                 f"accepted {last}"
+            )
+        if header.seq - last > self._max_jump:
+            raise SeqJump(
+                f"seq {header.seq} from session {header.session:016x} is {header.seq - last} "
+                f"ahead of the last accepted {last}; at most {self._max_jump} (max_seq_jump)"
             )
 
     def commit(self, header: Header) -> None:
@@ -107,19 +122,57 @@ class MessageValidator(_Counting, Generic[T]):
         super().__init__()
         self.cfg = cfg or ValidatorConfig()
         self.expected_type = expected_type
-        self._seq = SequenceTracker(self.cfg.max_sessions)
+        self._seq = SequenceTracker(self.cfg.max_sessions, self.cfg.max_seq_jump)
 
     def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> T:
         """The decoded message, or raise (and count) the ProtocolError that refuses it."""
         try:
             msg = decode(buf, self.expected_type)
             header: Header = msg.header  # type: ignore[attr-defined]
-            check_age(header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s)
-            self._seq.check(header)
+            self._check(header, now_ns)
         except ProtocolError as exc:
             self._count(exc)
             raise
         self._seq.commit(header)
+        self.accepted += 1
+        return msg
+
+    def _check(self, header: Header, now_ns: int) -> None:
+        check_age(header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s)
+        self._seq.check(header)
+
+
+class EStopValidator(MessageValidator[EStop]):
+    """Validates the e-stop key: an ESTOP that decodes is always accepted.
+
+    Stopping must not depend on the sender's clock, sequence or session: an ESTOP whose age or
+    sequence check fails is accepted anyway, and the failure is counted in ``overridden`` (by
+    reason) and kept in ``last_override`` for the caller to log. Such an ESTOP does not move the
+    session's sequence state. RESET and ARM pass every check like any other message.
+    """
+
+    def __init__(self, cfg: ValidatorConfig | None = None) -> None:
+        super().__init__(EStop, cfg)
+        self.overridden: dict[str, int] = {}
+        self.last_override: ProtocolError | None = None
+
+    def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> EStop:
+        """The accepted EStop, or raise (and count) the ProtocolError that refuses it."""
+        self.last_override = None
+        try:
+            msg = decode(buf, EStop)
+        except ProtocolError as exc:
+            self._count(exc)
+            raise
+        if msg.action is not EStopAction.ESTOP:
+            return super().accept(buf, now_ns)
+        try:
+            self._check(msg.header, now_ns)
+        except ProtocolError as exc:
+            self.overridden[exc.reason] = self.overridden.get(exc.reason, 0) + 1
+            self.last_override = exc
+        else:
+            self._seq.commit(msg.header)
         self.accepted += 1
         return msg
 
@@ -128,7 +181,7 @@ class CommandValidator(_Counting):
     """Accept commands that decode, fit ``limits``, are fresh, in order and hold the lease.
 
     Checks run in this order and the first failure is the counted reason: decode (size, magic,
-    version, type, lengths, finite, flags), limits, age, lease, sequence. Only one offboard
+    version, type, lengths, finite, flags), limits, age, lease, sequence (order, then window). Only one offboard
     session commands at a time: another session is refused (``lease``) while the holder's last
     accepted command is younger than ``lease_timeout_s`` (receiver time); afterwards the next
     valid command from any session takes the lease.
@@ -138,7 +191,7 @@ class CommandValidator(_Counting):
         super().__init__()
         self.cfg = cfg or ValidatorConfig()
         self.limits = limits or CommandLimits()
-        self._seq = SequenceTracker(self.cfg.max_sessions)
+        self._seq = SequenceTracker(self.cfg.max_sessions, self.cfg.max_seq_jump)
         self._holder: int | None = None
         self._holder_ns = 0
         self.last_command: Command | None = None

@@ -12,6 +12,7 @@ from onboard.protocol import (
     CommandValidator,
     EStop,
     EStopAction,
+    EStopValidator,
     FromFuture,
     Header,
     Heartbeat,
@@ -22,6 +23,7 @@ from onboard.protocol import (
     ProtocolError,
     Replayed,
     Role,
+    SeqJump,
     Sender,
     SequenceTracker,
     Stale,
@@ -199,6 +201,69 @@ def test_replayed_reset_is_refused() -> None:
     with pytest.raises(Replayed):
         v.accept(buf, T0 + MS)
     assert (v.accepted, v.rejections) == (1, {"replayed": 1})
+
+
+@pytest.mark.parametrize("skew_ms", [-5000, -150, 60, 5000])
+def test_an_estop_is_accepted_whatever_its_stamp_and_the_check_it_failed_is_counted(
+    skew_ms: int,
+) -> None:
+    v, s = EStopValidator(CFG), Sender(3)
+    got = v.accept(s.seal(EStop(EStopAction.ESTOP), T0 + skew_ms * MS), T0)
+    assert got.action is EStopAction.ESTOP
+    assert (v.accepted, v.rejections) == (1, {})
+    reason = "stale" if skew_ms < 0 else "future"
+    assert v.overridden == {reason: 1}
+    assert v.last_override is not None and v.last_override.reason == reason
+
+
+def test_a_replayed_estop_is_accepted_again() -> None:
+    v, s = EStopValidator(CFG), Sender(3)
+    buf = s.seal(EStop(EStopAction.ESTOP), T0)
+    v.accept(buf, T0)
+    assert v.accept(buf, T0 + MS).action is EStopAction.ESTOP
+    assert v.overridden == {"replayed": 1}
+
+
+def test_an_estop_with_a_huge_sequence_number_does_not_lock_the_session_out() -> None:
+    v, s = EStopValidator(CFG), Sender(3)
+    v.accept(s.seal(EStop(EStopAction.RESET), T0), T0)
+    v.accept(encode(EStop(EStopAction.ESTOP, Header(3, 2**64 - 1, T0))), T0)
+    assert v.overridden == {"seq_jump": 1}
+    assert v.accept(s.seal(EStop(EStopAction.RESET), T0), T0).action is EStopAction.RESET
+
+
+@pytest.mark.parametrize("action", [EStopAction.RESET, EStopAction.ARM])
+def test_reset_and_arm_keep_the_age_check(action: EStopAction) -> None:
+    v, s = EStopValidator(CFG), Sender(3)
+    with pytest.raises(Stale):
+        v.accept(s.seal(EStop(action), T0 - 150 * MS), T0)
+    assert (v.accepted, v.rejections, v.overridden) == (0, {"stale": 1}, {})
+
+
+def test_an_estop_that_does_not_decode_is_refused() -> None:
+    v = EStopValidator(CFG)
+    buf = bytearray(Sender(3).seal(EStop(EStopAction.ESTOP), T0))
+    buf[-1] = 9  # no such action
+    with pytest.raises(OutOfRange):
+        v.accept(bytes(buf), T0)
+    assert v.rejections == {"out_of_range": 1}
+
+
+def test_a_sequence_number_far_ahead_is_refused_and_does_not_advance_the_session() -> None:
+    v, s = CommandValidator(CFG), Sender(1)
+    v.accept(s.seal(cmd(), T0), T0)
+    with pytest.raises(SeqJump, match=r"at most 1000000 \(max_seq_jump\)"):
+        v.accept(encode(Command(0.05, 0.05, 0.0, 0, Header(1, 2**64 - 1, T0))), T0)
+    assert v.rejections == {"seq_jump": 1}
+    assert v.accept(s.seal(cmd(), T0 + MS), T0 + MS).header.seq == 2
+
+
+def test_a_jump_of_exactly_the_window_is_accepted() -> None:
+    v = MessageValidator(Heartbeat, ValidatorConfig(max_seq_jump=10))
+    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 5, T0))), T0)
+    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 15, T0))), T0)
+    with pytest.raises(SeqJump):
+        v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 26, T0))), T0)
 
 
 def test_stale_heartbeat_is_refused() -> None:
