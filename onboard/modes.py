@@ -25,6 +25,7 @@ __all__ = [
     "ModeEvent",
     "ModeMachine",
     "SafeStopRecovery",
+    "reason_is_disarmed",
 ]
 
 #: Every reason given while the robot is disarmed starts with this (State carries it).
@@ -191,6 +192,11 @@ class ModeMachine:
         if self.mode == Mode.FAULT:
             return ModeDecision(self.mode, self.reason, STOP, False, True, event)
         return ModeDecision(self.mode, self.reason, STOP, True, False, event)
+
+
+def reason_is_disarmed(reason: str) -> bool:
+    """True if a State's ``mode_reason`` says the robot is disarmed (how other processes tell)."""
+    return reason.startswith(DISARMED)
 
 
 def _disarmed(why: str) -> str:

@@ -15,12 +15,18 @@ modes:
   cmd_timeout: 0.25        # watchdog: no valid command for this long -> SAFE_STOP [0.01, 5] s
   estop_torque_off: false  # e-stop holds the last targets with torque on (true: torque off)
   history: 64
+  recovery:                # leaving SAFE_STOP per cause: auto (fresh commands walk) | arm (needs an arm)
+    command_stale: auto
+    link_lost: auto
+    stop_command: auto
+    command_not_finite: auto
 
 validator:
   max_age_s: 0.1           # commands older than this (sender stamp) are refused as stale
   max_future_s: 0.05       # allowed clock skew ahead
   lease_timeout_s: 0.5     # a second offboard may take over after the holder is silent this long
   max_sessions: 64
+  max_seq_jump: 1000000    # a message more than this far ahead of its session's seq: seq_jump
 
 link:
   mode: peer

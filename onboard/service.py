@@ -32,8 +32,8 @@ from onboard.modes import ModeDecision, ModeEvent, ModeMachine
 from onboard.protocol import (
     Command,
     CommandValidator,
-    EStop,
     EStopAction,
+    EStopValidator,
     Heartbeat,
     MessageValidator,
     MocapPose,
@@ -94,7 +94,7 @@ class OnboardService:
         self.controller = LocomotionController(robot)
         self.modes = ModeMachine(cfg.modes)
         self.command_validator = CommandValidator(cfg.validator, self.controller.limits)
-        self.estop_validator: MessageValidator[EStop] = MessageValidator(EStop, cfg.validator)
+        self.estop_validator = EStopValidator(cfg.validator)
         self.heartbeat_validator: MessageValidator[Heartbeat] = MessageValidator(
             Heartbeat, cfg.validator
         )
@@ -120,6 +120,7 @@ class OnboardService:
         self._command_t: float | None = None  # loop time of acceptance
         self._estop_requested = False
         self._reset_requested = False
+        self._arm_requested = False
         # Last heartbeat (loop time) per offboard session; the lease holder's one decides link_lost.
         self._heartbeat_t: dict[int, float] = {}
         self._last_logged: dict[str, float] = {}
@@ -166,7 +167,9 @@ class OnboardService:
         self.link.subscribe(estop_key(rid), self._on_estop)
         self.link.subscribe(heartbeat_key(rid, "offboard"), self._on_heartbeat)
         self.clock.start()
-        self._record("/mode", {"t": 0.0, "previous": None, "mode": "STAND", "reason": "start-up"})
+        self._record(
+            "/mode", {"t": 0.0, "previous": None, "mode": "STAND", "reason": self.modes.reason}
+        )
         self._started = True
 
     def run(self, until: float | None = None) -> None:
@@ -271,15 +274,38 @@ class OnboardService:
                 rejected = None
                 if msg.action is EStopAction.ESTOP:
                     self._estop_requested = True
-                else:
+                elif msg.action is EStopAction.RESET:
                     self._reset_requested = True
+                else:
+                    self._arm_requested = True
+                override = self.estop_validator.last_override
+                if override is not None:
+                    self._log_override(override)
         if rejected is not None:
             self._record(
                 "/rejection",
                 {"key": "estop", "reason": rejected.reason, "problem": rejected.problem},
             )
-        else:
-            self._record("/estop", {"action": msg.action.name, "seq": msg.header.seq})
+            return
+        record = {"action": msg.action.name, "seq": msg.header.seq}
+        if override is not None:
+            record["override"] = override.reason
+            record["problem"] = override.problem
+        self._record("/estop", record)
+
+    def _log_override(self, exc: ProtocolError) -> None:
+        # Caller holds _lock. Applied anyway: stopping never waits for a clock or a sequence.
+        n = self.estop_validator.overridden[exc.reason]
+        mono = time.monotonic()
+        tag = f"estop-override/{exc.reason}"
+        if mono - self._last_logged.get(tag, -1e9) >= REJECTION_LOG_INTERVAL_S:
+            self._last_logged[tag] = mono
+            log.warning(
+                "onboard: e-stop applied although it failed the %s check (%d so far): %s",
+                exc.reason,
+                n,
+                exc.problem,
+            )
 
     def _on_heartbeat(self, _key: str, payload: bytes) -> None:
         now_ns = self.clock.wall_ns()
@@ -305,8 +331,8 @@ class OnboardService:
         self._last_tick_t = now
         with self._lock:
             cmd, cmd_t = self._command, self._command_t
-            estop, reset = self._estop_requested, self._reset_requested
-            self._estop_requested = self._reset_requested = False
+            estop, reset, arm = self._estop_requested, self._reset_requested, self._arm_requested
+            self._estop_requested = self._reset_requested = self._arm_requested = False
             holder = None if cmd is None else cmd.header.session
             heartbeat_t = self._heartbeat_t.get(holder) if holder is not None else None
         if reset and self.modes.mode is Mode.FAULT:
@@ -321,6 +347,7 @@ class OnboardService:
             reset,
             fault,
             link_lost=link_lost,
+            arm=arm,
         )
         self.decision = decision
         if decision.event is not None:
@@ -329,7 +356,8 @@ class OnboardService:
         self._sense()
         if self._mocap is not None:
             self._mocap_tick()
-        if self.ticks % self._state_every == 0:
+        # A mode change goes out at once: an e-stop is confirmed within the tick that applies it.
+        if self.ticks % self._state_every == 0 or decision.event is not None:
             self._send_state(now, decision, cmd, cmd_t)
         if self.ticks % self._heartbeat_every == 0:
             self._send(self._publish_heartbeat, Heartbeat(Role.ONBOARD, max(now, 0.0)))

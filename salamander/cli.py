@@ -25,6 +25,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "monitor": ("salamander.commands.monitor", "print the robot's state stream"),
     "teleop": ("salamander.commands.teleop", "drive the robot from the keyboard"),
     "estop": ("salamander.commands.estop", "send an emergency stop, or reset one"),
+    "arm": (
+        "salamander.commands.arm",
+        "arm the robot so that it may walk (after start-up or a reset)",
+    ),
     "train": ("salamander.commands.train", "train SAC or SAC-IC in MuJoCo and export to ONNX"),
     "results": ("salamander.commands.results", "regenerate docs/results.md and its plots"),
     "calibrate": ("salamander.commands.calibrate", "calibration procedures"),

@@ -1,7 +1,9 @@
 """`salamander estop [--reset]`: latch the onboard e-stop, or release it.
 
 The request is repeated until the onboard's state confirms it (ESTOP latched, or out of ESTOP
-after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise.
+after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise. The onboard applies an
+e-stop whatever this host's clock says; a reset is checked for age like any message, and leaves
+the robot standing disarmed (`salamander arm` lets it walk again).
 """
 
 from __future__ import annotations
@@ -10,17 +12,16 @@ import argparse
 import sys
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 from salamander.common import add_client_args, bounded_float, client_link_config, robot_id_from_args
 
 RESEND_PERIOD_S = 0.05
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of `salamander estop`."""
-    parser.add_argument(
-        "--reset", action="store_true", help="release a latched e-stop (or a cleared fault)"
-    )
+def add_request_arguments(parser: argparse.ArgumentParser) -> None:
+    """--timeout and the link flags, shared by `salamander estop` and `salamander arm`."""
     parser.add_argument(
         "--timeout",
         type=bounded_float("--timeout", 0.0, 60.0, lo_open=True),
@@ -30,13 +31,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_client_args(parser)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Send EStop(ESTOP) or EStop(RESET) until the state stream confirms it."""
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `salamander estop`."""
+    parser.add_argument(
+        "--reset",
+        action="store_true",
+        help="release a latched e-stop (or a cleared fault); the robot then stands disarmed",
+    )
+    add_request_arguments(parser)
+
+
+def send_until_confirmed(
+    args: argparse.Namespace,
+    action_name: str,
+    confirmed: Callable[[Any], bool],
+    command: str,
+    hint: str = "",
+) -> int:
+    """Publish EStop(``action_name``) every RESEND_PERIOD_S until a State satisfies ``confirmed``.
+
+    Returns the exit status: 0 confirmed, 1 not confirmed within ``args.timeout``.
+    """
     from onboard.link import Link
     from onboard.protocol import (
         EStop,
         EStopAction,
-        Mode,
         ProtocolError,
         Sender,
         State,
@@ -46,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     robot_id = robot_id_from_args(args)
-    action = EStopAction.RESET if args.reset else EStopAction.ESTOP
+    action = EStopAction[action_name]
     latest: list[State] = []
     seen = threading.Event()
 
@@ -56,14 +75,6 @@ def run(args: argparse.Namespace) -> int:
         except ProtocolError:
             return
         seen.set()
-
-    def confirmed() -> bool:
-        if not latest:
-            return False
-        mode = latest[0].mode
-        if action is EStopAction.ESTOP:
-            return mode is Mode.ESTOP
-        return mode not in (Mode.ESTOP, Mode.FAULT)
 
     sender = Sender()
     with Link(client_link_config(args)) as link:
@@ -75,22 +86,33 @@ def run(args: argparse.Namespace) -> int:
             publish(sender.seal(EStop(action), time.time_ns()))
             sent += 1
             time.sleep(RESEND_PERIOD_S)
-            if sent > 1 and confirmed():
-                mode = latest[0]
-                print(
-                    f"{action.name.lower()} confirmed: mode {mode.mode.name} ({mode.mode_reason})"
-                )
+            # The second send onwards: a state from before the first request cannot confirm it.
+            if sent > 1 and latest and confirmed(latest[0]):
+                state = latest[0]
+                print(f"{command} confirmed: mode {state.mode.name} ({state.mode_reason})")
                 return 0
     if not seen.is_set():
         print(
-            f"salamander estop: {action.name} sent {sent} times but no state came on "
+            f"salamander {command}: {action.name} sent {sent} times but no state came on "
             f"{state_key(robot_id)}; is the onboard running and reachable?",
             file=sys.stderr,
         )
     else:
+        state = latest[0]
         print(
-            f"salamander estop: {action.name} not confirmed; onboard mode is "
-            f"{latest[0].mode.name} ({latest[0].mode_reason})",
+            f"salamander {command}: {action.name} not confirmed; onboard mode is "
+            f"{state.mode.name} ({state.mode_reason}){hint}",
             file=sys.stderr,
         )
     return 1
+
+
+def run(args: argparse.Namespace) -> int:
+    """Send EStop(ESTOP) or EStop(RESET) until the state stream confirms it."""
+    from onboard.protocol import Mode
+
+    if args.reset:
+        return send_until_confirmed(
+            args, "RESET", lambda s: s.mode not in (Mode.ESTOP, Mode.FAULT), "reset"
+        )
+    return send_until_confirmed(args, "ESTOP", lambda s: s.mode is Mode.ESTOP, "estop")

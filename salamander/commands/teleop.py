@@ -1,9 +1,10 @@
 """`salamander teleop`: drive the robot from the keyboard through the normal protocol.
 
 Keys: w/s stride up/down, a/d turn left/right, q/e spine offset left/right, space stop,
-x e-stop, r reset, Esc or Ctrl-C quit. Commands go out at ``--rate`` (10 Hz) from this process's
+g arm (the robot walks only once armed), x e-stop, r reset (leaves the robot disarmed), Esc or
+Ctrl-C quit. Commands go out at ``--rate`` (10 Hz) from this process's
 own session, so the lease and the watchdog apply as to any offboard; a heartbeat goes with each.
-``--script "w*3,a,.*20,space"`` replays keys, one token per command period, without a terminal.
+``--script "g,w*3,a,.*20,space"`` replays keys, one token per command period, without a terminal.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from salamander.common import add_client_args, bounded_float, client_link_config
 STRIDE_STEP_M = 0.01
 TURN_STEP_M = 0.005
 SPINE_STEP_RAD = 0.05
-KEYS = "w s a d q e space x r ."
+KEYS = "w s a d q e space g x r ."
 _NAMED = {"space": " ", "stop": " ", "wait": ".", "": "."}
 
 
@@ -41,7 +42,7 @@ class TeleopState:
     stopped: bool = True
 
     def key(self, k: str) -> str | None:
-        """Apply one key; returns "estop" / "reset" / "quit" for the keys that are requests."""
+        """Apply one key; returns "arm" / "estop" / "reset" / "quit" for the request keys."""
         if k == "w":
             self.stride += STRIDE_STEP_M
         elif k == "s":
@@ -58,6 +59,8 @@ class TeleopState:
             self.stride = self.turn = self.spine = 0.0
             self.stopped = True
             return None
+        elif k == "g":
+            return "arm"
         elif k == "x":
             return "estop"
         elif k == "r":
@@ -97,7 +100,7 @@ def parse_script(text: str) -> list[str]:
     for raw in text.split(","):
         token, _, times = raw.strip().partition("*")
         key = _NAMED.get(token.lower(), token)
-        if len(key) != 1 or key not in "wsadqe xr.":
+        if len(key) != 1 or key not in "wsadqe gxr.":
             raise ValueError(f"--script token {raw.strip()!r}: use one of {KEYS} (or space/wait)")
         if times and not times.isdigit():
             raise ValueError(f"--script token {raw.strip()!r}: repeat count must be an integer")
@@ -110,7 +113,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--script",
         default=None,
-        help='non-interactive: keys to replay, one per command period, e.g. "w*4,d,.*20,space"',
+        help="non-interactive: keys to replay, one per command period, e.g. "
+        '"g,w*4,d,.*20,space" (g arms, x e-stops, r resets)',
     )
     parser.add_argument(
         "--rate",
@@ -236,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
                     if request == "quit":
                         quit_ = True
                     elif request is not None:
-                        action = EStopAction.ESTOP if request == "estop" else EStopAction.RESET
+                        action = EStopAction[request.upper()]  # arm, estop, reset
                         pub_estop(sender.seal(EStop(action), time.time_ns()))
                 flags = FLAG_STOP if keys.stopped else 0
                 cmd = Command(keys.left, keys.right, keys.spine, flags)

@@ -98,14 +98,19 @@ class Harness:
             decision = self.svc.tick(self.clock.tick())
         return decision  # type: ignore[return-value]
 
-    def connect(self) -> None:
-        """Tick until the test's session receives a State (both directions routed)."""
+    def connect(self, arm: bool = True) -> None:
+        """Tick until the test's session receives a State (both directions routed), then arm
+        the robot the way an operator does (unless ``arm`` is false)."""
 
         def got_state() -> bool:
             self.tick()
             return bool(self.states)
 
         assert wait_until(got_state), "the test's zenoh session never received a State"
+        if arm:
+            self.estop(EStopAction.ARM)
+            self.tick()
+            assert self.svc.modes.armed, "the service did not arm"
 
     def _handled(self, validator: Any) -> int:
         return validator.accepted + validator.rejected
@@ -137,7 +142,7 @@ class Harness:
         return self.svc.command_validator.accepted > accepted
 
     def estop(self, action: EStopAction = EStopAction.ESTOP) -> None:
-        """Send an EStop request (ESTOP or RESET)."""
+        """Send an EStop request (ESTOP, RESET or ARM)."""
         self.send_raw(self.sender.seal(EStop(action), time.time_ns()), "estop")
 
     def heartbeat(self, sender: Sender | None = None) -> None:
@@ -189,7 +194,7 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
     """Factory: ``harness(**config sections)`` -> a started, connected Harness."""
     made: list[Harness] = []
 
-    def make(driver: Driver | None = None, **sections: Any) -> Harness:
+    def make(driver: Driver | None = None, arm: bool = True, **sections: Any) -> Harness:
         cfg = lockstep_config(**sections)
         if driver is None:
             driver, _ = build_driver(cfg, robot, "lockstep")
@@ -201,7 +206,7 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
         h = Harness(svc, clock, peer)
         made.append(h)
         svc.start()
-        h.connect()
+        h.connect(arm)
         return h
 
     yield make

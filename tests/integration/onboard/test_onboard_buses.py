@@ -17,7 +17,18 @@ from hal.robot import RobotDescription
 from onboard.clock import RealClock
 from onboard.config import DriverConfig
 from onboard.link import Link, LinkConfig
-from onboard.protocol import Command, Mode, Sender, State, cmd_key, decode, state_key
+from onboard.protocol import (
+    Command,
+    EStop,
+    EStopAction,
+    Mode,
+    Sender,
+    State,
+    cmd_key,
+    decode,
+    estop_key,
+    state_key,
+)
 from onboard.service import OnboardService
 from tests.contract.rigs import BUILDERS
 from tests.integration.onboard.conftest import ROBOT_ID, lockstep_config, wait_until
@@ -45,6 +56,8 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
         svc.start()
         loop.start()
         assert wait_until(lambda: bool(states)), "no state from the onboard"
+        peer.publisher(estop_key(ROBOT_ID))(sender.seal(EStop(EStopAction.ARM), time.time_ns()))
+        assert wait_until(lambda: svc.modes.armed), "the onboard did not arm"
 
         def command_for(seconds: float, until=None) -> set[Mode]:
             modes = set()

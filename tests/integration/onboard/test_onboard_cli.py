@@ -103,10 +103,10 @@ def test_monitor_json_prints_one_state_object_per_line(onboard) -> None:
 
 def test_teleop_script_makes_it_walk(onboard) -> None:
     _ob, ep = onboard
-    out = salamander("teleop", "--script", "w*5,.*15", *client(ep))
+    out = salamander("teleop", "--script", "g,w*5,.*15", *client(ep))
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout.strip().splitlines()[-1])
-    assert summary["sent"] == 20
+    assert summary["sent"] == 21
     assert "WALK" in summary["modes_seen"]
 
 
@@ -120,6 +120,19 @@ def test_estop_latches_and_reset_releases(onboard) -> None:
     reset = salamander("estop", "--reset", *client(ep))
     assert reset.returncode == 0, reset.stderr
     assert "STAND" in reset.stdout
+
+
+def test_arm_is_refused_during_an_estop_and_confirmed_after_the_reset(onboard) -> None:
+    _ob, ep = onboard
+    assert salamander("estop", *client(ep)).returncode == 0
+    refused = salamander("arm", "--timeout", "0.5", *client(ep))
+    assert refused.returncode == 1
+    assert "reset an e-stop or a fault first" in refused.stderr
+    reset = salamander("estop", "--reset", *client(ep))
+    assert "disarmed" in reset.stdout
+    armed = salamander("arm", *client(ep))
+    assert armed.returncode == 0, armed.stderr
+    assert "arm confirmed: mode STAND (armed)" in armed.stdout
 
 
 def test_monitor_without_an_onboard_says_so_and_fails() -> None:

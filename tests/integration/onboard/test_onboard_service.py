@@ -138,7 +138,7 @@ def test_second_session_is_refused_while_the_lease_is_live(harness) -> None:
     assert h.svc.command_validator.lease_holder == h.sender.session
 
 
-def test_estop_latches_until_reset_then_walks_on_fresh_commands(harness) -> None:
+def test_estop_latches_until_reset_then_walks_once_armed(harness) -> None:
     h = harness()
     h.walk(50)
     h.estop()
@@ -149,6 +149,10 @@ def test_estop_latches_until_reset_then_walks_on_fresh_commands(harness) -> None
     assert h.svc.state().applied == held
     h.estop(EStopAction.RESET)
     assert h.tick().mode is Mode.STAND
+    h.walk(40)  # the reset left the robot disarmed
+    assert h.svc.modes.mode is Mode.STAND
+    assert h.svc.state().mode_reason == "disarmed: reset after e-stop, waiting for arm"
+    h.estop(EStopAction.ARM)
     h.walk(10)
     assert h.svc.modes.mode is Mode.WALK
 
@@ -236,7 +240,12 @@ def test_telemetry_log_holds_commands_rejections_modes_states_and_poses(harness,
     channels = {channel for channel, _t, _msg in read_log(log)}
     assert {"/cmd", "/rejection", "/mode", "/state", "/pose"} <= channels
     reasons = [m["reason"] for c, _t, m in read_log(log) if c == "/mode"]
-    assert reasons[:3] == ["start-up", "fresh command", "command stale"]
+    assert reasons[:4] == [
+        "disarmed: waiting for arm",
+        "armed",
+        "fresh command",
+        "command stale",
+    ]
 
 
 def test_run_until_ticks_then_closes_everything(harness) -> None:
