@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from offboard.arming import ArmGate
 from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
 from offboard.fusion import PoseFusion
 from offboard.geometry import Pose2D
@@ -30,9 +31,12 @@ from offboard.supervisor import Supervisor, Verdict
 from offboard.tracker import PathTracker, TrackingStep
 from onboard.clock import RealClock
 from onboard.link import Link
+from onboard.modes import reason_is_disarmed
 from onboard.protocol import (
     FLAG_STOP,
     Command,
+    EStop,
+    EStopAction,
     Heartbeat,
     MessageValidator,
     Mode,
@@ -41,6 +45,7 @@ from onboard.protocol import (
     Sender,
     State,
     cmd_key,
+    estop_key,
     heartbeat_key,
     state_key,
 )
@@ -51,6 +56,7 @@ STOP_MESSAGE = Command(0.0, 0.0, 0.0, FLAG_STOP)
 # Onboard modes in which walking commands make no sense: the offboard holds STOP until they clear,
 # so the robot does not walk off the instant an e-stop is reset (docs/safety.md).
 BLOCKING_MODES = (Mode.ESTOP, Mode.FAULT)
+ARM_RESEND_S = 0.05
 
 
 @dataclass
@@ -84,6 +90,7 @@ class _Inbox:
     heartbeat_rx: float | None = None
     states: int = 0
     heartbeats: int = 0
+    arms: int = 0  # operator ARM requests seen on the e-stop key
 
 
 class OffboardService:
@@ -102,6 +109,7 @@ class OffboardService:
         recorder: Any | None = None,
         seconds_max: float | None = None,
         monotonic: Callable[[], float] = time.monotonic,
+        arm: bool = False,
     ) -> None:
         self.cfg = cfg
         self.link = link
@@ -127,6 +135,10 @@ class OffboardService:
         self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"), urgent=True)
         self._state_validator = MessageValidator(State, off.state_validator)
         self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator)
+        self._estop_validator = MessageValidator(EStop, off.heartbeat_validator)
+        self.arm_at_start = arm
+        self.arm_gate = ArmGate(off.recovery)
+        self._arms_handled = 0
         self._inbox = _Inbox()
         self._stop_requested = threading.Event()
         self._started = self._mono()
@@ -164,6 +176,7 @@ class OffboardService:
     def _subscribe(self) -> None:
         self.link.subscribe(state_key(self.robot_id), self._on_state)
         self.link.subscribe(heartbeat_key(self.robot_id, "onboard"), self._on_heartbeat)
+        self.link.subscribe(estop_key(self.robot_id), self._on_estop)
         self.source.add_listener(self._on_sample)
 
     def _on_state(self, _key: str, payload: bytes) -> None:
@@ -199,6 +212,16 @@ class OffboardService:
         with self._inbox.lock:
             self._inbox.heartbeat_rx = rx
             self._inbox.heartbeats += 1
+
+    def _on_estop(self, _key: str, payload: bytes) -> None:
+        try:
+            msg = self._estop_validator.accept(payload, time.time_ns())
+        except ProtocolError as exc:
+            log.debug("e-stop request refused: %s", exc)
+            return
+        if msg.action is EStopAction.ARM:
+            with self._inbox.lock:
+                self._inbox.arms += 1
 
     def _on_sample(self, sample: MocapSample) -> None:
         if not sample.tracked:
@@ -243,6 +266,33 @@ class OffboardService:
             return "no mocap pose"
         return "interrupted"
 
+    def onboard_disarmed(self) -> bool:
+        """True while the newest onboard State says the robot is disarmed (False before one)."""
+        with self._inbox.lock:
+            state = self._inbox.state
+        return state is not None and reason_is_disarmed(state.mode_reason)
+
+    def arm_onboard(self, timeout: float) -> bool:
+        """Send ARM (with heartbeats) until the onboard's State shows it armed; the start-up arm
+        of ``--arm``, never repeated later. False (logged) if not confirmed within ``timeout``."""
+        publish = self.link.publisher(estop_key(self.robot_id), urgent=True, must_arrive=True)
+        deadline = self._mono() + timeout
+        while self._mono() < deadline and not self._stop_requested.is_set():
+            with self._inbox.lock:
+                state = self._inbox.state
+            if (
+                state is not None
+                and state.mode not in BLOCKING_MODES
+                and not self.onboard_disarmed()
+            ):
+                log.info("offboard: onboard armed (%s)", state.mode_reason)
+                return True
+            publish(self.sender.seal(EStop(EStopAction.ARM), time.time_ns()))
+            self._heartbeat()
+            time.sleep(ARM_RESEND_S)
+        log.warning("offboard: --arm not confirmed by the onboard within %.1f s", timeout)
+        return False
+
     def run(self) -> OffboardResult:
         """Follow the path until it is complete, a latched stop, a timeout or request_stop()."""
         wall0 = time.perf_counter()
@@ -252,6 +302,8 @@ class OffboardService:
             missing = self.wait_ready(self.cfg.offboard.start_timeout_s)
             if missing is not None:
                 return self._result(missing, wall0)
+            if self.arm_at_start:
+                self.arm_onboard(self.cfg.offboard.start_timeout_s)
             reason = self._loop()
             return self._result(reason, wall0)
         finally:
@@ -312,13 +364,29 @@ class OffboardService:
             self._completed,
         )
         blocked = state is not None and state.mode in BLOCKING_MODES
-        if verdict.ok and blocked:
+        if not verdict.ok:
+            self.arm_gate.note_stop(verdict.cause)
+        with self._inbox.lock:
+            arms = self._inbox.arms
+        if arms > self._arms_handled:
+            self._arms_handled = arms
+            self.arm_gate.armed_by_operator()
+        hold = None
+        if blocked:
+            hold = ("onboard", f"onboard in {state.mode.name}")  # type: ignore[union-attr]
+        else:
+            waiting = self.arm_gate.hold(
+                state is not None and reason_is_disarmed(state.mode_reason)
+            )
+            hold = None if waiting is None else ("arm", waiting)
+        if verdict.ok and hold is not None:
+            cause, reason = hold
             verdict = Verdict(
                 False,
-                f"onboard in {state.mode.name}",
-                "onboard",
+                reason,
+                cause,
                 False,
-                changed=self.last_verdict is None or self.last_verdict.cause != "onboard",
+                changed=self.last_verdict is None or self.last_verdict.reason != reason,
             )
             self.supervisor.last = verdict
         if verdict.changed and self.recorder is not None:

@@ -16,6 +16,7 @@ from typing import Any
 
 from hal.config import bounded, load_section
 from hal.errors import ConfigError
+from offboard.arming import StopRecovery
 from offboard.fusion import FusionConfig
 from offboard.planner_config import DEFAULT_CONFIG, PlannerConfig, load_planner_config
 from offboard.supervisor import SupervisorConfig
@@ -40,7 +41,8 @@ class OffboardSection:
     controller decides once per period and the decision is resent in between, so the onboard
     watchdog sees several commands per ``cmd_timeout``. ``stop_hold_s``: STOP commands sent after
     a latched stop (path complete, corridor) before the service exits. ``start_timeout_s``: how
-    long to wait for the onboard heartbeat and the first pose.
+    long to wait for the onboard heartbeat and the first pose (and, with ``--arm``, for the
+    onboard to confirm the arm). ``recovery``: per supervisor cause, ``auto`` or ``arm``.
     """
 
     commands_per_period: int = bounded(2, 1, 20)
@@ -48,6 +50,7 @@ class OffboardSection:
     start_timeout_s: float = bounded(20.0, 0.1, 600.0)
     fusion: FusionConfig = field(default_factory=FusionConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    recovery: StopRecovery = field(default_factory=StopRecovery)
     state_validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     heartbeat_validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     link: OffboardLinkConfig = field(default_factory=OffboardLinkConfig)

@@ -121,7 +121,9 @@ class ModeMachine:
         arm: bool = False,
     ) -> ModeDecision:
         """Advance one tick; ``estop``/``reset``/``arm`` are requests received since the last tick."""
-        mode, reason, armed = self._next(command_fresh, command, estop, reset, fault, link_lost, arm)
+        mode, reason, armed = self._next(
+            command_fresh, command, estop, reset, fault, link_lost, arm
+        )
         event = None
         if mode != self.mode or armed != self.armed:
             event = ModeEvent(now, self.mode, mode, reason)

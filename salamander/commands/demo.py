@@ -1,8 +1,8 @@
 """`salamander demo`: the onboard and the offboard as two child processes over zenoh on loopback.
 
 Starts `salamander onboard --driver mujoco` (real time) listening on a free 127.0.0.1 port, waits
-for its "onboard ready" line, starts `salamander offboard` connected to it, waits for the path to
-complete, stops both (SIGINT, then SIGKILL after a timeout) and prints the metrics of `salamander
+for its "onboard ready" line, starts `salamander offboard --arm` connected to it (the demo is the
+operator, so it arms the robot once at start), waits for the path to complete, stops both (SIGINT, then SIGKILL after a timeout) and prints the metrics of `salamander
 eval` plus the onboard's rejection and clamp counters and each process's CPU share.
 """
 
@@ -271,6 +271,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 "--zenoh-connect",
                 endpoint,
                 "--json",
+                "--arm",  # the demo is the operator: it arms the robot, once, at start
                 "--trajectory",
                 str(trajectory),
                 *log,

@@ -47,6 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="give up after this many seconds of walking (default: config loop.seconds_max)",
     )
     parser.add_argument(
+        "--arm",
+        action="store_true",
+        help="arm the robot once at start (the operator's act, like `salamander arm`); never "
+        "again after an e-stop: the planner then waits for an operator's arm",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="print the metrics as one JSON object on stdout"
     )
     parser.add_argument(
@@ -101,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
             robot_id=robot_id,
             recorder=recorder,
             seconds_max=args.seconds_max,
+            arm=args.arm,
         )
 
         def on_signal(_signum: int, _frame: object) -> None:

@@ -169,8 +169,10 @@ class Rig:
         controller: str = "pure-pursuit",
         config: Path | None = None,
         *extra: str,
+        arm: bool = True,
     ) -> Child:
-        """Start an offboard following ``path`` against the onboard."""
+        """Start an offboard following ``path`` against the onboard (with ``--arm`` unless
+        ``arm`` is false: the test is the operator)."""
         self.n_offboards += 1
         argv = [
             "offboard",
@@ -185,6 +187,7 @@ class Rig:
             "--zenoh-connect",
             self.endpoint,
             "--json",
+            *(["--arm"] if arm else []),
             *extra,
         ]
         if config == self.relay_config:

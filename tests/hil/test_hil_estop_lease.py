@@ -1,8 +1,8 @@
-"""E-stop latch and the command lease with real processes.
+"""E-stop latch, arming and the command lease with real processes.
 
-An e-stop holds the robot although the offboard keeps commanding, until a reset; a second
-offboard is refused (reason ``lease``) while the first is live, and takes over (WALK) once the
-first is gone and its lease has expired.
+An e-stop holds the robot although the offboard keeps commanding, until a reset; the reset leaves
+it standing disarmed until an arm; a second offboard is refused (reason ``lease``) while the first
+is live, and takes over (WALK) once the first is gone and its lease has expired.
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ pytestmark = pytest.mark.hil
 HOLD_S = 1.0
 
 
-def test_an_estop_latches_until_reset_while_the_offboard_keeps_commanding(rig: Rig) -> None:
+def test_an_estop_latches_until_reset_and_arm_while_the_offboard_keeps_commanding(
+    rig: Rig,
+) -> None:
     rig.start_onboard()
     offboard = rig.start_offboard()
     rig.wait_mode(Mode.WALK, time.monotonic(), timeout=30.0)
@@ -31,12 +33,18 @@ def test_an_estop_latches_until_reset_while_the_offboard_keeps_commanding(rig: R
     held = rig.stream.states_since(rx_estop)
     t_reset = time.monotonic()
     rig.send_estop(EStopAction.RESET)
-    rig.wait_mode(Mode.STAND, t_reset, timeout=5.0)
-    rig.wait_mode(Mode.WALK, t_reset, timeout=5.0)
+    rx_stand, _ = rig.wait_mode(Mode.STAND, t_reset, timeout=5.0)
+    time.sleep(HOLD_S)
+    disarmed = rig.stream.states_since(rx_stand)
+    t_arm = time.monotonic()
+    rig.send_estop(EStopAction.ARM)
+    rig.wait_mode(Mode.WALK, t_arm, timeout=5.0)
 
     assert offboard.proc.poll() is None  # it was commanding all along
     assert len(held) >= 10
     assert all(s.mode == Mode.ESTOP for _, s in held)
+    assert len(disarmed) >= 10
+    assert all(s.mode == Mode.STAND and s.mode_reason.startswith("disarmed") for _, s in disarmed)
 
 
 def test_a_second_offboard_is_refused_while_the_first_is_live_and_takes_over_after(
