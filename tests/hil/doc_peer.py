@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import secrets
 import struct
+import sys
 import time
 from typing import Any
 
@@ -108,3 +109,17 @@ class DocPeer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def put_big(endpoint: str, robot_id: str, suffix: str, n_bytes: int) -> None:
+    """Publish ``n_bytes`` of zeros on ``salamander/<robot_id>/<suffix>`` from a fresh session."""
+    with DocPeer(endpoint, robot_id) as peer:
+        time.sleep(0.5)  # zenoh routes a new session's publications after a moment
+        peer.put(suffix, bytes(n_bytes))
+        time.sleep(0.5)
+
+
+if __name__ == "__main__":
+    # python -m tests.hil.doc_peer ENDPOINT ROBOT_ID KEY_SUFFIX N_BYTES: an oversized message
+    # from a process of its own, as another host would send it.
+    put_big(sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]))

@@ -6,8 +6,10 @@ zenoh session with zenoh's default configuration:
 - an e-stop stamped by a clock 5 s or 0.15 s behind, or 0.06 s or 5 s ahead, is applied;
 - a RESET flood (~1 kHz) after an e-stop never makes the robot walk although the offboard keeps
   commanding; `salamander arm` then does;
-- a 100 MB message on the command key is dropped by the transport: the control loop keeps its
-  period and the onboard's resident memory stays put;
+- a 100 MB message on the command key is dropped by the transport: the robot keeps walking (the
+  loop never stalls into the watchdog), it never reaches the protocol's size check, and the
+  onboard's resident memory grows by less than 50 MB (the loop's worst period around it is a
+  timing figure: ``benchmarks/bench_safety.py``, key ``safety.oversized``);
 - a command with the planner's session id and sequence number 2^64-1 is refused (``seq_jump``)
   and the planner keeps commanding.
 """
@@ -24,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from onboard.protocol import Mode, State
+from onboard.protocol import Mode
 from tests.hil.doc_peer import (
     ARM_ACTION,
     COMMAND,
@@ -43,8 +45,6 @@ COMMAND_PERIOD_S = 0.05
 FLOOD_S = 2.0
 FLOOD_PERIOD_S = 0.001
 BIG_BYTES = 100_000_000
-# The loop's worst period and the onboard's memory growth allowed around a 100 MB message.
-PERIOD_MAX_S = 0.020
 RSS_GROWTH_MAX_KB = 50 * 1024
 
 
@@ -88,7 +88,7 @@ def test_an_estop_from_a_skewed_clock_is_applied(rig: Rig, walking: DocPeer, ske
         time.sleep(0.5)  # zenoh routes a new session's publications after a moment
         t = time.monotonic()
         skewed.estop()
-        rx, state = rig.wait_mode(Mode.ESTOP, t, timeout=5.0)
+        _, state = rig.wait_mode(Mode.ESTOP, t, timeout=5.0)
     assert state.mode_reason == "e-stop"
     assert "e-stop applied although it failed the" in rig.onboard.stderr_tail(200)  # type: ignore[union-attr]
 
@@ -109,9 +109,9 @@ def test_salamander_estop_from_a_host_with_a_skewed_clock_is_confirmed(
     (tmp_path / "sitecustomize.py").write_text(SHIFT_CLOCK.format(shift=skew_s))
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), env.get("PYTHONPATH", "")])
+    link = ["--zenoh-connect", rig.endpoint]
     out = subprocess.run(
-        [sys.executable, "-m", "salamander", "estop", "--robot-id", ROBOT_ID]
-        + ["--zenoh-connect", rig.endpoint],
+        [sys.executable, "-m", "salamander", "estop", "--robot-id", ROBOT_ID, *link],
         capture_output=True,
         text=True,
         timeout=30,
@@ -139,9 +139,9 @@ def test_a_reset_flood_after_an_estop_never_walks_and_arm_then_does(rig: Rig) ->
         time.sleep(0.5)
         during = rig.stream.states_since(t_flood)
     t_arm = time.monotonic()
+    link = ["--zenoh-connect", rig.endpoint]
     arm = subprocess.run(
-        [sys.executable, "-m", "salamander", "arm", "--robot-id", ROBOT_ID]
-        + ["--zenoh-connect", rig.endpoint],
+        [sys.executable, "-m", "salamander", "arm", "--robot-id", ROBOT_ID, *link],
         capture_output=True,
         text=True,
         timeout=30,
@@ -164,30 +164,26 @@ def _rss_kb(pid: int) -> int:
     raise AssertionError(f"no VmRSS in /proc/{pid}/status")
 
 
-def _worst_period(states: list[tuple[float, State]]) -> float:
-    return max(s.period_max_s for _, s in states)
-
-
-def test_a_100_mb_message_is_dropped_before_it_costs_the_loop_time_or_memory(
+def test_a_100_mb_message_is_dropped_by_the_transport_and_costs_no_memory(
     rig: Rig, walking: DocPeer
 ) -> None:
     pid = rig.onboard.pid  # type: ignore[union-attr]
     time.sleep(1.0)
-    t_before = time.monotonic()
-    time.sleep(1.0)
-    before = rig.stream.states_since(t_before)
     rss_before = _rss_kb(pid)
-    with DocPeer(rig.endpoint, ROBOT_ID) as attacker:
-        time.sleep(0.5)
-        t_put = time.monotonic()
-        attacker.put("cmd", b"\0" * BIG_BYTES)
-        time.sleep(2.0)
+    t_put = time.monotonic()
+    attacker = subprocess.run(
+        [sys.executable, "-m", "tests.hil.doc_peer", rig.endpoint, ROBOT_ID, "cmd", str(BIG_BYTES)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    time.sleep(1.0)
     after = rig.stream.states_since(t_put)
     rss_after = _rss_kb(pid)
 
-    assert before and after
-    assert all(s.mode == Mode.WALK for _, s in after)
-    assert _worst_period(after) < PERIOD_MAX_S, (_worst_period(before), _worst_period(after))
+    assert attacker.returncode == 0, attacker.stderr
+    assert after
+    assert all(s.mode == Mode.WALK for _, s in after), {s.mode_reason for _, s in after}
     assert rss_after - rss_before < RSS_GROWTH_MAX_KB, (rss_before, rss_after)
     assert after[-1][1].rejections.get("too_large", 0) == 0  # never reached the protocol check
 
