@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from offboard.arming import CAUSE as ARM_CAUSE
 from offboard.arming import ArmGate
 from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
 from offboard.fusion import PoseFusion
@@ -378,7 +379,7 @@ class OffboardService:
             waiting = self.arm_gate.hold(
                 state is not None and reason_is_disarmed(state.mode_reason)
             )
-            hold = None if waiting is None else ("arm", waiting)
+            hold = None if waiting is None else (ARM_CAUSE, waiting)
         if verdict.ok and hold is not None:
             cause, reason = hold
             verdict = Verdict(
@@ -399,7 +400,12 @@ class OffboardService:
                     "latched": verdict.latched,
                 },
             )
-        if verdict.changed:
+        if verdict.changed and verdict.cause == ARM_CAUSE:
+            log.warning(
+                "offboard: %s; commanding STOP until an operator arms (salamander arm)",
+                verdict.reason,
+            )
+        elif verdict.changed:
             log.info("supervisor: %s", verdict.reason)
         self.last_verdict = verdict
         msg: Command = STOP_MESSAGE

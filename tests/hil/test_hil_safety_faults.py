@@ -153,6 +153,7 @@ def test_a_reset_flood_after_an_estop_never_walks_and_arm_then_does(rig: Rig) ->
     assert len(during) >= 50
     assert all(s.mode != Mode.WALK for _, s in during)
     assert during[-1][1].mode_reason.startswith("disarmed")
+    assert "waiting for arm" in offboard.stderr_tail(200)
     assert arm.returncode == 0, arm.stderr
 
 
