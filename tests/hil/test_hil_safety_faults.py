@@ -11,7 +11,9 @@ zenoh session with zenoh's default configuration:
   onboard's resident memory grows by less than 50 MB (the loop's worst period around it is a
   timing figure: ``benchmarks/bench_safety.py``, key ``safety.oversized``);
 - a command with the planner's session id and sequence number 2^64-1 is refused (``seq_jump``)
-  and the planner keeps commanding.
+  and the planner keeps commanding;
+- a mocap dropout whose recovery is configured ``arm`` keeps the robot stopped after the poses
+  return, until an operator arms.
 """
 
 from __future__ import annotations
@@ -25,8 +27,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import yaml
 
-from onboard.protocol import Mode
+from hal.config import read_yaml
+from onboard.protocol import EStopAction, Mode
 from tests.hil.doc_peer import (
     ARM_ACTION,
     COMMAND,
@@ -220,3 +224,34 @@ def test_a_seq_2_64_minus_1_packet_is_refused_and_does_not_lock_the_planner_out(
     assert all(s.mode == Mode.WALK for _, s in after)
     assert all(s.last_cmd_seq is not None and s.last_cmd_seq < U64_MAX for _, s in after)
     assert after[-1][1].last_cmd_seq > refused.last_cmd_seq  # type: ignore[operator]
+
+
+def test_a_mocap_dropout_configured_arm_holds_the_robot_until_an_operator_arms(
+    rig: Rig, tmp_path: Path
+) -> None:
+    rig.start_onboard()
+    rig.relay()
+    data = read_yaml(rig.relay_config)
+    data.setdefault("offboard", {})["recovery"] = {"pose": "arm"}
+    config = tmp_path / "planner-pose-arm.yaml"
+    config.write_text(yaml.safe_dump(data, sort_keys=False))
+    offboard = rig.start_offboard(
+        "straight", "pure-pursuit", config, "--zenoh-connect", rig.test_endpoint
+    )
+    rig.wait_mode(Mode.WALK, time.monotonic(), timeout=30.0)
+    relay = rig.relay()
+    t_drop = time.monotonic()
+    relay.withhold = True
+    rig.wait_mode(Mode.SAFE_STOP, t_drop, timeout=5.0)
+    time.sleep(0.5)
+    t_back = time.monotonic()
+    relay.withhold = False
+    time.sleep(1.0)
+    after_return = rig.stream.states_since(t_back)
+    t_arm = time.monotonic()
+    rig.send_estop(EStopAction.ARM)
+    rig.wait_mode(Mode.WALK, t_arm, timeout=5.0)
+
+    assert len(after_return) >= 10
+    assert all(s.mode == Mode.SAFE_STOP for _, s in after_return)
+    assert "waiting for arm (stopped for pose)" in offboard.stderr_tail(200)

@@ -55,6 +55,18 @@ def test_an_explicit_supervisor_corridor_wins_over_the_loop_corridor(tmp_path: P
     assert load_service_config(p).offboard.supervisor.corridor_m == 0.2
 
 
+def test_supervisor_causes_recover_automatically_unless_configured_arm(tmp_path: Path) -> None:
+    assert load_service_config().offboard.recovery.pose == "auto"
+    p = _config(tmp_path, {"recovery": {"pose": "arm"}})
+    assert load_service_config(p).offboard.recovery.pose == "arm"
+
+
+def test_an_unknown_recovery_choice_names_the_key_and_the_choices(tmp_path: Path) -> None:
+    p = _config(tmp_path, {"recovery": {"heartbeat": "manual"}})
+    with pytest.raises(ConfigError, match=r"offboard\.recovery\.heartbeat.*auto.*arm"):
+        load_service_config(p)
+
+
 @pytest.mark.parametrize("command", ["offboard", "demo"])
 def test_a_missing_config_file_exits_2_naming_it(command: str, capsys) -> None:
     rc = main([command, "--path", "sine", "--controller", "pi", "--config", "/nonexistent.yaml"])

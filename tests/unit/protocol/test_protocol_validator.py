@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from hal.config import load_section
 from hal.errors import ConfigError
@@ -316,3 +318,19 @@ def test_validator_config_out_of_range_names_the_range() -> None:
         ConfigError, match=r"protocol.max_age_s: 0.0 is out of range; allowed \[0.001, 10.0\]"
     ):
         load_section({"max_age_s": 0.0}, ValidatorConfig, "f.yaml", "protocol")
+
+
+@given(last=st.integers(0, 2**64 - 1), seq=st.integers(0, 2**64 - 1), window=st.integers(1, 2**63))
+def test_a_known_session_is_accepted_exactly_within_its_sequence_window(
+    last: int, seq: int, window: int
+) -> None:
+    t = SequenceTracker(max_jump=window)
+    t.commit(Header(7, last, 0))
+    try:
+        t.check(Header(7, seq, 0))
+    except (Replayed, OutOfOrder, SeqJump):
+        accepted = False
+    else:
+        accepted = True
+    assert accepted == (last < seq <= last + window)
+    assert t.last(7) == last  # checking never moves the sequence state
