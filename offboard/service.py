@@ -136,6 +136,7 @@ class OffboardService:
         self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"), urgent=True)
         self._state_validator = MessageValidator(State, off.state_validator)
         self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator)
+        # The planner watches the e-stop key for operators' ARM requests (checked like heartbeats).
         self._estop_validator = MessageValidator(EStop, off.heartbeat_validator)
         self.arm_at_start = arm
         self.arm_gate = ArmGate(off.recovery)

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from onboard.protocol import FLAG_STOP, MAGIC, EStopAction, Mode, Sender
+from onboard.protocol import FLAG_STOP, MAGIC, EStop, EStopAction, Mode, Sender
 from onboard.telemetry import read_log
 from tests.integration.onboard.conftest import Harness, wait_until
 
@@ -155,6 +155,31 @@ def test_estop_latches_until_reset_then_walks_once_armed(harness) -> None:
     h.estop(EStopAction.ARM)
     h.walk(10)
     assert h.svc.modes.mode is Mode.WALK
+
+
+def test_an_estop_stamped_5_s_in_the_past_is_applied_and_the_override_logged(
+    harness, caplog
+) -> None:
+    h = harness()
+    h.walk(50)
+    h.send_raw(Sender().seal(EStop(EStopAction.ESTOP), time.time_ns() - 5_000_000_000), "estop")
+    assert h.tick().mode is Mode.ESTOP
+    assert h.svc.estop_validator.overridden == {"stale": 1}
+    assert "estop" not in h.svc.rejections_by_key
+    assert "e-stop applied although it failed the stale check" in caplog.text
+
+
+def test_the_state_confirming_an_estop_goes_out_in_the_tick_that_applies_it(harness) -> None:
+    import dataclasses
+
+    from onboard.config import load_onboard_config
+
+    loop = dataclasses.replace(load_onboard_config().loop, state_rate_hz=1.0)  # every 200 ticks
+    h = harness(loop=loop)
+    h.walk(50)
+    h.estop()
+    h.tick()
+    assert wait_until(lambda: any(s.mode is Mode.ESTOP for s in h.states))
 
 
 def test_injected_driver_fault_latches_fault_with_torque_off(harness) -> None:
