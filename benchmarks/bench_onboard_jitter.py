@@ -40,7 +40,7 @@ def measure(seconds: float) -> dict[str, object]:
     from hal.robot import load_robot
     from onboard.config import OnboardLinkConfig, load_onboard_config
     from onboard.link import Link, LinkConfig
-    from onboard.protocol import Command, Mode, Sender, cmd_key
+    from onboard.protocol import Command, EStop, EStopAction, Mode, Sender, cmd_key, estop_key
     from onboard.service import OnboardService, build_driver
 
     cfg = load_onboard_config()
@@ -61,7 +61,10 @@ def measure(seconds: float) -> dict[str, object]:
         sender = Sender()
         with Link(LinkConfig(connect=list(cfg.link.listen))) as link:
             put = link.publisher(cmd_key("jitter"))
+            arm = link.publisher(estop_key("jitter"))
             while not stop.is_set():
+                if not svc.modes.armed:  # the robot starts disarmed: the operator arms it
+                    arm(sender.seal(EStop(EStopAction.ARM), time.time_ns()))
                 put(sender.seal(Command(0.05, 0.05, 0.05), time.time_ns()))
                 modes.add(svc.modes.mode.name)
                 stop.wait(0.1)
