@@ -1,7 +1,8 @@
 """`salamander onboard`: run the onboard service (locomotion + HAL) until SIGINT/SIGTERM.
 
 Prints ``onboard ready`` (stdout and stderr) once the driver is enabled and the zenoh session
-is up. Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
+is up. The robot starts standing and disarmed: it walks only after an operator arms it
+(`salamander arm`, ``g`` in `salamander teleop`, or `salamander offboard --arm`). Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
 """
 
 from __future__ import annotations
@@ -157,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"{READY_LINE}: robot {service.robot_id}, driver {driver.name}, "
             f"listen {list(cfg.link.listen)}, connect {list(cfg.link.connect)}, "
-            f"{cfg.loop.rate_hz:g} Hz",
+            f"{cfg.loop.rate_hz:g} Hz; disarmed until an operator arms it (salamander arm)",
             file=sys.stderr,
             flush=True,
         )
