@@ -251,6 +251,8 @@ def run(args: argparse.Namespace) -> int:
                 if interactive:
                     with lock:
                         mode = last.get("mode", "?")
+                        if last.get("reason", "").startswith("disarmed"):
+                            mode += " disarmed (g arms)"
                     print(
                         f"\rleft {keys.left:+.3f} m  right {keys.right:+.3f} m  spine "
                         f"{keys.spine:+.2f} rad  {'STOP ' if keys.stopped else ''}mode {mode}   ",
