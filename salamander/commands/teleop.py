@@ -162,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from hal.robot import load_robot
     from onboard.link import Link
     from onboard.locomotion.config import load_locomotion_config
+    from onboard.modes import reason_is_disarmed
     from onboard.protocol import (
         FLAG_STOP,
         Command,
@@ -251,7 +252,7 @@ def run(args: argparse.Namespace) -> int:
                 if interactive:
                     with lock:
                         mode = last.get("mode", "?")
-                        if last.get("reason", "").startswith("disarmed"):
+                        if reason_is_disarmed(last.get("reason", "")):
                             mode += " disarmed (g arms)"
                     print(
                         f"\rleft {keys.left:+.3f} m  right {keys.right:+.3f} m  spine "
