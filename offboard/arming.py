@@ -12,10 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hal.config import choice
+from onboard.modes import RECOVERY_CHOICES, WAITING_FOR_ARM
 
-WAITING_FOR_ARM = "waiting for arm"
+#: The planner's cause code while it holds STOP for an arm.
 CAUSE = "arm"
-RECOVERY_CHOICES = ("auto", "arm")
 
 
 @dataclass(frozen=True)

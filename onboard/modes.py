@@ -19,6 +19,8 @@ from onboard.protocol.messages import Mode
 
 __all__ = [
     "DISARMED",
+    "RECOVERY_CHOICES",
+    "WAITING_FOR_ARM",
     "Mode",
     "ModeConfig",
     "ModeDecision",
