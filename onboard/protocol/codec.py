@@ -30,14 +30,17 @@ from onboard.protocol.messages import (
     MESSAGE_TYPES,
     PROTOCOL_VERSION,
     Command,
+    Echo,
     EStop,
     EStopAction,
     Header,
     Heartbeat,
+    LogState,
     Message,
     MocapPose,
     Mode,
     MsgType,
+    PeerClock,
     Role,
     State,
 )
@@ -49,10 +52,12 @@ HEADER_SIZE = HEADER.size  # 32
 MAX_MESSAGE_BYTES = 8192
 
 _COMMAND = struct.Struct("<dddI")  # left_m, right_m, spine_rad, flags
-_HEARTBEAT = struct.Struct("<Bd")  # role, uptime_s
+_HEARTBEAT = struct.Struct("<BdB")  # role, uptime_s, echo count
+_ECHO = struct.Struct("<Qqq")  # peer session, t1_ns (its stamp), t2_ns (receive time)
 _ESTOP = struct.Struct("<B")  # action
 _MOCAP = struct.Struct("<3d4dqBB")  # position, quaternion wxyz, capture_ns, tracked, name length
-_STATE = struct.Struct("<BBBBQddQdddQ")  # see docs/protocol.md, State
+_STATE = struct.Struct("<BBBBQddQdddQBBQQQ")  # see docs/protocol.md, State
+_CLOCK = struct.Struct("<QdddI")  # peer session, offset_s, uncertainty_s, rtt_s, jumps
 _U8 = struct.Struct("<B")
 _U64 = struct.Struct("<Q")
 
@@ -64,6 +69,8 @@ MAX_REJECTION_CODE_BYTES = 32
 MAX_FAULTS = 16
 MAX_FAULT_BYTES = 255
 MAX_BODY_BYTES = 64
+MAX_ECHOES = 16
+MAX_CLOCKS = 16
 MAX_POSITION_M = 1000.0
 QUAT_NORM_TOL = 0.01
 _U64_MAX = (1 << 64) - 1
@@ -127,6 +134,18 @@ def _check_command(m: Command) -> None:
 def _check_heartbeat(m: Heartbeat) -> None:
     _enum("heartbeat.role", m.role, Role)
     _non_negative("heartbeat.uptime_s", m.uptime_s)
+    if len(m.echoes) > MAX_ECHOES:
+        raise OutOfRange(f"heartbeat has {len(m.echoes)} echoes; at most {MAX_ECHOES}")
+    seen = set()
+    for e in m.echoes:
+        _uint("heartbeat.echo.session", e.session)
+        if e.session == 0:
+            raise OutOfRange("heartbeat.echo.session is 0; session 0 is reserved")
+        if e.session in seen:
+            raise OutOfRange(f"heartbeat echoes session {e.session:016x} twice")
+        seen.add(e.session)
+        _uint("heartbeat.echo.t1_ns", e.t1_ns, _I64_MAX)
+        _uint("heartbeat.echo.t2_ns", e.t2_ns, _I64_MAX)
 
 
 def _check_estop(m: EStop) -> None:
@@ -181,6 +200,23 @@ def _check_state(m: State) -> None:
         raise OutOfRange(f"state has {len(m.faults)} faults; at most {MAX_FAULTS}")
     for text in m.faults:
         _text("state.faults entry", text, MAX_FAULT_BYTES)
+    if type(m.armed) is not bool:
+        raise OutOfRange(f"state.armed is {m.armed!r}; must be True or False")
+    _enum("state.log_state", m.log_state, LogState)
+    for name in ("log_records", "log_dropped", "log_faults"):
+        _uint(f"state.{name}", getattr(m, name))
+    if len(m.clocks) > MAX_CLOCKS:
+        raise OutOfRange(f"state has {len(m.clocks)} clock entries; at most {MAX_CLOCKS}")
+    sessions = set()
+    for c in m.clocks:
+        _uint("state.clocks.session", c.session)
+        if c.session == 0 or c.session in sessions:
+            raise OutOfRange(f"state.clocks.session {c.session:016x} is 0 or appears twice")
+        sessions.add(c.session)
+        _finite("state.clocks.offset_s", c.offset_s)
+        _non_negative("state.clocks.uncertainty_s", c.uncertainty_s)
+        _non_negative("state.clocks.rtt_s", c.rtt_s)
+        _uint("state.clocks.jumps", c.jumps, 0xFFFFFFFF)
 
 
 # -- payload packing --------------------------------------------------------------------------
@@ -191,7 +227,8 @@ def _pack_command(m: Command) -> bytes:
 
 
 def _pack_heartbeat(m: Heartbeat) -> bytes:
-    return _HEARTBEAT.pack(int(m.role), m.uptime_s)
+    head = _HEARTBEAT.pack(int(m.role), m.uptime_s, len(m.echoes))
+    return head + b"".join(_ECHO.pack(e.session, e.t1_ns, e.t2_ns) for e in m.echoes)
 
 
 def _pack_estop(m: EStop) -> bytes:
@@ -229,6 +266,11 @@ def _pack_state(m: State) -> bytes:
             m.period_p99_s,
             m.period_max_s,
             m.overruns,
+            int(m.armed),
+            int(m.log_state),
+            m.log_records,
+            m.log_dropped,
+            m.log_faults,
         ),
         struct.pack(f"<{2 * n}d", *m.measured, *m.applied),
         _short_text(m.mode_reason),
@@ -239,6 +281,10 @@ def _pack_state(m: State) -> bytes:
         parts += [_short_text(code), _U64.pack(count)]
     parts.append(_U8.pack(len(m.faults)))
     parts += [_short_text(text) for text in m.faults]
+    parts.append(_U8.pack(len(m.clocks)))
+    parts += [
+        _CLOCK.pack(c.session, c.offset_s, c.uncertainty_s, c.rtt_s, c.jumps) for c in m.clocks
+    ]
     return b"".join(parts)
 
 
@@ -283,8 +329,20 @@ def _unpack_command(p: memoryview, h: Header) -> Command:
 
 
 def _unpack_heartbeat(p: memoryview, h: Header) -> Heartbeat:
-    role, uptime = _fixed(p, _HEARTBEAT, "heartbeat")
-    return Heartbeat(_enum("heartbeat.role", role, Role), uptime, h)
+    if len(p) < _HEARTBEAT.size:
+        raise TruncatedMessage(f"heartbeat payload is {len(p)} bytes; needs {_HEARTBEAT.size}")
+    role, uptime, n = _HEARTBEAT.unpack_from(p)
+    role = _enum("heartbeat.role", role, Role)
+    if n > MAX_ECHOES:
+        raise OutOfRange(f"heartbeat.n_echoes is {n}; at most {MAX_ECHOES}")
+    size = _HEARTBEAT.size + _ECHO.size * n
+    _need(p, 0, size, "heartbeat echoes")
+    if len(p) > size:
+        raise Malformed(f"heartbeat payload has {len(p) - size} trailing bytes")
+    echoes = tuple(
+        Echo(*_ECHO.unpack_from(p, _HEARTBEAT.size + _ECHO.size * i)) for i in range(n)
+    )
+    return Heartbeat(role, uptime, echoes, h)
 
 
 def _unpack_estop(p: memoryview, h: Header) -> EStop:
@@ -316,8 +374,9 @@ def _zero_bits(value: float) -> bool:
 def _unpack_state(p: memoryview, h: Header) -> State:
     _need(p, 0, _STATE.size, "state fixed part")
     (mode, has_cmd, has_sim, n, seq, age, sim_t, clamps, p50, p99, pmax, overruns) = (
-        _STATE.unpack_from(p)
+        _STATE.unpack_from(p)[:12]
     )
+    armed, log_state, log_records, log_dropped, log_faults = _STATE.unpack_from(p)[12:]
     has_cmd = _flag("state.has_cmd", has_cmd)
     has_sim = _flag("state.has_sim", has_sim)
     if n > MAX_JOINTS:
@@ -350,6 +409,16 @@ def _unpack_state(p: memoryview, h: Header) -> State:
     for _ in range(n_faults):
         text, off = _read_text(p, off, "state fault text")
         faults.append(text)
+    _need(p, off, 1, "state clock count")
+    n_clocks = p[off]
+    off += 1
+    if n_clocks > MAX_CLOCKS:
+        raise OutOfRange(f"state has {n_clocks} clock entries; at most {MAX_CLOCKS}")
+    _need(p, off, _CLOCK.size * n_clocks, "state clock entries")
+    clocks = []
+    for _ in range(n_clocks):
+        clocks.append(PeerClock(*_CLOCK.unpack_from(p, off)))
+        off += _CLOCK.size
     if off != len(p):
         raise Malformed(f"state payload has {len(p) - off} trailing bytes")
     # Absent fields must be all-zero bytes, so every accepted buffer has one canonical encoding.
@@ -373,6 +442,12 @@ def _unpack_state(p: memoryview, h: Header) -> State:
         faults=tuple(faults),
         driver=driver,
         sim_time_s=sim_t if has_sim else None,
+        armed=_flag("state.armed", armed),
+        log_state=_enum("state.log_state", log_state, LogState),
+        log_records=log_records,
+        log_dropped=log_dropped,
+        log_faults=log_faults,
+        clocks=tuple(clocks),
         header=h,
     )
 

@@ -15,7 +15,7 @@ from onboard.locomotion.command import STOP as STOP_COMMAND
 from onboard.locomotion.command import LocomotionCommand
 
 MAGIC = b"SLMD"
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 
 class MsgType(IntEnum):
@@ -43,6 +43,7 @@ class Role(IntEnum):
 
     ONBOARD = 1
     OFFBOARD = 2
+    OPERATOR = 3
 
 
 class EStopAction(IntEnum):
@@ -50,6 +51,14 @@ class EStopAction(IntEnum):
 
     ESTOP = 1
     RESET = 2
+
+
+class LogState(IntEnum):
+    """The onboard recorder in :class:`State`: none configured, recording, or off after a fault."""
+
+    OFF = 0
+    RECORDING = 1
+    FAILED = 2
 
 
 #: Command flag bits; all other bits are reserved and must be zero.
@@ -97,11 +106,25 @@ class Command:
 
 
 @dataclass(frozen=True)
+class PeerClock:
+    """The onboard's estimate of one peer's clock: peer minus robot (s), ± uncertainty, round trip."""
+
+    session: int
+    offset_s: float
+    uncertainty_s: float
+    rtt_s: float
+    jumps: int = 0
+
+
+@dataclass(frozen=True)
 class State:
     """Onboard state, published at >= 50 Hz.
 
     Ages and periods in s; joint positions in rad in the robot YAML's joint order; ``sim_time_s``
     is None on hardware; ``last_cmd_seq``/``last_cmd_age_s`` are None until a command is accepted.
+    ``armed`` says whether walk commands are obeyed; ``log_*`` describe the recorder (records
+    written, records dropped by a full queue, write faults); ``clocks`` holds one clock estimate
+    per peer heard on the heartbeat exchange.
     """
 
     mode: Mode
@@ -119,15 +142,34 @@ class State:
     faults: tuple[str, ...]
     driver: str
     sim_time_s: float | None = None
+    armed: bool = False
+    log_state: LogState = LogState.OFF
+    log_records: int = 0
+    log_dropped: int = 0
+    log_faults: int = 0
+    clocks: tuple[PeerClock, ...] = ()
     header: Header = field(default_factory=Header)
 
 
 @dataclass(frozen=True)
+class Echo:
+    """One peer heartbeat echoed back: its session, its ``stamp_ns`` (t1), when it arrived (t2)."""
+
+    session: int
+    t1_ns: int
+    t2_ns: int
+
+
+@dataclass(frozen=True)
 class Heartbeat:
-    """Liveness of one process: its role and uptime (s since its start)."""
+    """Liveness of one process (role, uptime in s) and the echoes of the heartbeats it heard.
+
+    Each echo lets that peer close a four-timestamp clock exchange (``docs/protocol.md``, Clocks).
+    """
 
     role: Role
     uptime_s: float
+    echoes: tuple[Echo, ...] = ()
     header: Header = field(default_factory=Header)
 
 

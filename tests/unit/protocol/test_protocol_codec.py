@@ -16,16 +16,19 @@ from onboard.protocol import (
     REASONS,
     BadMagic,
     Command,
+    Echo,
     EStop,
     EStopAction,
     Header,
     Heartbeat,
+    LogState,
     Malformed,
     MocapPose,
     Mode,
     MsgType,
     NonFinite,
     OutOfRange,
+    PeerClock,
     ProtocolError,
     Role,
     State,
@@ -39,7 +42,9 @@ from onboard.protocol import (
 )
 from onboard.protocol.codec import (
     HEADER,
+    MAX_CLOCKS,
     MAX_DRIVER_BYTES,
+    MAX_ECHOES,
     MAX_FAULT_BYTES,
     MAX_FAULTS,
     MAX_JOINTS,
@@ -68,6 +73,12 @@ def state(**changes: object) -> State:
         faults=("LF_knee: overload",),
         driver="mujoco",
         sim_time_s=12.5,
+        armed=True,
+        log_state=LogState.FAILED,
+        log_records=1234,
+        log_dropped=5,
+        log_faults=1,
+        clocks=(PeerClock(0xABC, -3.0001, 0.0002, 0.0004, 1),),
         header=H,
     )
     return dataclasses.replace(base, **changes)
@@ -78,8 +89,9 @@ EXAMPLES = [
     Command(0.0, 0.0, 0.0, 1, H),
     state(),
     state(last_cmd_seq=None, last_cmd_age_s=None, sim_time_s=None, faults=(), rejections={}),
-    Heartbeat(Role.ONBOARD, 3.25, H),
-    Heartbeat(Role.OFFBOARD, 0.0, H),
+    Heartbeat(Role.ONBOARD, 3.25, header=H),
+    Heartbeat(Role.OFFBOARD, 0.0, header=H),
+    Heartbeat(Role.OPERATOR, 1.5, (Echo(5, 10, 20), Echo(6, 0, 2**63 - 1)), H),
     EStop(EStopAction.ESTOP, H),
     EStop(EStopAction.RESET, H),
     MocapPose("trunk", (1.0, -2.0, 0.05), (1.0, 0.0, 0.0, 0.0), 1_700_000_000_000_000_000, True, H),
@@ -118,7 +130,7 @@ def test_header_is_32_bytes_magic_version_type_length_session_seq_stamp() -> Non
     buf = encode(Command(0.05, 0.04, -0.1, 0, H))
     assert HEADER_SIZE == 32
     assert buf[:4] == b"SLMD"
-    assert buf[4] == PROTOCOL_VERSION == 1
+    assert buf[4] == PROTOCOL_VERSION == 2
     assert buf[5] == MsgType.COMMAND
     assert struct.unpack_from("<H", buf, 6)[0] == len(buf) - 32 == 28
     assert struct.unpack_from("<QQq", buf, 8) == (H.session, H.seq, H.stamp_ns)
@@ -128,7 +140,7 @@ def test_worked_example_in_docs_matches_encoder() -> None:
     # The byte example of docs/protocol.md: keep both in step.
     msg = Command(0.05, 0.04, -0.1, 0, Header(0x0123456789ABCDEF, 42, 1_700_000_000_123_456_789))
     assert encode(msg).hex(" ") == (
-        "53 4c 4d 44 01 01 1c 00 ef cd ab 89 67 45 23 01 2a 00 00 00 00 00 00 00 "
+        "53 4c 4d 44 02 01 1c 00 ef cd ab 89 67 45 23 01 2a 00 00 00 00 00 00 00 "
         "15 cd 85 3d fe 9c 97 17 9a 99 99 99 99 99 a9 3f 7b 14 ae 47 e1 7a a4 3f "
         "9a 99 99 99 99 99 b9 bf 00 00 00 00"
     )
@@ -163,6 +175,7 @@ def test_largest_state_fits_in_the_size_limit() -> None:
         driver="d" * MAX_DRIVER_BYTES,
         rejections={f"{i:0{MAX_REJECTION_CODE_BYTES}d}": i for i in range(MAX_REJECTION_KINDS)},
         faults=("f" * MAX_FAULT_BYTES,) * MAX_FAULTS,
+        clocks=tuple(PeerClock(i + 1, 1.0, 0.0, 0.0) for i in range(MAX_CLOCKS)),
     )
     buf = encode(big)
     assert len(buf) <= MAX_MESSAGE_BYTES
@@ -240,11 +253,11 @@ def test_wrong_magic_is_refused() -> None:
     rejects(b"XXXX" + encode(EXAMPLES[0])[4:], BadMagic, "expected b'SLMD'")
 
 
-@pytest.mark.parametrize("version", [0, 2, 255])
+@pytest.mark.parametrize("version", [0, 1, 3, 255])
 def test_other_protocol_versions_are_refused(version: int) -> None:
     buf = bytearray(encode(EXAMPLES[0]))
     buf[4] = version
-    rejects(bytes(buf), WrongVersion, f"protocol version {version}; this build speaks 1")
+    rejects(bytes(buf), WrongVersion, f"protocol version {version}; this build speaks 2")
 
 
 def test_unknown_message_type_is_refused() -> None:
@@ -252,7 +265,7 @@ def test_unknown_message_type_is_refused() -> None:
 
 
 def test_message_of_another_type_than_expected_is_refused() -> None:
-    rejects(encode(EXAMPLES[6]), WrongType, "got a EStop message; expected Command", Command)
+    rejects(encode(EXAMPLES[7]), WrongType, "got a EStop message; expected Command", Command)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
@@ -267,7 +280,7 @@ def test_non_finite_joint_position_in_state_is_refused() -> None:
     measured = list(state().measured)
     measured[7] = math.nan
     payload = bytearray(encode(state())[HEADER_SIZE:])
-    struct.pack_into("<d", payload, 68 + 8 * 7, math.nan)
+    struct.pack_into("<d", payload, 94 + 8 * 7, math.nan)
     rejects(raw(MsgType.STATE, bytes(payload)), NonFinite, "state.measured")
 
 
@@ -277,14 +290,14 @@ def test_reserved_command_flag_bits_are_out_of_range() -> None:
 
 def test_unknown_enum_values_are_out_of_range() -> None:
     rejects(raw(MsgType.ESTOP, b"\x07"), OutOfRange, "estop.action is 7")
-    rejects(raw(MsgType.HEARTBEAT, struct.pack("<Bd", 9, 1.0)), OutOfRange, "heartbeat.role is 9")
+    rejects(raw(MsgType.HEARTBEAT, struct.pack("<BdB", 9, 1.0, 0)), OutOfRange, "heartbeat.role is 9")
     payload = bytearray(encode(state())[HEADER_SIZE:])
     payload[0] = 17
     rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, "state.mode is 17")
 
 
 def test_negative_uptime_is_out_of_range() -> None:
-    rejects(raw(MsgType.HEARTBEAT, struct.pack("<Bd", 1, -1.0)), OutOfRange, "must be >= 0")
+    rejects(raw(MsgType.HEARTBEAT, struct.pack("<BdB", 1, -1.0, 0)), OutOfRange, "must be >= 0")
 
 
 def test_non_unit_quaternion_is_out_of_range() -> None:
@@ -304,7 +317,7 @@ def test_negative_send_time_is_out_of_range() -> None:
 
 def test_decode_header_returns_type_and_header() -> None:
     msg_type, header, payload = decode_header(encode(EXAMPLES[4]))
-    assert (msg_type, header, len(payload)) == (MsgType.HEARTBEAT, H, 9)
+    assert (msg_type, header, len(payload)) == (MsgType.HEARTBEAT, H, 10)
 
 
 # -- the encoder refuses what a receiver would --------------------------------------------
@@ -338,3 +351,69 @@ def test_encoder_refuses_session_zero() -> None:
 def test_encoder_refuses_non_messages() -> None:
     with pytest.raises(WrongType, match="not a protocol message"):
         encode(H)  # type: ignore[arg-type]
+
+
+# -- heartbeat echoes and the clock fields of State ---------------------------------------
+
+
+def test_heartbeat_is_role_uptime_echo_count_then_24_byte_echoes() -> None:
+    hb = Heartbeat(Role.OFFBOARD, 2.5, (Echo(0x11, 100, 200), Echo(0x22, 300, 400)), H)
+    payload = encode(hb)[HEADER_SIZE:]
+    assert payload == struct.pack("<BdB", 2, 2.5, 2) + struct.pack(
+        "<QqqQqq", 0x11, 100, 200, 0x22, 300, 400
+    )
+
+
+def test_heartbeat_with_more_echoes_than_declared_is_malformed() -> None:
+    payload = struct.pack("<BdB", 1, 1.0, 1) + struct.pack("<Qqq", 5, 1, 2) * 2
+    rejects(raw(MsgType.HEARTBEAT, payload), Malformed, "trailing bytes")
+
+
+def test_heartbeat_cut_inside_an_echo_is_truncated() -> None:
+    payload = struct.pack("<BdB", 1, 1.0, 2) + struct.pack("<Qqq", 5, 1, 2)
+    rejects(raw(MsgType.HEARTBEAT, payload), TruncatedMessage, "heartbeat echoes")
+
+
+def test_heartbeat_with_too_many_echoes_is_out_of_range() -> None:
+    n = MAX_ECHOES + 1
+    payload = struct.pack("<BdB", 1, 1.0, n) + b"".join(
+        struct.pack("<Qqq", i + 1, 1, 2) for i in range(n)
+    )
+    rejects(raw(MsgType.HEARTBEAT, payload), OutOfRange, f"at most {MAX_ECHOES}")
+
+
+def test_heartbeat_echoing_session_zero_or_a_negative_stamp_is_out_of_range() -> None:
+    zero = struct.pack("<BdB", 1, 1.0, 1) + struct.pack("<Qqq", 0, 1, 2)
+    rejects(raw(MsgType.HEARTBEAT, zero), OutOfRange, "echo.session is 0")
+    negative = struct.pack("<BdB", 1, 1.0, 1) + struct.pack("<Qqq", 3, -1, 2)
+    rejects(raw(MsgType.HEARTBEAT, negative), OutOfRange, "echo.t1_ns is -1")
+
+
+def test_heartbeat_echoing_one_session_twice_is_out_of_range() -> None:
+    payload = struct.pack("<BdB", 1, 1.0, 2) + struct.pack("<Qqq", 3, 1, 2) * 2
+    rejects(raw(MsgType.HEARTBEAT, payload), OutOfRange, "twice")
+
+
+def test_state_armed_flag_other_than_0_or_1_is_out_of_range() -> None:
+    payload = bytearray(encode(state())[HEADER_SIZE:])
+    payload[68] = 2
+    rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, "state.armed is 2")
+
+
+def test_state_unknown_log_state_is_out_of_range() -> None:
+    payload = bytearray(encode(state())[HEADER_SIZE:])
+    payload[69] = 3
+    rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, "state.log_state is 3")
+
+
+def test_state_clock_entries_follow_the_faults() -> None:
+    s = state(faults=(), clocks=(PeerClock(7, -3.0, 0.001, 0.002, 4),))
+    payload = encode(s)[HEADER_SIZE:]
+    assert payload.endswith(b"\x00" + b"\x01" + struct.pack("<QdddI", 7, -3.0, 0.001, 0.002, 4))
+
+
+def test_state_with_too_many_clock_entries_is_out_of_range() -> None:
+    payload = bytearray(encode(state(clocks=()))[HEADER_SIZE:])
+    payload[-1] = MAX_CLOCKS + 1
+    payload += struct.pack("<QdddI", 1, 0.0, 0.0, 0.0, 0) * (MAX_CLOCKS + 1)
+    rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, f"at most {MAX_CLOCKS}")

@@ -92,7 +92,7 @@ class Harness:
             if kind == "magic":
                 buf[rng.randrange(4)] ^= 1 << rng.randrange(8)
             elif kind == "version":
-                buf[4] = rng.choice([0, 2, 3, 255])
+                buf[4] = rng.choice([0, 1, 3, 255])
             else:
                 buf[5] = rng.choice([2, 3, 4, 5, 0, 77])
             return bytes(buf)

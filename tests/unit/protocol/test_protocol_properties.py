@@ -10,12 +10,15 @@ from hypothesis import strategies as st
 
 from onboard.protocol import (
     Command,
+    Echo,
     EStop,
     EStopAction,
     Header,
     Heartbeat,
+    LogState,
     MocapPose,
     Mode,
+    PeerClock,
     ProtocolError,
     Role,
     State,
@@ -23,7 +26,7 @@ from onboard.protocol import (
     decode,
     encode,
 )
-from onboard.protocol.codec import MAX_FAULTS, MAX_JOINTS
+from onboard.protocol.codec import MAX_ECHOES, MAX_FAULTS, MAX_JOINTS
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 non_negative = st.floats(min_value=0.0, allow_nan=False, allow_infinity=False)
@@ -38,7 +41,27 @@ def text(max_bytes: int, min_size: int = 0) -> st.SearchStrategy[str]:
 
 headers = st.builds(Header, st.integers(1, 2**64 - 1), u64, st.integers(0, 2**63 - 1))
 commands = st.builds(Command, finite, finite, finite, st.sampled_from([0, 1]), headers)
-heartbeats = st.builds(Heartbeat, st.sampled_from(list(Role)), non_negative, headers)
+i63 = st.integers(0, 2**63 - 1)
+echo_lists = st.lists(
+    st.builds(Echo, st.integers(1, 2**64 - 1), i63, i63),
+    max_size=MAX_ECHOES,
+    unique_by=lambda e: e.session,
+)
+heartbeats = st.builds(
+    Heartbeat, st.sampled_from(list(Role)), non_negative, echo_lists.map(tuple), headers
+)
+clock_lists = st.lists(
+    st.builds(
+        PeerClock,
+        st.integers(1, 2**64 - 1),
+        finite,
+        non_negative,
+        non_negative,
+        st.integers(0, 2**32 - 1),
+    ),
+    max_size=4,
+    unique_by=lambda c: c.session,
+)
 estops = st.builds(EStop, st.sampled_from(list(EStopAction)), headers)
 
 
@@ -80,6 +103,12 @@ def states(draw: st.DrawFn) -> State:
         faults=tuple(draw(st.lists(text(255), max_size=MAX_FAULTS))),
         driver=draw(text(64)),
         sim_time_s=draw(st.none() | non_negative),
+        armed=draw(st.booleans()),
+        log_state=draw(st.sampled_from(list(LogState))),
+        log_records=draw(u64),
+        log_dropped=draw(u64),
+        log_faults=draw(u64),
+        clocks=tuple(draw(clock_lists)),
         header=draw(headers),
     )
 
