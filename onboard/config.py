@@ -17,6 +17,7 @@ from hal.config import bounded, choice, load_file
 from hal.errors import ConfigError
 from onboard.link import DEFAULT_ENDPOINT, LinkConfig
 from onboard.modes import ModeConfig
+from onboard.protocol.clock_offset import ClockSyncConfig
 from onboard.protocol.keys import validate_name
 from onboard.protocol.validator import ValidatorConfig
 from onboard.sim_mocap import SimMocapConfig
@@ -55,9 +56,12 @@ class OnboardMocapConfig(SimMocapConfig):
 
 @dataclass(frozen=True)
 class TelemetryConfig:
-    """Where the MCAP log goes (a new file per run in ``log_dir``); none when null."""
+    """Where the MCAP log goes (a new file per run in ``log_dir``; none when null), the size of
+    the recorder's queue (records; a full queue drops and counts) and its flush period (s)."""
 
     log_dir: str | None = None
+    queue_size: int = bounded(4096, 16, 1_000_000)
+    flush_s: float = bounded(0.2, 0.01, 10.0)
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,7 @@ class OnboardConfig:
     loop: LoopConfig = field(default_factory=LoopConfig)
     modes: ModeConfig = field(default_factory=ModeConfig)
     validator: ValidatorConfig = field(default_factory=ValidatorConfig)
+    clock: ClockSyncConfig = field(default_factory=ClockSyncConfig)
     link: OnboardLinkConfig = field(default_factory=OnboardLinkConfig)
     sim_mocap: OnboardMocapConfig = field(default_factory=OnboardMocapConfig)
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)

@@ -22,6 +22,12 @@ validator:
   lease_timeout_s: 0.5     # a second offboard may take over after the holder is silent this long
   max_sessions: 64
 
+clock:                     # peer clock estimates from the heartbeat exchange (docs/protocol.md, Clocks)
+  window: 8                # exchanges kept per peer; the minimum-delay one is the estimate [1, 1024]
+  max_jump_s: 0.05         # an estimate moving further than this is a reported clock jump
+  max_rtt_s: 0.5           # slower exchanges are not used
+  max_peers: 64
+
 link:
   mode: peer
   listen: [tcp/127.0.0.1:7447]
@@ -40,6 +46,8 @@ sim_mocap:                 # mujoco driver only: the simulated trunk pose as a m
 
 telemetry:
   log_dir: null            # a directory: one MCAP file per run; null: no log
+  queue_size: 4096         # records waiting for the writer thread; a full queue drops and counts
+  flush_s: 0.2             # the file is flushed this often: a crash loses at most this much
 
 driver:
   name: mujoco             # mujoco | can | dynamixel (the --driver flag overrides)

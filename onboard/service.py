@@ -32,12 +32,15 @@ from onboard.modes import ModeDecision, ModeEvent, ModeMachine
 from onboard.protocol import (
     Command,
     CommandValidator,
+    Echo,
     EStop,
     EStopAction,
     Heartbeat,
+    LogState,
     MessageValidator,
     MocapPose,
     Mode,
+    PeerClock,
     ProtocolError,
     Role,
     Sender,
@@ -48,8 +51,10 @@ from onboard.protocol import (
     mocap_key,
     state_key,
 )
+from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
+from onboard.protocol.codec import MAX_CLOCKS
 from onboard.sim_mocap import MocapMock
-from onboard.telemetry import Recorder
+from onboard.telemetry import RateLimitedCounts, Recorder
 
 log = logging.getLogger(__name__)
 
@@ -93,16 +98,27 @@ class OnboardService:
         self.robot_id = cfg.robot_id or robot.robot_id
         self.controller = LocomotionController(robot)
         self.modes = ModeMachine(cfg.modes)
-        self.command_validator = CommandValidator(cfg.validator, self.controller.limits)
-        self.estop_validator: MessageValidator[EStop] = MessageValidator(EStop, cfg.validator)
+        #: whether walk commands are obeyed (reported in State)
+        self.armed = False
+        # Peer clock estimates from the heartbeat exchange; guarded by _lock like the validators.
+        self.clocks = PeerClocks(cfg.clock)
+        self.command_validator = CommandValidator(
+            cfg.validator, self.controller.limits, clock=self.clocks.estimate
+        )
+        self.estop_validator: MessageValidator[EStop] = MessageValidator(
+            EStop, cfg.validator, clock=self.clocks.estimate
+        )
+        # Heartbeat stamps are the clock exchange itself; liveness uses the local receive time.
         self.heartbeat_validator: MessageValidator[Heartbeat] = MessageValidator(
-            Heartbeat, cfg.validator
+            Heartbeat, cfg.validator, check_age=False
         )
         self.sender = Sender()
         if recorder is None and cfg.telemetry.log_dir is not None:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             recorder = Recorder(
-                Path(cfg.telemetry.log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap"
+                Path(cfg.telemetry.log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap",
+                queue_size=cfg.telemetry.queue_size,
+                flush_s=cfg.telemetry.flush_s,
             )
         self.recorder = recorder
         self._mocap: MocapMock | None = None
@@ -123,6 +139,7 @@ class OnboardService:
         # Last heartbeat (loop time) per offboard session; the lease holder's one decides link_lost.
         self._heartbeat_t: dict[int, float] = {}
         self._last_logged: dict[str, float] = {}
+        self._rejection_records = RateLimitedCounts(REJECTION_LOG_INTERVAL_S)
         #: rejected messages by key ("cmd", "estop", "heartbeat") and reason
         self.rejections_by_key: dict[str, dict[str, int]] = {}
 
@@ -202,6 +219,10 @@ class OnboardService:
                 self.link.close()
             finally:
                 if self.recorder is not None:
+                    with self._lock:
+                        pending = self._rejection_records.pending()
+                    for (key, reason), n in pending.items():  # type: ignore[misc]
+                        self._record("/rejection", {"key": key, "reason": reason, "count": n})
                     self.recorder.close()
 
     def __enter__(self) -> OnboardService:
@@ -217,6 +238,19 @@ class OnboardService:
         by_reason = self.rejections_by_key.setdefault(key, {})
         by_reason[exc.reason] = by_reason.get(exc.reason, 0) + 1
         mono = time.monotonic()
+        n = self._rejection_records.add((key, exc.reason), mono)
+        if n is not None:
+            # One record per reason and interval, with the count since the previous one.
+            self._record(
+                "/rejection",
+                {
+                    "key": key,
+                    "reason": exc.reason,
+                    "count": n,
+                    "interval_s": REJECTION_LOG_INTERVAL_S,
+                    "problem": exc.problem,
+                },
+            )
         tag = f"{key}/{exc.reason}"
         if mono - self._last_logged.get(tag, -1e9) >= REJECTION_LOG_INTERVAL_S:
             self._last_logged[tag] = mono
@@ -235,16 +269,9 @@ class OnboardService:
                 cmd = self.command_validator.accept(payload, now_ns)
             except ProtocolError as exc:
                 self._reject("cmd", exc)
-                rejected = exc
-            else:
-                rejected = None
-                self._command = cmd
-                self._command_t = self.clock.now()
-        if rejected is not None:
-            self._record(
-                "/rejection", {"key": "cmd", "reason": rejected.reason, "problem": rejected.problem}
-            )
-            return
+                return
+            self._command = cmd
+            self._command_t = self.clock.now()
         h = cmd.header
         self._record(
             "/cmd",
@@ -266,20 +293,12 @@ class OnboardService:
                 msg = self.estop_validator.accept(payload, now_ns)
             except ProtocolError as exc:
                 self._reject("estop", exc)
-                rejected = exc
+                return
+            if msg.action is EStopAction.ESTOP:
+                self._estop_requested = True
             else:
-                rejected = None
-                if msg.action is EStopAction.ESTOP:
-                    self._estop_requested = True
-                else:
-                    self._reset_requested = True
-        if rejected is not None:
-            self._record(
-                "/rejection",
-                {"key": "estop", "reason": rejected.reason, "problem": rejected.problem},
-            )
-        else:
-            self._record("/estop", {"action": msg.action.name, "seq": msg.header.seq})
+                self._reset_requested = True
+        self._record("/estop", {"action": msg.action.name, "seq": msg.header.seq})
 
     def _on_heartbeat(self, _key: str, payload: bytes) -> None:
         now_ns = self.clock.wall_ns()
@@ -289,11 +308,49 @@ class OnboardService:
             except ProtocolError as exc:
                 self._reject("heartbeat", exc)
                 return
+            self._clock_exchange(hb, now_ns)
             beats = self._heartbeat_t
             beats.pop(hb.header.session, None)
             beats[hb.header.session] = self.clock.now()
             while len(beats) > self.cfg.validator.max_sessions:
                 beats.pop(next(iter(beats)))
+
+    def _clock_exchange(self, hb: Heartbeat, now_ns: int) -> None:
+        # Caller holds _lock. Echo this peer next time; close the exchange it echoes of ours.
+        session = hb.header.session
+        self.clocks.heard(session, hb.header.stamp_ns, now_ns)
+        for echo in hb.echoes:
+            if echo.session == self.sender.session:
+                update = self.clocks.exchange(
+                    session, echo.t1_ns, echo.t2_ns, hb.header.stamp_ns, now_ns
+                )
+                if update.jump_ns is not None:
+                    self._clock_jump(session, update)
+                break
+
+    def _clock_jump(self, session: int, update: Update) -> None:
+        est = update.estimate
+        what = "re-synced to" if update.resynced else "kept"
+        text = (
+            f"clock of session {session:016x} jumped by {update.jump_ns / 1e9:+.6f} s "  # type: ignore[operator]
+            f"(beyond max_jump_s {self.cfg.clock.max_jump_s} s); estimate {what} "
+            f"{0.0 if est is None else est.offset_ns / 1e9:+.6f} s"
+        )
+        log.error("onboard: %s", text)
+        self._record(
+            "/clock",
+            {
+                "session": f"{session:016x}",
+                "jump_s": update.jump_ns / 1e9,  # type: ignore[operator]
+                "resynced": update.resynced,
+                "offset_s": None if est is None else est.offset_ns / 1e9,
+                "text": text,
+            },
+        )
+
+    def _echoes(self) -> tuple[Echo, ...]:
+        with self._lock:
+            return self.clocks.echoes()
 
     # --- the loop body -------------------------------------------------------------------------
     def tick(self, now: float) -> ModeDecision:
@@ -332,7 +389,9 @@ class OnboardService:
         if self.ticks % self._state_every == 0:
             self._send_state(now, decision, cmd, cmd_t)
         if self.ticks % self._heartbeat_every == 0:
-            self._send(self._publish_heartbeat, Heartbeat(Role.ONBOARD, max(now, 0.0)))
+            self._send(
+                self._publish_heartbeat, Heartbeat(Role.ONBOARD, max(now, 0.0), self._echoes())
+            )
         self.ticks += 1
         return decision
 
@@ -461,11 +520,25 @@ class OnboardService:
             cmd, cmd_t = self._command, self._command_t
         return self._build_state(now, mode, reason, cmd, cmd_t)
 
+    def peer_clocks(self) -> tuple[PeerClock, ...]:
+        """Clock estimates of the peers (State's ``clocks``): the most recently updated last."""
+        with self._lock:
+            estimates = self.clocks.estimates()
+        return tuple(_peer_clock(s, e) for s, e in list(estimates.items())[-MAX_CLOCKS:])
+
     def _build_state(
         self, now: float, mode: Mode, reason: str, cmd: Command | None, cmd_t: float | None
     ) -> State:
         stats = self.loop_stats()
         sim_time = getattr(self.driver, "sim_time", None)
+        faults = [_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]]
+        log_state, log_counts = LogState.OFF, (0, 0, 0)
+        if self.recorder is not None:
+            st = self.recorder.status()
+            log_state, log_counts = st.state, (st.records, st.dropped, st.faults)
+            if st.error is not None:
+                # Reported, not latched: the mode machine only sees the driver's faults.
+                faults = [*faults[-(MAX_FAULTS_REPORTED - 1) :], _clip_text(st.error, 255)]
         return State(
             mode=Mode(mode),
             mode_reason=_clip_text(reason, 255),
@@ -479,9 +552,15 @@ class OnboardService:
             period_p99_s=stats.p99_s,
             period_max_s=stats.max_s,
             overruns=stats.overruns,
-            faults=tuple(_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]),
+            faults=tuple(faults),
             driver=self.driver.name,
             sim_time_s=None if sim_time is None else max(float(sim_time), 0.0),
+            armed=bool(self.armed),
+            log_state=log_state,
+            log_records=log_counts[0],
+            log_dropped=log_counts[1],
+            log_faults=log_counts[2],
+            clocks=self.peer_clocks(),
         )
 
     def _send_state(
@@ -545,9 +624,30 @@ def state_dict(state: State, t: float | None = None) -> dict[str, Any]:
         "faults": list(state.faults),
         "driver": state.driver,
         "sim_time_s": state.sim_time_s,
+        "armed": state.armed,
+        "log_state": state.log_state.name,
+        "log_records": state.log_records,
+        "log_dropped": state.log_dropped,
+        "log_faults": state.log_faults,
+        "clocks": [
+            {
+                "session": f"{c.session:016x}",
+                "offset_s": c.offset_s,
+                "uncertainty_s": c.uncertainty_s,
+                "rtt_s": c.rtt_s,
+                "jumps": c.jumps,
+            }
+            for c in state.clocks
+        ],
         "seq": h.seq,
         "stamp_ns": h.stamp_ns,
     }
+
+
+def _peer_clock(session: int, est: OffsetEstimate) -> PeerClock:
+    return PeerClock(
+        session, est.offset_ns / 1e9, est.uncertainty_ns / 1e9, est.rtt_ns / 1e9, est.jumps
+    )
 
 
 def build_driver(

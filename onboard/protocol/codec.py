@@ -339,9 +339,7 @@ def _unpack_heartbeat(p: memoryview, h: Header) -> Heartbeat:
     _need(p, 0, size, "heartbeat echoes")
     if len(p) > size:
         raise Malformed(f"heartbeat payload has {len(p) - size} trailing bytes")
-    echoes = tuple(
-        Echo(*_ECHO.unpack_from(p, _HEARTBEAT.size + _ECHO.size * i)) for i in range(n)
-    )
+    echoes = tuple(Echo(*_ECHO.unpack_from(p, _HEARTBEAT.size + _ECHO.size * i)) for i in range(n))
     return Heartbeat(role, uptime, echoes, h)
 
 

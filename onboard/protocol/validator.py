@@ -1,17 +1,21 @@
 """Receive-side validation: sequence order, age and (for commands) limits and the lease.
 
-Pure: the receiver's clock is the argument ``now_ns`` (wall clock, ns since the Unix epoch, the
-same clock senders stamp with; hosts must be NTP-synced when they differ).
+Pure: the receiver's clock is the argument ``now_ns`` (wall clock, ns since the Unix epoch).
+Senders stamp with their own wall clock; a validator given ``clock`` (session -> the estimate of
+that sender's clock, :mod:`onboard.protocol.clock_offset`) ages each message on the receiver's
+clock through that estimate. Without an estimate for a session the clocks are taken as equal.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 from hal.config import bounded
 from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from onboard.protocol.clock_offset import OffsetEstimate
 from onboard.protocol.codec import decode
 from onboard.protocol.errors import (
     FromFuture,
@@ -25,6 +29,9 @@ from onboard.protocol.errors import (
 from onboard.protocol.messages import Command, Header
 
 T = TypeVar("T")
+
+#: session -> the estimate of that sender's clock (None before its first heartbeat exchange)
+ClockLookup = Callable[[int], OffsetEstimate | None]
 
 
 @dataclass(frozen=True)
@@ -69,15 +76,33 @@ class SequenceTracker:
         return self._last.get(session)
 
 
-def check_age(header: Header, now_ns: int, max_age_s: float, max_future_s: float) -> None:
-    """Raise Stale if the message is older than ``max_age_s``, FromFuture if too far ahead."""
-    age_ns = now_ns - header.stamp_ns
-    if age_ns > max_age_s * 1e9:
-        raise Stale(f"message is {age_ns / 1e9:.4f} s old; max age {max_age_s} s")
-    if -age_ns > max_future_s * 1e9:
+def check_age(
+    header: Header,
+    now_ns: int,
+    max_age_s: float,
+    max_future_s: float,
+    clock: OffsetEstimate | None = None,
+) -> None:
+    """Raise Stale if the message is older than ``max_age_s``, FromFuture if too far ahead.
+
+    With ``clock`` (the sender's clock minus this one) the stamp is moved onto this clock first
+    and the estimate's uncertainty is allowed on both bounds; without it the clocks are equal.
+    """
+    if clock is None:
+        stamp, slack, basis = header.stamp_ns, 0, "no clock estimate for this sender yet"
+    else:
+        stamp, slack = clock.to_local_ns(header.stamp_ns), clock.uncertainty_ns
+        basis = (
+            f"sender clock {clock.offset_ns / 1e9:+.6f} s ± {clock.uncertainty_ns / 1e9:.6f} s "
+            "from the heartbeat exchange"
+        )
+    age_ns = now_ns - stamp
+    if age_ns - slack > max_age_s * 1e9:
+        raise Stale(f"message is {age_ns / 1e9:.4f} s old ({basis}); max age {max_age_s} s")
+    if -age_ns - slack > max_future_s * 1e9:
         raise FromFuture(
-            f"message is stamped {-age_ns / 1e9:.4f} s ahead of this clock; max skew "
-            f"{max_future_s} s (sync the hosts' clocks with NTP)"
+            f"message is stamped {-age_ns / 1e9:.4f} s ahead of this clock ({basis}); max skew "
+            f"{max_future_s} s (its heartbeats give the estimate; is it sending them?)"
         )
 
 
@@ -101,12 +126,22 @@ class MessageValidator(_Counting, Generic[T]):
     """Decode one message type and check its sequence order and age; counts by reason.
 
     Use one validator per key expression (zenoh orders samples per key, not across keys).
+    ``clock`` gives each sender's clock estimate for the age check; ``check_age=False`` skips
+    the age check (heartbeats: their stamps are what the clock estimate is made from).
     """
 
-    def __init__(self, expected_type: type[T], cfg: ValidatorConfig | None = None) -> None:
+    def __init__(
+        self,
+        expected_type: type[T],
+        cfg: ValidatorConfig | None = None,
+        clock: ClockLookup | None = None,
+        check_age: bool = True,
+    ) -> None:
         super().__init__()
         self.cfg = cfg or ValidatorConfig()
         self.expected_type = expected_type
+        self._clock = clock
+        self._check_age = check_age
         self._seq = SequenceTracker(self.cfg.max_sessions)
 
     def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> T:
@@ -114,7 +149,9 @@ class MessageValidator(_Counting, Generic[T]):
         try:
             msg = decode(buf, self.expected_type)
             header: Header = msg.header  # type: ignore[attr-defined]
-            check_age(header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s)
+            if self._check_age:
+                est = None if self._clock is None else self._clock(header.session)
+                check_age(header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s, est)
             self._seq.check(header)
         except ProtocolError as exc:
             self._count(exc)
@@ -134,9 +171,15 @@ class CommandValidator(_Counting):
     valid command from any session takes the lease.
     """
 
-    def __init__(self, cfg: ValidatorConfig | None = None, limits: CommandLimits | None = None):
+    def __init__(
+        self,
+        cfg: ValidatorConfig | None = None,
+        limits: CommandLimits | None = None,
+        clock: ClockLookup | None = None,
+    ):
         super().__init__()
         self.cfg = cfg or ValidatorConfig()
+        self._clock = clock
         self.limits = limits or CommandLimits()
         self._seq = SequenceTracker(self.cfg.max_sessions)
         self._holder: int | None = None
@@ -165,8 +208,9 @@ class CommandValidator(_Counting):
                     f"command ({cmd.left_m!r}, {cmd.right_m!r}, {cmd.spine_rad!r}) is outside "
                     f"strides [{lim.stride_min}, {lim.stride_max}] m, spine ±{lim.spine_max} rad"
                 )
-            check_age(cmd.header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s)
             session = cmd.header.session
+            est = None if self._clock is None else self._clock(session)
+            check_age(cmd.header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s, est)
             if session != self._holder and self.lease_live(now_ns):
                 left = self.cfg.lease_timeout_s - (now_ns - self._holder_ns) / 1e9
                 raise LeaseHeld(

@@ -223,6 +223,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         controller_class(args.controller)
     except UnknownControllerError as exc:
         raise ConfigError("--controller", "", str(exc)) from None
+    if args.log:
+        from onboard.telemetry import LogError, check_log_dir
+
+        try:
+            check_log_dir(args.log)
+        except LogError as exc:
+            raise ConfigError("--log", "", str(exc)) from None
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     robot_id = robot.robot_id

@@ -88,9 +88,13 @@ def run(args: argparse.Namespace) -> int:
 
     recorder = None
     if args.log:
-        from onboard.telemetry import Recorder
+        from onboard.telemetry import LogError, Recorder, check_log_dir
 
-        recorder = Recorder(log_path(args.log, "offboard"))
+        try:
+            check_log_dir(args.log)
+            recorder = Recorder(log_path(args.log, "offboard"))
+        except LogError as exc:
+            raise ConfigError("--log", "", str(exc)) from None
     link = Link(link_cfg)
     try:
         service = OffboardService(

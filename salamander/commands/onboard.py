@@ -104,12 +104,12 @@ def run(args: argparse.Namespace) -> int:
     from onboard.config import (
         DriverConfig,
         OnboardLinkConfig,
-        TelemetryConfig,
         check_config,
         load_onboard_config,
     )
     from onboard.link import Link
     from onboard.service import OnboardService, build_driver
+    from onboard.telemetry import LogError, check_log_dir
 
     try:
         cfg = load_onboard_config(args.config)
@@ -123,10 +123,12 @@ def run(args: argparse.Namespace) -> int:
             # The config's kwargs belong to its driver; another driver starts from its defaults.
             changes["driver"] = DriverConfig(name=args.driver)
         if args.log is not None:
-            changes["telemetry"] = TelemetryConfig(log_dir=args.log)
+            changes["telemetry"] = dataclasses.replace(cfg.telemetry, log_dir=args.log)
         link = link_config_from_args(args, cfg.link)
         changes["link"] = OnboardLinkConfig(**dataclasses.asdict(link))
         cfg = check_config(dataclasses.replace(cfg, **changes), f"{source} with flags")
+        if cfg.telemetry.log_dir is not None:
+            check_log_dir(cfg.telemetry.log_dir)
         robot = load_robot(cfg.robot)
         cfg = _with_calibration(cfg, robot, args.calibration)
         driver, clock = build_driver(cfg, robot, args.clock_mode)
@@ -134,13 +136,20 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     except HalError as exc:  # an unknown robot, an unknown driver
         return _error(str(exc))
+    except LogError as exc:
+        return _error(f"--log: {exc}")
 
     try:
         session = Link(cfg.link)
     except HalError as exc:
         driver.close()
         return _error(str(exc))
-    service = OnboardService(cfg, driver, robot, clock, session)
+    try:
+        service = OnboardService(cfg, driver, robot, clock, session)
+    except LogError as exc:
+        session.close()
+        driver.close()
+        return _error(f"--log: {exc}")
     try:
         service.start()
     except HalError as exc:

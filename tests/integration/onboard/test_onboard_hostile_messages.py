@@ -26,7 +26,7 @@ BATCH = 25
 
 
 def _raw(session: int, seq: int, stamp: int, vals: tuple[float, float, float], flags: int = 0,
-         version: int = 1) -> bytes:  # fmt: skip
+         version: int = 2) -> bytes:  # fmt: skip
     return HEADER.pack(MAGIC, version, 1, COMMAND.size, session, seq, stamp) + COMMAND.pack(
         *vals, flags
     )

@@ -28,7 +28,7 @@ def raw_command(
     session: int = 0xABCDEF,
     seq: int = 1,
     stamp_ns: int | None = None,
-    version: int = 1,
+    version: int = 2,
     flags: int = 0,
 ) -> bytes:
     """A Command built byte by byte, so it can carry what the encoder refuses."""

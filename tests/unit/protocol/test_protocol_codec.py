@@ -290,7 +290,9 @@ def test_reserved_command_flag_bits_are_out_of_range() -> None:
 
 def test_unknown_enum_values_are_out_of_range() -> None:
     rejects(raw(MsgType.ESTOP, b"\x07"), OutOfRange, "estop.action is 7")
-    rejects(raw(MsgType.HEARTBEAT, struct.pack("<BdB", 9, 1.0, 0)), OutOfRange, "heartbeat.role is 9")
+    rejects(
+        raw(MsgType.HEARTBEAT, struct.pack("<BdB", 9, 1.0, 0)), OutOfRange, "heartbeat.role is 9"
+    )
     payload = bytearray(encode(state())[HEADER_SIZE:])
     payload[0] = 17
     rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, "state.mode is 17")

@@ -29,6 +29,7 @@ from onboard.protocol import (
     WrongType,
     encode,
 )
+from onboard.protocol.clock_offset import OffsetEstimate
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000
@@ -63,7 +64,9 @@ def test_stop_command_with_out_of_range_values_is_refused_too() -> None:
 
 def test_command_older_than_max_age_is_stale() -> None:
     v, s = CommandValidator(CFG), Sender(1)
-    with pytest.raises(Stale, match=r"0.1010 s old; max age 0.1 s"):
+    with pytest.raises(
+        Stale, match=r"0.1010 s old \(no clock estimate for this sender yet\); max age 0.1 s"
+    ):
         v.accept(s.seal(cmd(), T0), T0 + 101 * MS)
     assert v.rejections == {"stale": 1}
 
@@ -75,7 +78,7 @@ def test_command_exactly_at_max_age_is_accepted() -> None:
 
 def test_command_from_the_future_beyond_skew_is_refused() -> None:
     v, s = CommandValidator(CFG), Sender(1)
-    with pytest.raises(FromFuture, match="sync the hosts' clocks"):
+    with pytest.raises(FromFuture, match="its heartbeats give the estimate"):
         v.accept(s.seal(cmd(), T0 + 51 * MS), T0)
     v.accept(s.seal(cmd(), T0 + 50 * MS), T0)
 
@@ -251,3 +254,49 @@ def test_validator_config_out_of_range_names_the_range() -> None:
         ConfigError, match=r"protocol.max_age_s: 0.0 is out of range; allowed \[0.001, 10.0\]"
     ):
         load_section({"max_age_s": 0.0}, ValidatorConfig, "f.yaml", "protocol")
+
+
+# -- ages through the sender's clock estimate ---------------------------------------------
+
+
+def _estimate(offset_s: float, uncertainty_ms: float = 0.0) -> OffsetEstimate:
+    return OffsetEstimate(round(offset_s * 1e9), round(uncertainty_ms * MS), 0, 1)
+
+
+def test_command_from_a_clock_3_s_ahead_is_fresh_through_its_estimate() -> None:
+    v = CommandValidator(CFG, clock=lambda _s: _estimate(3.0))
+    buf = Sender(3).seal(cmd(), T0 + 3_000 * MS + 5 * MS)  # 5 ms old on the sender's clock
+    assert v.accept(buf, T0 + 10 * MS).header.seq == 1
+
+
+def test_command_from_a_clock_3_s_behind_is_refused_without_an_estimate() -> None:
+    v = CommandValidator(CFG)
+    with pytest.raises(Stale, match="no clock estimate for this sender yet"):
+        v.accept(Sender(3).seal(cmd(), T0 - 3_000 * MS), T0)
+
+
+def test_age_through_the_estimate_still_refuses_old_messages() -> None:
+    v = CommandValidator(CFG, clock=lambda _s: _estimate(-3.0, 1.0))
+    buf = Sender(3).seal(cmd(), T0 - 3_000 * MS - 102 * MS)
+    with pytest.raises(Stale, match=r"sender clock -3.000000 s ± 0.001000 s"):
+        v.accept(buf, T0)
+
+
+def test_the_estimate_uncertainty_widens_both_bounds() -> None:
+    s = Sender(3)
+    v = CommandValidator(CFG, clock=lambda _s: _estimate(0.0, 2.0))
+    assert v.accept(s.seal(cmd(), T0 - 101 * MS), T0).header.seq == 1
+    assert v.accept(s.seal(cmd(), T0 + 51 * MS), T0).header.seq == 2
+
+
+def test_the_estimate_is_looked_up_for_the_senders_session() -> None:
+    seen: list[int] = []
+    v = MessageValidator(EStop, CFG, clock=lambda s: seen.append(s) or None)  # type: ignore[func-returns-value]
+    v.accept(Sender(0xBEEF).seal(EStop(EStopAction.RESET), T0), T0)
+    assert seen == [0xBEEF]
+
+
+def test_heartbeats_are_not_aged_when_the_validator_is_told_so() -> None:
+    v = MessageValidator(Heartbeat, CFG, check_age=False)
+    hb = Sender(3).seal(Heartbeat(Role.ONBOARD, 1.0), T0 - 3_600_000 * MS)
+    assert v.accept(hb, T0).role is Role.ONBOARD
