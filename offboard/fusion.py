@@ -114,6 +114,12 @@ class PoseFusion:
         return dataclasses.replace(self._counters)
 
     @property
+    def measured_xy(self) -> tuple[float, float] | None:
+        """Position (m) of the last accepted sample, as measured (no prediction); None before."""
+        a = self._anchor
+        return None if a is None else (a.x, a.y)
+
+    @property
     def clock_offset(self) -> float | None:
         """Current estimate of min(t_receive - t_capture) (s), or None before any sample."""
         return self._offset

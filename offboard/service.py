@@ -33,6 +33,7 @@ from onboard.link import Link
 from onboard.protocol import (
     FLAG_STOP,
     Command,
+    Echo,
     Heartbeat,
     MessageValidator,
     Mode,
@@ -44,6 +45,7 @@ from onboard.protocol import (
     heartbeat_key,
     state_key,
 )
+from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +84,7 @@ class _Inbox:
     state: State | None = None
     state_rx: float | None = None
     heartbeat_rx: float | None = None
+    onboard_session: int | None = None
     states: int = 0
     heartbeats: int = 0
 
@@ -125,9 +128,12 @@ class OffboardService:
         self.source = source if source is not None else self._default_source()
         self._publish_cmd = link.publisher(cmd_key(robot_id), urgent=True)
         self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"), urgent=True)
-        self._state_validator = MessageValidator(State, off.state_validator)
-        self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator)
         self._inbox = _Inbox()
+        # The onboard's clock from the heartbeat exchange; guarded by the inbox lock.
+        self.clocks = PeerClocks(off.clock)
+        self._state_validator = MessageValidator(State, off.state_validator, clock=self._clock_of)
+        # Heartbeat stamps are the clock exchange itself; liveness uses the local receive time.
+        self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator, check_age=False)
         self._stop_requested = threading.Event()
         self._started = self._mono()
         # Run state.
@@ -166,6 +172,16 @@ class OffboardService:
         self.link.subscribe(heartbeat_key(self.robot_id, "onboard"), self._on_heartbeat)
         self.source.add_listener(self._on_sample)
 
+    def _clock_of(self, session: int) -> OffsetEstimate | None:
+        with self._inbox.lock:
+            return self.clocks.estimate(session)
+
+    def onboard_clock(self) -> OffsetEstimate | None:
+        """The estimate of the onboard's clock (onboard minus this host), None before one exists."""
+        with self._inbox.lock:
+            session = self._inbox.onboard_session
+            return None if session is None else self.clocks.estimate(session)
+
     def _on_state(self, _key: str, payload: bytes) -> None:
         rx = self._mono()
         try:
@@ -177,7 +193,7 @@ class OffboardService:
             self._inbox.state, self._inbox.state_rx = msg, rx
             self._inbox.states += 1
         if self.recorder is not None:
-            self.recorder.write("/state", _state_record(msg))
+            self.recorder.write("/state", _state_record(msg, self.onboard_clock()))
             if msg.mode != self._last_mode:
                 self.recorder.write(
                     "/mode",
@@ -191,14 +207,39 @@ class OffboardService:
 
     def _on_heartbeat(self, _key: str, payload: bytes) -> None:
         rx = self._mono()
+        now_ns = time.time_ns()
         try:
-            self._hb_validator.accept(payload, time.time_ns())
+            hb = self._hb_validator.accept(payload, now_ns)
         except ProtocolError as exc:
             log.debug("heartbeat refused: %s", exc)
             return
+        session, t3 = hb.header.session, hb.header.stamp_ns
+        update = None
         with self._inbox.lock:
             self._inbox.heartbeat_rx = rx
+            self._inbox.onboard_session = session
             self._inbox.heartbeats += 1
+            self.clocks.heard(session, t3, now_ns)
+            for echo in hb.echoes:
+                if echo.session == self.sender.session:
+                    update = self.clocks.exchange(session, echo.t1_ns, echo.t2_ns, t3, now_ns)
+                    break
+        if update is not None and update.jump_ns is not None:
+            self._clock_jump(session, update)
+
+    def _clock_jump(self, session: int, update: Update) -> None:
+        est = update.estimate
+        text = (
+            f"onboard clock (session {session:016x}) jumped by {update.jump_ns / 1e9:+.6f} s "  # type: ignore[operator]
+            f"(beyond max_jump_s {self.cfg.offboard.clock.max_jump_s} s); estimate "
+            f"{'re-synced to' if update.resynced else 'kept'} "
+            f"{0.0 if est is None else est.offset_ns / 1e9:+.6f} s"
+        )
+        log.error("offboard: %s", text)
+        if self.recorder is not None:
+            self.recorder.write(
+                "/clock", {"session": f"{session:016x}", "resynced": update.resynced, "text": text}
+            )
 
     def _on_sample(self, sample: MocapSample) -> None:
         if not sample.tracked:
@@ -233,12 +274,16 @@ class OffboardService:
         while self._mono() < deadline and not self._stop_requested.is_set():
             hb = self._inbox.heartbeat_rx is not None
             pose = self.source.latest() is not None
-            if hb and pose:
+            # Our estimate of the onboard's clock means it has heard us too, so its estimate of
+            # ours follows with our next heartbeat: the first commands are not refused for age.
+            if hb and pose and self.onboard_clock() is not None:
                 return None
             self._heartbeat()  # let the onboard see us while we wait
             time.sleep(0.05)
         if self._inbox.heartbeat_rx is None:
             return "no onboard heartbeat"
+        if self.onboard_clock() is None:
+            return "no clock exchange with the onboard (its heartbeats never echo ours)"
         if self.source.latest() is None:
             return "no mocap pose"
         return "interrupted"
@@ -304,12 +349,15 @@ class OffboardService:
                 self._end_walk(now)
         with self._inbox.lock:
             hb_rx, state = self._inbox.heartbeat_rx, self._inbox.state
+        walking = self._cmd is not None and state is not None and state.mode is Mode.WALK
         verdict = self.supervisor.check(
             now,
             fused.age_s if fused.valid else None,
             None if hb_rx is None else now - hb_rx,
             self._cross_track,
             self._completed,
+            measured_xy=self.fusion.measured_xy if fused.valid else None,
+            stride_m=max(abs(self._cmd.left_m), abs(self._cmd.right_m)) if walking else 0.0,  # type: ignore[union-attr]
         )
         blocked = state is not None and state.mode in BLOCKING_MODES
         if verdict.ok and blocked:
@@ -403,8 +451,12 @@ class OffboardService:
             self._walk_ended = now
         self._recording = False
 
+    def _echoes(self) -> tuple[Echo, ...]:
+        with self._inbox.lock:
+            return self.clocks.echoes()
+
     def _heartbeat(self, wall: int | None = None) -> None:
-        hb = Heartbeat(Role.OFFBOARD, self._mono() - self._started)
+        hb = Heartbeat(Role.OFFBOARD, self._mono() - self._started, self._echoes())
         self._publish_hb(self.sender.seal(hb, time.time_ns() if wall is None else wall))
 
     # results -------------------------------------------------------------------------------
@@ -445,12 +497,27 @@ class OffboardService:
                 "heartbeat": dict(self._hb_validator.rejections),
             },
             "clock_overruns": getattr(self.clock, "overruns", 0),
+            "onboard_clock": _clock_record(self.onboard_clock()),
+            "mocap_clock_jumps": getattr(self.source, "clock_jumps", 0),
         }
         return OffboardResult(metrics, xy, onboard, counters, time.perf_counter() - wall0)
 
 
-def _state_record(msg: State) -> dict[str, Any]:
+def _clock_record(est: OffsetEstimate | None) -> dict[str, Any] | None:
+    if est is None:
+        return None
     return {
+        "offset_s": est.offset_ns / 1e9,
+        "uncertainty_s": est.uncertainty_ns / 1e9,
+        "rtt_s": est.rtt_ns / 1e9,
+        "exchanges": est.samples,
+        "jumps": est.jumps,
+    }
+
+
+def _state_record(msg: State, clock: OffsetEstimate | None = None) -> dict[str, Any]:
+    return {
+        "onboard_clock": _clock_record(clock),
         "mode": msg.mode.name,
         "reason": msg.mode_reason,
         "cmd_seq": msg.last_cmd_seq,

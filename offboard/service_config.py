@@ -20,6 +20,7 @@ from offboard.fusion import FusionConfig
 from offboard.planner_config import DEFAULT_CONFIG, PlannerConfig, load_planner_config
 from offboard.supervisor import SupervisorConfig
 from onboard.link import DEFAULT_ENDPOINT, LinkConfig
+from onboard.protocol.clock_offset import ClockSyncConfig
 from onboard.protocol.validator import ValidatorConfig
 
 SECTION = "offboard"
@@ -50,6 +51,7 @@ class OffboardSection:
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     state_validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     heartbeat_validator: ValidatorConfig = field(default_factory=ValidatorConfig)
+    clock: ClockSyncConfig = field(default_factory=ClockSyncConfig)
     link: OffboardLinkConfig = field(default_factory=OffboardLinkConfig)
     # {"source": NAME, NAME: {...}}: "sim" (zenoh stream from the simulator) or any registered source.
     mocap: dict[str, Any] = field(default_factory=lambda: {"source": "sim"})

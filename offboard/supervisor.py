@@ -1,13 +1,16 @@
 """The offboard safety supervisor (pure): when must the planner stop the robot?
 
-Stops on: path complete (latched), corridor exit (latched by default), onboard heartbeat lost,
-pose stale. Latches clear only with :meth:`Supervisor.reset`; the other two clear by themselves
-when fresh data returns. Rationale: ``docs/safety.md``.
+Stops on: path complete (latched), corridor exit (latched by default), mocap frozen (latched by
+default: while the robot walks with a stride of at least ``frozen_min_stride_m``, the measured
+position has moved less than ``frozen_distance_m`` in ``frozen_time_s``), onboard heartbeat
+lost, pose stale. Latches clear only with :meth:`Supervisor.reset`; the others clear by
+themselves when fresh data returns. Rationale: ``docs/safety.md``.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from hal.config import bounded
@@ -17,19 +20,24 @@ OK = "ok"
 
 @dataclass(frozen=True)
 class SupervisorConfig:
-    """Pose and heartbeat timeouts (s), corridor half-width (m), corridor latch."""
+    """Pose and heartbeat timeouts (s), corridor half-width (m) and latch, frozen-mocap rule."""
 
     mocap_timeout: float = bounded(0.1, 0.001, 10.0)
     heartbeat_timeout: float = bounded(0.5, 0.01, 30.0)
     corridor_m: float = bounded(0.5, 0.01, 100.0)
     latch_corridor: bool = True
+    frozen_distance_m: float = bounded(0.005, 0.0001, 1.0)
+    frozen_time_s: float = bounded(1.0, 0.05, 30.0)
+    frozen_min_stride_m: float = bounded(0.02, 0.001, 1.0)
+    latch_frozen: bool = True
 
 
 @dataclass(frozen=True)
 class Verdict:
     """``ok`` false means send STOP commands; ``reason`` says why; ``latched`` needs a reset.
 
-    ``cause`` is a stable code (``ok``, ``complete``, ``corridor``, ``heartbeat``, ``pose``);
+    ``cause`` is a stable code (``ok``, ``complete``, ``corridor``, ``frozen``, ``heartbeat``,
+    ``pose``);
     ``changed`` is true when the cause differs from the previous check (log those).
     """
 
@@ -55,6 +63,7 @@ class Supervisor:
         self.cfg = cfg or SupervisorConfig()
         self._latch: tuple[str, str] | None = None  # (cause, reason)
         self._latched_at: float | None = None
+        self._track: deque[tuple[float, float, float]] = deque()  # (t, x, y) while walking
         self.last = Verdict(True, OK)
 
     @property
@@ -66,6 +75,7 @@ class Supervisor:
         """Clear the corridor and completion latches (an operator decision, or a new path)."""
         self._latch = None
         self._latched_at = None
+        self._track.clear()
 
     def check(
         self,
@@ -74,10 +84,18 @@ class Supervisor:
         heartbeat_age_s: float | None,
         cross_track_m: float | None,
         path_completed: bool,
+        *,
+        measured_xy: tuple[float, float] | None = None,
+        stride_m: float = 0.0,
     ) -> Verdict:
-        """The verdict for this step; None ages mean "never received", None cross-track "unknown"."""
+        """The verdict for this step; None ages mean "never received", None cross-track "unknown".
+
+        ``measured_xy`` is the last measured position (m, not a prediction) and ``stride_m`` the
+        larger stride the robot is walking with (0 when it is not walking).
+        """
+        frozen = self._frozen(now, measured_xy, stride_m)
         cause, reason, latched = self._evaluate(
-            now, pose_age_s, heartbeat_age_s, cross_track_m, path_completed
+            now, pose_age_s, heartbeat_age_s, cross_track_m, path_completed, frozen
         )
         verdict = Verdict(cause == OK, reason, cause, latched, changed=cause != self.last.cause)
         self.last = verdict
@@ -90,6 +108,7 @@ class Supervisor:
         heartbeat_age_s: float | None,
         cross_track_m: float | None,
         path_completed: bool,
+        frozen_reason: str | None,
     ) -> tuple[str, str, bool]:
         cfg = self.cfg
         if path_completed and self._latch is None:
@@ -101,10 +120,14 @@ class Supervisor:
             )
             if cfg.latch_corridor and self._latch is None:
                 self._set_latch("corridor", corridor_reason, now)
+        if frozen_reason is not None and cfg.latch_frozen and self._latch is None:
+            self._set_latch("frozen", frozen_reason, now)
         if self._latch is not None:
             return self._latch[0], self._latch[1], True
         if corridor_reason is not None:
             return "corridor", corridor_reason, False
+        if frozen_reason is not None:
+            return "frozen", frozen_reason, False
         if _age_exceeds(heartbeat_age_s, cfg.heartbeat_timeout):
             text = f"onboard heartbeat lost ({_age_text(heartbeat_age_s)}; timeout {cfg.heartbeat_timeout} s)"
             return "heartbeat", text, False
@@ -112,6 +135,27 @@ class Supervisor:
             text = f"pose stale ({_age_text(pose_age_s)}; timeout {cfg.mocap_timeout} s)"
             return "pose", text, False
         return OK, OK, False
+
+    def _frozen(self, now: float, xy: tuple[float, float] | None, stride_m: float) -> str | None:
+        cfg = self.cfg
+        if xy is None or not abs(stride_m) >= cfg.frozen_min_stride_m:
+            self._track.clear()  # the rule needs walking over the whole window
+            return None
+        track = self._track
+        track.append((now, float(xy[0]), float(xy[1])))
+        # Keep the newest sample that is at least frozen_time_s old as the window's start.
+        while len(track) > 1 and now - track[1][0] >= cfg.frozen_time_s:
+            track.popleft()
+        t0, x0, y0 = track[0]
+        if now - t0 < cfg.frozen_time_s:
+            return None
+        moved = max(math.hypot(x - x0, y - y0) for _, x, y in track)
+        if moved >= cfg.frozen_distance_m:
+            return None
+        return (
+            f"mocap frozen: the pose moved {moved * 1e3:.1f} mm in {now - t0:.2f} s while walking "
+            f"with stride {abs(stride_m):.3f} m (needs {cfg.frozen_distance_m * 1e3:.1f} mm)"
+        )
 
     def _set_latch(self, cause: str, reason: str, now: float) -> None:
         self._latch = (cause, reason)

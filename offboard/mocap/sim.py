@@ -4,10 +4,16 @@ Subscribes to ``mocap_key(robot_id, body)`` through :class:`onboard.link.Link`, 
 message (:class:`~onboard.protocol.MessageValidator`: decode, age, sequence) and pushes it as a
 :class:`~offboard.mocap.base.MocapSample`: ``t_capture`` is the sender's capture time (s, wall
 clock), ``t_receive`` the local monotonic clock, as fusion expects.
+
+The mocap server's clock is a clock of its own: a message's age is its delay beyond the fastest
+delivery of the last ``clock.window`` messages (:class:`~onboard.protocol.clock_offset.ArrivalOffset`),
+so the server and this host need not agree on the time; a step of that minimum beyond
+``clock.max_jump_s`` is counted (``clock_jumps``) and logged.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -17,7 +23,22 @@ import numpy as np
 
 from offboard.mocap.base import MocapSample, PushSource, TrunkOffset, register_source
 from onboard.link import Link, LinkConfig
-from onboard.protocol import MessageValidator, MocapPose, ProtocolError, ValidatorConfig, mocap_key
+from onboard.protocol import (
+    MessageValidator,
+    MocapPose,
+    ProtocolError,
+    ValidatorConfig,
+    decode_header,
+    mocap_key,
+)
+from onboard.protocol.clock_offset import ArrivalOffset, ClockSyncConfig, OffsetEstimate
+
+log = logging.getLogger(__name__)
+
+
+def _arrival_clock() -> ClockSyncConfig:
+    # 100 Hz mocap: a second of messages, so one slow delivery cannot move the minimum.
+    return ClockSyncConfig(window=100)
 
 
 @dataclass(frozen=True)
@@ -29,6 +50,7 @@ class SimSourceConfig:
     trunk_offset: TrunkOffset | None = None
     # Mocap frames may carry the mock's latency; their send stamp is what the age check sees.
     validator: ValidatorConfig = field(default_factory=ValidatorConfig)
+    clock: ClockSyncConfig = field(default_factory=_arrival_clock)
     # Used only when the source opens its own zenoh session (no link given).
     connect: list[str] = field(default_factory=list)
 
@@ -49,7 +71,10 @@ class SimSource(PushSource):
         self.sim_config = config or SimSourceConfig()
         super().__init__(PushConfig(self.sim_config.body, self.sim_config.trunk_offset))
         self.key = mocap_key(self.sim_config.robot_id, self.sim_config.body)
-        self.validator = MessageValidator(MocapPose, self.sim_config.validator)
+        self.arrival = ArrivalOffset(self.sim_config.clock)
+        self.validator = MessageValidator(
+            MocapPose, self.sim_config.validator, clock=self._sender_clock
+        )
         self._link = link
         self._own_link: Link | None = None
         self._subscribed = False
@@ -71,11 +96,36 @@ class SimSource(PushSource):
             self._link = None
             self._subscribed = False
 
+    @property
+    def clock_jumps(self) -> int:
+        """Steps of the mocap clock seen so far."""
+        return self.arrival.jumps
+
+    def _sender_clock(self, _session: int) -> OffsetEstimate | None:
+        return self.arrival.estimate()
+
+    def _observe_clock(self, payload: bytes, now_ns: int) -> None:
+        try:
+            _, header, _ = decode_header(payload)
+        except ProtocolError:
+            return  # the validator counts it
+        jump = self.arrival.add(header.stamp_ns, now_ns)
+        if jump is not None:
+            log.error(
+                "mocap %s: the server clock stepped by %+.6f s (beyond %s s); ages now use "
+                "the new clock",
+                self.key,
+                jump / 1e9,
+                self.sim_config.clock.max_jump_s,
+            )
+
     def _on_message(self, _key: str, payload: bytes) -> None:
         t_receive = self._monotonic()
+        now_ns = time.time_ns()
         try:
             with self._lock:  # the validator's sequence state is not thread-safe
-                msg = self.validator.accept(payload, time.time_ns())
+                self._observe_clock(payload, now_ns)
+                msg = self.validator.accept(payload, now_ns)
         except ProtocolError:
             self._count_malformed()
             return

@@ -167,6 +167,12 @@ class ArrivalOffset:
         """The current ``min(receive - stamp)`` (ns), or None before any sample."""
         return self._min
 
+    def estimate(self) -> OffsetEstimate | None:
+        """The sender's clock minus this one with the fastest delay folded in (no uncertainty)."""
+        if self._min is None:
+            return None
+        return OffsetEstimate(-self._min, 0, 0, len(self._window), self.jumps)
+
     def add(self, stamp_ns: int, receive_ns: int) -> int | None:
         """Feed one sample; returns the jump (ns) when the minimum moved beyond the bound."""
         self._window.append(receive_ns - stamp_ns)

@@ -1,7 +1,9 @@
 """`salamander estop [--reset]`: latch the onboard e-stop, or release it.
 
 The request is repeated until the onboard's state confirms it (ESTOP latched, or out of ESTOP
-after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise.
+after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise. A reset is aged by
+the onboard through its estimate of this host's clock, so ``--reset`` first exchanges heartbeats
+with the onboard (``onboard.clock_exchange``) and keeps sending them while it waits.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Send EStop(ESTOP) or EStop(RESET) until the state stream confirms it."""
+    from onboard.clock_exchange import ClockExchange
     from onboard.link import Link
     from onboard.protocol import (
         EStop,
@@ -70,15 +73,22 @@ def run(args: argparse.Namespace) -> int:
         link.subscribe(state_key(robot_id), on_state)
         publish = link.publisher(estop_key(robot_id), urgent=True, must_arrive=True)
         deadline = time.monotonic() + args.timeout
+        clock = None
+        if action is EStopAction.RESET:
+            clock = ClockExchange(link, robot_id, sender)
+            clock.sync(max(deadline - time.monotonic() - 2 * RESEND_PERIOD_S, 0.0))
         sent = 0
         while time.monotonic() < deadline:
             publish(sender.seal(EStop(action), time.time_ns()))
+            if clock is not None:
+                clock.send_heartbeat()
             sent += 1
             time.sleep(RESEND_PERIOD_S)
             if sent > 1 and confirmed():
                 mode = latest[0]
                 print(
                     f"{action.name.lower()} confirmed: mode {mode.mode.name} ({mode.mode_reason})"
+                    + _clock_text(clock)
                 )
                 return 0
     if not seen.is_set():
@@ -94,3 +104,13 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 1
+
+
+def _clock_text(clock: object) -> str:
+    est = None if clock is None else clock.estimate()  # type: ignore[attr-defined]
+    if est is None:
+        return ""
+    return (
+        f"; robot clock {est.offset_ns / 1e9:+.6f} s ± {est.uncertainty_ns / 1e9:.6f} s "
+        "from this host"
+    )

@@ -156,6 +156,7 @@ def _keys_until(fd: int, deadline: float) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Send commands from keys (or a script) until quit, the end of the script or --seconds."""
     from hal.robot import load_robot
+    from onboard.clock_exchange import ClockExchange
     from onboard.link import Link
     from onboard.locomotion.config import load_locomotion_config
     from onboard.protocol import (
@@ -163,7 +164,6 @@ def run(args: argparse.Namespace) -> int:
         Command,
         EStop,
         EStopAction,
-        Heartbeat,
         ProtocolError,
         Role,
         Sender,
@@ -171,7 +171,6 @@ def run(args: argparse.Namespace) -> int:
         cmd_key,
         decode,
         estop_key,
-        heartbeat_key,
         state_key,
     )
 
@@ -213,7 +212,8 @@ def run(args: argparse.Namespace) -> int:
         link.subscribe(state_key(robot_id), on_state)
         pub_cmd = link.publisher(cmd_key(robot_id), urgent=True)
         pub_estop = link.publisher(estop_key(robot_id), urgent=True, must_arrive=True)
-        pub_hb = link.publisher(heartbeat_key(robot_id, "offboard"))
+        # Heartbeats with echoes: the onboard ages our commands through its estimate of our clock.
+        clock = ClockExchange(link, robot_id, sender, Role.OFFBOARD)
         if interactive:
             print(f"teleop on {cmd_key(robot_id)}: {KEYS} (Esc quits)", file=sys.stderr)
         t0 = time.monotonic()
@@ -241,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
                 flags = FLAG_STOP if keys.stopped else 0
                 cmd = Command(keys.left, keys.right, keys.spine, flags)
                 pub_cmd(sender.seal(cmd, time.time_ns()))
-                pub_hb(sender.seal(Heartbeat(Role.OFFBOARD, time.monotonic() - t0), time.time_ns()))
+                clock.send_heartbeat()
                 sent += 1
                 k += 1
                 if interactive:

@@ -147,3 +147,64 @@ def test_supervisor_config_out_of_range_names_key_and_range() -> None:
 def test_supervisor_config_unknown_key_is_refused() -> None:
     with pytest.raises(ConfigError, match=r"supervisor\.corridor: unknown key"):
         load_section({"corridor": 1.0}, SupervisorConfig, "off.yaml", "supervisor")
+
+
+# -- frozen mocap ---------------------------------------------------------------------------
+
+
+def walk(s: Supervisor, xy_of_t, t_end: float, stride: float = 0.06, dt: float = 0.025):
+    v = None
+    for k in range(round(t_end / dt) + 1):
+        t = k * dt
+        v = check(s, t, measured_xy=xy_of_t(t), stride_m=stride)
+    return v
+
+
+def test_a_pose_that_does_not_move_while_walking_is_mocap_frozen_and_latches() -> None:
+    s = Supervisor()
+    v = walk(s, lambda t: (1.0, 2.0), 1.0)
+    assert (v.ok, v.cause, v.latched) == (False, "frozen", True)
+    assert v.reason.startswith("mocap frozen: the pose moved 0.0 mm in 1.00 s while walking")
+    assert not check(s, 1.1, measured_xy=(1.5, 2.0), stride_m=0.06).ok
+
+
+def test_a_pose_still_for_less_than_the_window_is_not_frozen() -> None:
+    assert walk(Supervisor(), lambda t: (1.0, 2.0), 0.95).ok
+
+
+def test_a_pose_moving_at_walking_speed_is_not_frozen() -> None:
+    assert walk(Supervisor(), lambda t: (0.04 * t, 0.0), 5.0).ok
+
+
+def test_a_pose_moving_less_than_the_distance_in_the_window_is_frozen() -> None:
+    v = walk(Supervisor(), lambda t: (0.004 * t, 0.0), 1.5)
+    assert v.cause == "frozen"
+
+
+def test_a_still_pose_while_standing_or_with_a_tiny_stride_is_not_frozen() -> None:
+    assert walk(Supervisor(), lambda t: (1.0, 2.0), 3.0, stride=0.0).ok
+    assert walk(Supervisor(), lambda t: (1.0, 2.0), 3.0, stride=0.01).ok
+
+
+def test_the_frozen_window_restarts_when_walking_pauses() -> None:
+    s = Supervisor()
+    walk(s, lambda t: (1.0, 2.0), 0.9)
+    assert check(s, 0.95, measured_xy=(1.0, 2.0), stride_m=0.0).ok
+    assert check(s, 1.2, measured_xy=(1.0, 2.0), stride_m=0.06).ok
+
+
+def test_without_the_latch_frozen_clears_when_the_pose_moves_again() -> None:
+    s = Supervisor(SupervisorConfig(latch_frozen=False))
+    v = walk(s, lambda t: (1.0, 2.0), 1.0)
+    assert (v.cause, v.latched) == ("frozen", False)
+    s2 = check(s, 1.025, measured_xy=(1.02, 2.0), stride_m=0.06)
+    assert s2.ok
+
+
+def test_frozen_distance_and_time_come_from_the_config() -> None:
+    cfg = load_section(
+        {"frozen_distance_m": 0.02, "frozen_time_s": 0.5}, SupervisorConfig, "f.yaml"
+    )
+    v = walk(Supervisor(cfg), lambda t: (0.01 * t, 0.0), 0.5)
+    assert v.cause == "frozen"
+    assert "needs 20.0 mm" in v.reason
