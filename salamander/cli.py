@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "offboard": ("salamander.commands.offboard", "run the offboard planner (mocap + policy)"),
     "demo": ("salamander.commands.demo", "onboard + offboard as processes over zenoh on loopback"),
     "monitor": ("salamander.commands.monitor", "print the robot's state stream"),
+    "log": ("salamander.commands.log", "inspect an MCAP log (also one cut off by a crash)"),
     "teleop": ("salamander.commands.teleop", "drive the robot from the keyboard"),
     "estop": ("salamander.commands.estop", "send an emergency stop, or reset one"),
     "train": ("salamander.commands.train", "train SAC or SAC-IC in MuJoCo and export to ONNX"),
