@@ -55,7 +55,7 @@ def test_a_file_cut_off_mid_record_reads_up_to_the_cut(tmp_path: Path) -> None:
 def test_a_file_that_is_not_mcap_is_an_error_naming_it(tmp_path: Path) -> None:
     bad = tmp_path / "notes.txt"
     bad.write_text("hello, this is not a log at all")
-    with pytest.raises(LogReadError, match="notes.txt is not an MCAP log"):
+    with pytest.raises(LogReadError, match=r"notes\.txt is not an MCAP log"):
         log_info(bad)
     with pytest.raises(LogReadError, match="cannot open the log"):
         log_info(tmp_path / "missing.mcap")
