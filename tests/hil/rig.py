@@ -46,6 +46,8 @@ CMD_TIMEOUT_S = ONBOARD.modes.cmd_timeout
 RATE_HZ = ONBOARD.loop.rate_hz
 STATE_PERIOD_S = 1.0 / ONBOARD.loop.state_rate_hz
 LEASE_S = ONBOARD.validator.lease_timeout_s
+SHORT_PATH_M = 0.4
+HOSTENV = Path(__file__).resolve().parent / "hostenv"
 
 
 def gait_cycle_s() -> float:
@@ -62,6 +64,7 @@ class Stream:
 
     lock: threading.Lock = field(default_factory=threading.Lock)
     states: list[tuple[float, State]] = field(default_factory=list)
+    raw_states: list[tuple[float, bytes]] = field(default_factory=list)
     poses: list[tuple[float, tuple[float, float, float]]] = field(default_factory=list)
 
     def states_since(self, t: float) -> list[tuple[float, State]]:
@@ -136,10 +139,15 @@ class Rig:
         self._relay: Relay | None = None
         self.planner_config = self._planner_config()
         self.relay_config = self._planner_config(mocap_body="relay")
+        # A path the robot completes in a few seconds' walk.
+        self.short_config = self._planner_config(straight_length=SHORT_PATH_M, name="short")
+        self.short_relay_config = self._planner_config(
+            mocap_body="relay", straight_length=SHORT_PATH_M, name="short-relay"
+        )
         self.n_offboards = 0
 
     # processes ---------------------------------------------------------------------------------
-    def start_onboard(self) -> Child:
+    def start_onboard(self, *extra: str, env: dict[str, str] | None = None) -> Child:
         """Start the onboard (MuJoCo, real time) and join its zenoh network."""
         child = Child(
             "onboard",
@@ -151,8 +159,9 @@ class Rig:
                 ROBOT_ID,
                 "--zenoh-listen",
                 self.endpoint,
+                *extra,
             ],
-            _env(),
+            env or _env(),
         )
         self._children.append(child)
         if not child.wait_for_line(READY_LINE, READY_TIMEOUT_S):
@@ -169,8 +178,9 @@ class Rig:
         controller: str = "pure-pursuit",
         config: Path | None = None,
         *extra: str,
+        env: dict[str, str] | None = None,
     ) -> Child:
-        """Start an offboard following ``path`` against the onboard."""
+        """Start an offboard following ``path`` against the onboard (``env``: see host_env)."""
         self.n_offboards += 1
         argv = [
             "offboard",
@@ -187,9 +197,9 @@ class Rig:
             "--json",
             *extra,
         ]
-        if config == self.relay_config:
+        if config in (self.relay_config, self.short_relay_config):
             argv += ["--zenoh-connect", self.test_endpoint]
-        child = Child(f"offboard-{self.n_offboards}", argv, _env())
+        child = Child(f"offboard-{self.n_offboards}", argv, env or _env())
         self._children.append(child)
         return child
 
@@ -200,22 +210,27 @@ class Rig:
             self._relay = Relay(self.link)
         return self._relay
 
-    def _planner_config(self, mocap_body: str | None = None) -> Path:
+    def _planner_config(
+        self, mocap_body: str | None = None, straight_length: float = 20.0, name: str | None = None
+    ) -> Path:
         # The shipped planner file (gains as tuned) with a straight path long enough for a test.
         data = read_yaml(PLANNER_DEFAULT)
         hl = data.setdefault("highlevel", {})
-        hl.setdefault("path", {})["straight_length"] = 20.0
+        hl.setdefault("path", {})["straight_length"] = straight_length
         if mocap_body is not None:
             off = data.setdefault("offboard", {})
             off["mocap"] = {"source": "sim", "sim": {"body": mocap_body}}
-        name = "planner.yaml" if mocap_body is None else f"planner-{mocap_body}.yaml"
-        out = self.tmp / name
+        if name is None:
+            name = "" if mocap_body is None else mocap_body
+        out = self.tmp / (f"planner-{name}.yaml" if name else "planner.yaml")
         out.write_text(yaml.safe_dump(data, sort_keys=False))
         return out
 
     # zenoh -------------------------------------------------------------------------------------
     def _on_state(self, _key: str, payload: bytes) -> None:
         rx = time.monotonic()
+        with self.stream.lock:
+            self.stream.raw_states.append((rx, payload))
         try:
             msg = decode(payload, State)
         except ProtocolError:
@@ -276,6 +291,18 @@ def _env() -> dict[str, str]:
     return env
 
 
+def host_env(wall_shift_s: float | None = None, fsize_bytes: int | None = None) -> dict[str, str]:
+    """A child environment emulating another host: wall clock shifted, or a file-size limit
+    (``tests/hil/hostenv/sitecustomize.py``)."""
+    env = _env()
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(HOSTENV), env.get("PYTHONPATH", "")) if p)
+    if wall_shift_s is not None:
+        env["SALAMANDER_TEST_WALL_SHIFT_S"] = repr(wall_shift_s)
+    if fsize_bytes is not None:
+        env["SALAMANDER_TEST_RLIMIT_FSIZE"] = str(fsize_bytes)
+    return env
+
+
 def group_alive(pgid: int) -> bool:
     """True while any process of group ``pgid`` exists."""
     try:
@@ -307,10 +334,12 @@ __all__ = [
     "CMD_TIMEOUT_S",
     "LEASE_S",
     "RATE_HZ",
+    "SHORT_PATH_M",
     "STATE_PERIOD_S",
     "Relay",
     "Rig",
     "displacement_m",
     "gait_cycle_s",
+    "host_env",
     "kill_group",
 ]

@@ -1,0 +1,182 @@
+"""A protocol peer written from docs/protocol.md alone: its own struct layouts, no project codec.
+
+Used by the hardware-in-the-loop tests wherever the test itself talks to the robot, so what
+they check is the documented wire format, not the project's encoder agreeing with itself.
+"""
+
+from __future__ import annotations
+
+import secrets
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+MAGIC = b"SLMD"
+VERSION = 2
+COMMAND, STATE, HEARTBEAT, ESTOP, MOCAP_POSE = 1, 2, 3, 4, 5
+ROLE_ONBOARD, ROLE_OFFBOARD, ROLE_OPERATOR = 1, 2, 3
+ESTOP_LATCH, ESTOP_RESET = 1, 2
+MODES = {0: "STAND", 1: "WALK", 2: "SAFE_STOP", 3: "ESTOP", 4: "FAULT"}
+LOG_STATES = {0: "OFF", 1: "RECORDING", 2: "FAILED"}
+
+HEADER = struct.Struct("<4sBBHQQq")
+HEARTBEAT_FIXED = struct.Struct("<BdB")
+ECHO = struct.Struct("<Qqq")
+STATE_FIXED = struct.Struct("<BBBBQddQdddQBBQQQ")
+CLOCK = struct.Struct("<QdddI")
+MOCAP_FIXED = struct.Struct("<3d4dqBB")
+
+
+@dataclass
+class Parsed:
+    """A header and its payload."""
+
+    type: int
+    session: int
+    seq: int
+    stamp_ns: int
+    payload: bytes
+
+
+def parse(buf: bytes) -> Parsed:
+    """Split a message into header fields and payload (raises ValueError on a bad header)."""
+    magic, version, kind, n, session, seq, stamp = HEADER.unpack_from(buf)
+    if magic != MAGIC or version != VERSION or len(buf) != HEADER.size + n:
+        raise ValueError(f"not a version-{VERSION} message")
+    return Parsed(kind, session, seq, stamp, bytes(buf[HEADER.size :]))
+
+
+def heartbeat_fields(payload: bytes) -> tuple[int, float, list[tuple[int, int, int]]]:
+    """(role, uptime_s, [(session, t1_ns, t2_ns), ...])."""
+    role, uptime, n = HEARTBEAT_FIXED.unpack_from(payload)
+    echoes = [ECHO.unpack_from(payload, HEARTBEAT_FIXED.size + ECHO.size * i) for i in range(n)]
+    return role, uptime, echoes
+
+
+def _text(payload: bytes, off: int) -> tuple[str, int]:
+    n = payload[off]
+    return payload[off + 1 : off + 1 + n].decode(), off + 1 + n
+
+
+def state_fields(payload: bytes) -> dict:
+    """The documented State fields this test uses."""
+    f = STATE_FIXED.unpack_from(payload)
+    n = f[3]
+    off = STATE_FIXED.size + 16 * n
+    reason, off = _text(payload, off)
+    _driver, off = _text(payload, off)
+    n_rejections = payload[off]
+    off += 1
+    for _ in range(n_rejections):
+        _code, off = _text(payload, off)
+        off += 8  # u64 count
+    faults = []
+    n_faults = payload[off]
+    off += 1
+    for _ in range(n_faults):
+        text, off = _text(payload, off)
+        faults.append(text)
+    n_clocks = payload[off]
+    off += 1
+    clocks = {}
+    for _ in range(n_clocks):
+        session, offset, unc, rtt, jumps = CLOCK.unpack_from(payload, off)
+        clocks[session] = {"offset_s": offset, "uncertainty_s": unc, "rtt_s": rtt, "jumps": jumps}
+        off += CLOCK.size
+    assert off == len(payload), "State payload must end after the last clock entry"
+    return {
+        "mode": MODES[f[0]],
+        "reason": reason,
+        "armed": f[12] == 1,
+        "log_state": LOG_STATES[f[13]],
+        "log_records": f[14],
+        "log_dropped": f[15],
+        "log_faults": f[16],
+        "faults": faults,
+        "clocks": clocks,
+    }
+
+
+def mocap_fields(payload: bytes) -> tuple[tuple[float, ...], tuple[float, ...], int, bool, str]:
+    """(position, quaternion, capture_ns, tracked, body)."""
+    *vals, capture_ns, tracked, n = MOCAP_FIXED.unpack_from(payload)
+    body = payload[MOCAP_FIXED.size : MOCAP_FIXED.size + n].decode()
+    return tuple(vals[:3]), tuple(vals[3:]), capture_ns, tracked == 1, body
+
+
+def mocap_payload(
+    position: tuple[float, ...], quaternion: tuple[float, ...], capture_ns: int, body: str
+) -> bytes:
+    """A tracked MocapPose payload."""
+    name = body.encode()
+    return MOCAP_FIXED.pack(*position, *quaternion, capture_ns, 1, len(name)) + name
+
+
+@dataclass
+class DocPeer:
+    """One sender: a random session, its own sequence numbers, a wall clock shifted by ``shift_s``."""
+
+    shift_s: float = 0.0
+    session: int = field(default_factory=lambda: secrets.randbits(63) | 1)
+    seq: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def now_ns(self) -> int:
+        """This peer's wall clock."""
+        return time.time_ns() + round(self.shift_s * 1e9)
+
+    def message(self, kind: int, payload: bytes, stamp_ns: int | None = None) -> bytes:
+        """Header + payload, stamped now on this peer's clock unless ``stamp_ns`` is given."""
+        with self.lock:
+            self.seq += 1
+            stamp = self.now_ns() if stamp_ns is None else stamp_ns
+            return HEADER.pack(
+                MAGIC, VERSION, kind, len(payload), self.session, self.seq, stamp
+            ) + (payload)
+
+    def heartbeat(self, role: int, uptime_s: float, echoes: list[tuple[int, int, int]]) -> bytes:
+        """A Heartbeat echoing ``(session, t1_ns, t2_ns)`` entries."""
+        payload = HEARTBEAT_FIXED.pack(role, uptime_s, len(echoes)) + b"".join(
+            ECHO.pack(*e) for e in echoes
+        )
+        return self.message(HEARTBEAT, payload)
+
+    def estop(self, action: int) -> bytes:
+        """An EStop request."""
+        return self.message(ESTOP, struct.pack("<B", action))
+
+
+class FreezingRelay:
+    """Forwards the trunk mocap stream under another body name; ``freeze()`` then repeats the
+    last pose with fresh stamps (a mocap server stuck on one frame while its clock runs on)."""
+
+    def __init__(self, peer: DocPeer, publish, body: str = "relay") -> None:
+        self.peer = peer
+        self.body = body
+        self._publish = publish
+        self._frozen: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self.frozen_at: float | None = None
+        self._last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def freeze(self) -> float:
+        """Freeze on the last pose now; the monotonic time it happened."""
+        self._frozen = self._last
+        self.frozen_at = time.monotonic()
+        return self.frozen_at
+
+    def on_pose(self, _key: str, payload: bytes) -> None:
+        """Subscriber callback for the trunk stream."""
+        try:
+            msg = parse(payload)
+        except (ValueError, struct.error):
+            return
+        position, quaternion, capture_ns, tracked, _body = mocap_fields(msg.payload)
+        if not tracked:
+            return
+        self._last = (position, quaternion)
+        pose = self._frozen or self._last
+        now = self.peer.now_ns()
+        # Fresh capture and send stamps: only the pose itself is stuck.
+        out = mocap_payload(pose[0], pose[1], now if self._frozen else capture_ns, self.body)
+        self._publish(self.peer.message(MOCAP_POSE, out, now))

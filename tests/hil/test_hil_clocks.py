@@ -1,0 +1,135 @@
+"""Hosts need not share a wall clock: the heartbeat exchange estimates each peer's offset.
+
+The offboard (or an operator tool) runs with its wall clock shifted (``host_env``; monotonic
+clocks untouched, as on a host whose clock is simply set differently). The test reads the robot's
+State and speaks the heartbeat exchange with ``doc_peer``, which packs and parses messages from
+docs/protocol.md by itself.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from onboard.protocol import EStopAction, Mode, heartbeat_key
+from tests.hil import doc_peer
+from tests.hil.rig import ROBOT_ID, Rig, host_env
+
+pytestmark = pytest.mark.hil
+
+PATH_TIMEOUT_S = 120.0
+
+
+def _states_with_clock(rig: Rig, since: float) -> list[dict]:
+    with rig.stream.lock:
+        raw = [p for rx, p in rig.stream.raw_states if rx >= since]
+    return [doc_peer.state_fields(doc_peer.parse(p).payload) for p in raw]
+
+
+@pytest.mark.parametrize("shift_s", [3.0, -3.0], ids=["ahead-3s", "behind-3s"])
+def test_a_straight_path_completes_with_the_offboard_wall_clock_shifted(
+    rig: Rig, shift_s: float
+) -> None:
+    rig.start_onboard()
+    t0 = time.monotonic()
+    offboard = rig.start_offboard(
+        "straight", "pure-pursuit", rig.short_config, env=host_env(wall_shift_s=shift_s)
+    )
+    status = offboard.proc.wait(timeout=PATH_TIMEOUT_S)
+    out = json.loads(offboard.stdout_text().splitlines()[-1])
+    walked = [s for s in _states_with_clock(rig, t0) if s["mode"] == "WALK"]
+    offsets = [c["offset_s"] for s in walked for c in s["clocks"].values()]
+
+    assert status == 0, offboard.stderr_tail()
+    assert out["completed"] is True
+    assert walked, "the robot never walked"
+    assert offsets and all(abs(o - shift_s) < 0.02 for o in offsets)
+    assert abs(out["onboard_clock"]["offset_s"] + shift_s) < 0.02
+
+
+def test_a_documented_peer_gets_its_clock_estimated_within_2_s_of_its_first_heartbeat(
+    rig: Rig,
+) -> None:
+    rig.start_onboard()
+    assert rig.link is not None
+    peer = doc_peer.DocPeer(shift_s=3600.0)  # an hour ahead
+    publish = rig.link.publisher(heartbeat_key(ROBOT_ID, "offboard"))
+    heard: dict[str, tuple[int, int, int]] = {}
+    lock = threading.Lock()
+
+    def on_onboard_heartbeat(_key: str, payload: bytes) -> None:
+        rx = peer.now_ns()
+        msg = doc_peer.parse(payload)
+        _role, _uptime, echoes = doc_peer.heartbeat_fields(msg.payload)
+        with lock:
+            heard["last"] = (msg.session, msg.stamp_ns, rx)
+            for session, t1, t2 in echoes:
+                if session == peer.session:
+                    heard["exchange"] = (t1, t2, msg.stamp_ns, rx)  # type: ignore[assignment]
+
+    rig.link.subscribe(heartbeat_key(ROBOT_ID, "onboard"), on_onboard_heartbeat)
+    t_first = time.monotonic()
+    estimate = None
+    while time.monotonic() - t_first < 5.0 and estimate is None:
+        with lock:
+            echo = [heard["last"]] if "last" in heard else []
+        publish(peer.heartbeat(doc_peer.ROLE_OPERATOR, time.monotonic() - t_first, echo))
+        time.sleep(0.05)
+        for rx, payload in list(rig.stream.raw_states):
+            if rx < t_first:
+                continue
+            clocks = doc_peer.state_fields(doc_peer.parse(payload).payload)["clocks"]
+            if peer.session in clocks:
+                estimate = (rx - t_first, clocks[peer.session])
+                break
+    with lock:
+        t1, t2, t3, t4 = heard["exchange"]  # type: ignore[misc]
+
+    assert estimate is not None, "the onboard never reported an estimate of the peer's clock"
+    after_s, clock = estimate
+    assert after_s < 2.0
+    assert abs(clock["offset_s"] - 3600.0) < 0.02
+    assert clock["uncertainty_s"] <= clock["rtt_s"] / 2 + 1e-9
+    # The same exchange seen from the peer's side (the NTP formula of docs/protocol.md).
+    assert abs(((t2 - t1) + (t3 - t4)) / 2e9 + 3600.0) < 0.02
+
+
+@pytest.mark.parametrize("shift_s", [-5.0, -0.15, 0.06, 5.0])
+def test_estop_reset_from_a_host_with_a_skewed_clock_is_accepted(rig: Rig, shift_s: float) -> None:
+    rig.start_onboard()
+    since = time.monotonic()
+    rig.send_estop(EStopAction.ESTOP)
+    rig.wait_mode(Mode.ESTOP, since, timeout=5.0)
+    t_reset = time.monotonic()
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "salamander",
+            "estop",
+            "--reset",
+            "--robot-id",
+            ROBOT_ID,
+            "--zenoh-connect",
+            rig.endpoint,
+            "--timeout",
+            "10",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=host_env(wall_shift_s=shift_s),
+    )
+    _, after = rig.wait_state(lambda s: s.mode is not Mode.ESTOP, t_reset, timeout=5.0)
+
+    assert r.returncode == 0, r.stderr
+    assert "reset confirmed" in r.stdout
+    offset = re.search(r"robot clock ([+-][0-9.]+) s", r.stdout)
+    assert offset is not None and abs(float(offset.group(1)) + shift_s) < 0.02
+    assert after.mode is Mode.STAND
