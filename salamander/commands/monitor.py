@@ -18,7 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="one JSON object per state: t (onboard send time, s since the epoch), mode, "
         "mode_reason, cmd_seq, cmd_age_s, measured, applied, clamp_count, rejections, "
-        "period_p50_s/p99_s/max_s, overruns, faults, driver, sim_time_s, seq, stamp_ns",
+        "period_p50_s/p99_s/max_s, overruns, faults, driver, sim_time_s, armed, log_state "
+        "(OFF, RECORDING, FAILED), log_records, log_dropped, log_faults, clocks (per peer "
+        "session: offset_s = peer clock minus robot clock, uncertainty_s, rtt_s, jumps), seq, "
+        "stamp_ns",
     )
     parser.add_argument(
         "--count", type=int, default=None, metavar="N", help="exit after N states (default: never)"
@@ -39,10 +42,19 @@ def format_line(d: dict) -> str:
     rej = sum(d["rejections"].values())
     sim = "" if d["sim_time_s"] is None else f" sim {d['sim_time_s']:.2f}s"
     faults = f" FAULTS: {'; '.join(d['faults'])}" if d["faults"] else ""
+    armed = "armed" if d["armed"] else "disarmed"
+    logging = "" if d["log_state"] == "OFF" else f" log {d['log_state'].lower()}"
+    if d["log_dropped"]:
+        logging += f" ({d['log_dropped']} dropped)"
+    clocks = "".join(
+        f" clock {c['session'][-4:]} {c['offset_s']:+.4f}s±{c['uncertainty_s'] * 1e3:.1f}ms "
+        f"rtt {c['rtt_s'] * 1e3:.1f}ms" + (f" JUMPS {c['jumps']}" if c["jumps"] else "")
+        for c in d["clocks"]
+    )
     return (
-        f"{d['t']:.3f} {d['mode']:<9} ({d['mode_reason']}) cmd {seq} age {age} "
+        f"{d['t']:.3f} {d['mode']:<9} ({d['mode_reason']}) {armed} cmd {seq} age {age} "
         f"clamp {d['clamp_count']} rej {rej} p99 {d['period_p99_s'] * 1e3:.2f}ms "
-        f"overruns {d['overruns']} [{d['driver']}]{sim}{faults}"
+        f"overruns {d['overruns']} [{d['driver']}]{sim}{logging}{clocks}{faults}"
     )
 
 
