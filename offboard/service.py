@@ -46,6 +46,7 @@ from onboard.protocol import (
     state_key,
 )
 from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
+from onboard.telemetry import RateLimitedCounts
 
 log = logging.getLogger(__name__)
 
@@ -129,6 +130,7 @@ class OffboardService:
         self._publish_cmd = link.publisher(cmd_key(robot_id), urgent=True)
         self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"), urgent=True)
         self._inbox = _Inbox()
+        self._rejection_records = RateLimitedCounts(1.0)  # guarded by the inbox lock
         # The onboard's clock from the heartbeat exchange; guarded by the inbox lock.
         self.clocks = PeerClocks(off.clock)
         self._state_validator = MessageValidator(State, off.state_validator, clock=self._clock_of)
@@ -187,7 +189,7 @@ class OffboardService:
         try:
             msg = self._state_validator.accept(payload, time.time_ns())
         except ProtocolError as exc:
-            log.debug("state refused: %s", exc)
+            self._reject("state", exc)
             return
         with self._inbox.lock:
             self._inbox.state, self._inbox.state_rx = msg, rx
@@ -211,7 +213,7 @@ class OffboardService:
         try:
             hb = self._hb_validator.accept(payload, now_ns)
         except ProtocolError as exc:
-            log.debug("heartbeat refused: %s", exc)
+            self._reject("heartbeat", exc)
             return
         session, t3 = hb.header.session, hb.header.stamp_ns
         update = None
@@ -226,6 +228,24 @@ class OffboardService:
                     break
         if update is not None and update.jump_ns is not None:
             self._clock_jump(session, update)
+
+    def _reject(self, key: str, exc: ProtocolError) -> None:
+        log.debug("%s refused: %s", key, exc)
+        with self._inbox.lock:
+            n = self._rejection_records.add((key, exc.reason), self._mono())
+        if n is not None and self.recorder is not None:
+            # One record per key, reason and second, with the count since the previous one.
+            self.recorder.write(
+                "/rejection",
+                {"key": key, "reason": exc.reason, "count": n, "problem": exc.problem},
+            )
+
+    def _flush_rejections(self) -> None:
+        with self._inbox.lock:
+            pending = self._rejection_records.pending()
+        if self.recorder is not None:
+            for (key, reason), n in pending.items():  # type: ignore[misc]
+                self.recorder.write("/rejection", {"key": key, "reason": reason, "count": n})
 
     def _clock_jump(self, session: int, update: Update) -> None:
         est = update.estimate
@@ -301,6 +321,7 @@ class OffboardService:
             return self._result(reason, wall0)
         finally:
             self.source.stop()
+            self._flush_rejections()
 
     def _loop(self) -> str:
         self.tracker.reset()
