@@ -40,6 +40,7 @@ from onboard.protocol import (
     decode_header,
     encode,
 )
+from onboard.protocol.clock_offset import exchange
 from onboard.protocol.codec import (
     HEADER,
     MAX_CLOCKS,
@@ -419,3 +420,22 @@ def test_state_with_too_many_clock_entries_is_out_of_range() -> None:
     payload[-1] = MAX_CLOCKS + 1
     payload += struct.pack("<QdddI", 1, 0.0, 0.0, 0.0, 0) * (MAX_CLOCKS + 1)
     rejects(raw(MsgType.STATE, bytes(payload)), OutOfRange, f"at most {MAX_CLOCKS}")
+
+
+def test_worked_heartbeat_example_in_docs_matches_encoder() -> None:
+    # The Heartbeat example of docs/protocol.md, and the clock exchange computed from it.
+    t1, t2, t3, t4 = (
+        1_700_000_000_000_000_000,
+        1_700_000_003_000_250_000,
+        1_700_000_003_000_900_000,
+        1_700_000_000_001_150_000,
+    )
+    msg = Heartbeat(
+        Role.OFFBOARD, 12.5, (Echo(0x1122334455667788, t1, t2),), Header(0x0123456789ABCDEF, 7, t3)
+    )
+    assert encode(msg).hex(" ") == (
+        "53 4c 4d 44 02 03 22 00 ef cd ab 89 67 45 23 01 07 00 00 00 00 00 00 00 "
+        "a0 19 08 e9 fe 9c 97 17 02 00 00 00 00 00 00 29 40 01 88 77 66 55 44 33 "
+        "22 11 00 00 2a 36 fe 9c 97 17 90 2e fe e8 fe 9c 97 17"
+    )
+    assert exchange(t1, t2, t3, t4) == (3_000_000_000, 500_000)
