@@ -37,6 +37,7 @@ def test_a_frozen_mocap_stream_ends_in_safe_stop_mocap_frozen_within_1_5_s(rig: 
     status = offboard.proc.wait(timeout=10.0)
     out = json.loads(offboard.stdout_text().splitlines()[-1])
 
+    print(f"frozen mocap: freeze -> SAFE_STOP state {rx_stop - t_freeze:.3f} s")
     assert rx_stop - t_freeze < FROZEN_STOP_WITHIN_S
     assert stopped.mode_reason == "stop command"  # the offboard's STOP, not the watchdog
     assert out["reason"].startswith("mocap frozen")
