@@ -81,7 +81,8 @@ def test_state_reports_the_peer_clock_offset_uncertainty_and_round_trip(harness)
     assert wait_until(lambda: (h.tick(), bool(h.states))[1])
     (clock,) = [c for c in h.states[-1].clocks if c.session == peer.sender.session]
     assert abs(clock.offset_s - SHIFT_NS / 1e9) <= clock.uncertainty_s + 1e-6
-    assert clock.rtt_s >= 0.0 and clock.uncertainty_s == clock.rtt_s / 2
+    assert clock.rtt_s >= 0.0
+    assert abs(clock.uncertainty_s - clock.rtt_s / 2) <= 1e-9  # half the round trip, in ns
     assert clock.jumps == 0
 
 
