@@ -134,7 +134,15 @@ def run(args: argparse.Namespace) -> int:
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "robot_id": robot_id})
     if recorder is not None:
+        st = recorder.status()
         out["log"] = str(recorder.path)
+        out["log_status"] = {
+            "state": st.state.name,
+            "records": st.records,
+            "dropped": st.dropped,
+            "faults": st.faults,
+            "error": st.error,
+        }
     if args.json:
         print(json.dumps(out), flush=True)
     else:
