@@ -41,6 +41,7 @@ from onboard.protocol import (
     Role,
     Sender,
     State,
+    check_age,
     cmd_key,
     heartbeat_key,
     state_key,
@@ -131,6 +132,7 @@ class OffboardService:
         self._publish_hb = link.publisher(heartbeat_key(robot_id, "offboard"), urgent=True)
         self._inbox = _Inbox()
         self._rejection_records = RateLimitedCounts(1.0)  # guarded by the inbox lock
+        self._hb_age_rejections: dict[str, int] = {}
         # The onboard's clock from the heartbeat exchange; guarded by the inbox lock.
         self.clocks = PeerClocks(off.clock)
         self._state_validator = MessageValidator(State, off.state_validator, clock=self._clock_of)
@@ -218,16 +220,29 @@ class OffboardService:
         session, t3 = hb.header.session, hb.header.stamp_ns
         update = None
         with self._inbox.lock:
-            self._inbox.heartbeat_rx = rx
             self._inbox.onboard_session = session
-            self._inbox.heartbeats += 1
             self.clocks.heard(session, t3, now_ns)
             for echo in hb.echoes:
                 if echo.session == self.sender.session:
                     update = self.clocks.exchange(session, echo.t1_ns, echo.t2_ns, t3, now_ns)
                     break
+            est = self.clocks.estimate(session)
         if update is not None and update.jump_ns is not None:
             self._clock_jump(session, update)
+        if est is not None:  # aged after feeding the exchange, so a jumped clock is still seen
+            v = self.cfg.offboard.heartbeat_validator
+            try:
+                check_age(hb.header, now_ns, v.max_age_s, v.max_future_s, est)
+            except ProtocolError as exc:
+                with self._inbox.lock:
+                    self._hb_age_rejections[exc.reason] = (
+                        self._hb_age_rejections.get(exc.reason, 0) + 1
+                    )
+                self._reject("heartbeat", exc)
+                return
+        with self._inbox.lock:
+            self._inbox.heartbeat_rx = rx
+            self._inbox.heartbeats += 1
 
     def _reject(self, key: str, exc: ProtocolError) -> None:
         log.debug("%s refused: %s", key, exc)
@@ -515,13 +530,21 @@ class OffboardService:
             },
             "offboard_rejections": {
                 "state": dict(self._state_validator.rejections),
-                "heartbeat": dict(self._hb_validator.rejections),
+                "heartbeat": _sum_counts(self._hb_validator.rejections, self._hb_age_rejections),
             },
             "clock_overruns": getattr(self.clock, "overruns", 0),
             "onboard_clock": _clock_record(self.onboard_clock()),
             "mocap_clock_jumps": getattr(self.source, "clock_jumps", 0),
         }
         return OffboardResult(metrics, xy, onboard, counters, time.perf_counter() - wall0)
+
+
+def _sum_counts(*counts: dict[str, int]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for c in counts:
+        for k, n in c.items():
+            out[k] = out.get(k, 0) + n
+    return out
 
 
 def _clock_record(est: OffsetEstimate | None) -> dict[str, Any] | None:

@@ -45,6 +45,7 @@ from onboard.protocol import (
     Role,
     Sender,
     State,
+    check_age,
     cmd_key,
     estop_key,
     heartbeat_key,
@@ -309,6 +310,12 @@ class OnboardService:
                 self._reject("heartbeat", exc)
                 return
             self._clock_exchange(hb, now_ns)
+            try:
+                # Aged only after feeding the exchange, so a jumped clock is still measured.
+                self._age_heartbeat(hb, now_ns)
+            except ProtocolError as exc:
+                self._reject("heartbeat", exc)
+                return
             beats = self._heartbeat_t
             beats.pop(hb.header.session, None)
             beats[hb.header.session] = self.clock.now()
@@ -327,6 +334,12 @@ class OnboardService:
                 if update.jump_ns is not None:
                     self._clock_jump(session, update)
                 break
+
+    def _age_heartbeat(self, hb: Heartbeat, now_ns: int) -> None:
+        est = self.clocks.estimate(hb.header.session)
+        if est is not None:  # before the first exchange the stamp says nothing about age
+            v = self.cfg.validator
+            check_age(hb.header, now_ns, v.max_age_s, v.max_future_s, est)
 
     def _clock_jump(self, session: int, update: Update) -> None:
         est = update.estimate

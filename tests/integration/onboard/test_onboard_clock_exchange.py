@@ -96,7 +96,9 @@ def test_a_jump_of_the_peer_clock_is_reported_and_its_commands_refused(harness) 
         peer.heartbeat()
     assert h.svc.clocks.estimate(peer.sender.session).jumps == 1  # type: ignore[union-attr]
     assert not peer.command()
-    assert h.svc.rejections().get("future") == 1
+    assert h.svc.rejections_by_key["cmd"] == {"future": 1}
+    # Its heartbeats still feed the exchange but no longer count as alive: they are from the future.
+    assert h.svc.rejections_by_key["heartbeat"]["future"] >= 1
 
 
 def test_heartbeat_rejections_are_recorded_once_per_second_with_their_count(
