@@ -176,7 +176,7 @@ class Recorder:
                     self._file.close()
                     return
                 if item is not None:
-                    self._add(*item)
+                    self._add_one(*item)
                 now = time.monotonic()
                 if now - last_flush >= self.flush_s:
                     self._file.flush()
@@ -185,8 +185,17 @@ class Recorder:
                 self._fail(exc)
                 return
 
-    def _add(self, channel: str, stamp: int, message: dict[str, Any]) -> None:
-        data = json.dumps(_jsonable(message), separators=(",", ":")).encode()
+    def _add_one(self, channel: str, stamp: int, message: dict[str, Any]) -> None:
+        try:
+            data = json.dumps(_jsonable(message), separators=(",", ":")).encode()
+        except (TypeError, ValueError) as exc:
+            # A record that is not JSON is a bug in its caller; drop it and keep recording.
+            self._dropped += 1
+            log.error("telemetry: dropped a %s record that is not JSON: %s", channel, exc)
+            return
+        self._add(channel, stamp, data)
+
+    def _add(self, channel: str, stamp: int, data: bytes) -> None:
         cid = self._channels.get(channel)
         if cid is None:
             cid = self._writer.register_channel(channel, "json", self._schema)

@@ -127,3 +127,12 @@ def test_recorded_counts_plus_pending_add_up_to_every_event(events) -> None:
     for key, _ in events:
         expected[key] = expected.get(key, 0) + 1
     assert recorded == expected
+
+
+def test_a_record_that_is_not_json_is_dropped_and_recording_goes_on(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    with Recorder(path) as rec:
+        rec.write("/a", {"bad": object()})
+        rec.write("/a", {"i": 1})
+    assert [m for _c, _t, m in read_log(path)] == [{"i": 1}]
+    assert (rec.status().state, rec.status().dropped) == (LogState.RECORDING, 1)
