@@ -136,7 +136,7 @@ class OffboardService:
         # The onboard's clock from the heartbeat exchange; guarded by the inbox lock.
         self.clocks = PeerClocks(off.clock)
         self._state_validator = MessageValidator(State, off.state_validator, clock=self._clock_of)
-        # Heartbeat stamps are the clock exchange itself; liveness uses the local receive time.
+        # A heartbeat is aged only after it has fed the clock exchange (see _on_heartbeat).
         self._hb_validator = MessageValidator(Heartbeat, off.heartbeat_validator, check_age=False)
         self._stop_requested = threading.Event()
         self._started = self._mono()

@@ -109,7 +109,7 @@ class OnboardService:
         self.estop_validator: MessageValidator[EStop] = MessageValidator(
             EStop, cfg.validator, clock=self.clocks.estimate
         )
-        # Heartbeat stamps are the clock exchange itself; liveness uses the local receive time.
+        # A heartbeat is aged only after it has fed the clock exchange (see _on_heartbeat).
         self.heartbeat_validator: MessageValidator[Heartbeat] = MessageValidator(
             Heartbeat, cfg.validator, check_age=False
         )
