@@ -151,6 +151,8 @@ class Recorder:
         if self.closed:
             return
         self.closed = True
+        if not self._thread.is_alive():
+            return  # it stopped at a write error; the file is closed already
         # A writer stuck past the timeout is left behind: it is a daemon and dies with the process.
         with contextlib.suppress(queue.Full):
             self._queue.put(_CLOSE, timeout=timeout_s)
