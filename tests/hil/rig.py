@@ -291,15 +291,23 @@ def _env() -> dict[str, str]:
     return env
 
 
-def host_env(wall_shift_s: float | None = None, fsize_bytes: int | None = None) -> dict[str, str]:
-    """A child environment emulating another host: wall clock shifted, or a file-size limit
-    (``tests/hil/hostenv/sitecustomize.py``)."""
+def host_env(
+    wall_shift_s: float | None = None,
+    fsize_bytes: int | None = None,
+    step_s: float | None = None,
+    step_file: Path | None = None,
+) -> dict[str, str]:
+    """A child environment emulating another host: wall clock shifted (and stepped by ``step_s``
+    once ``step_file`` exists), or a file-size limit (``tests/hil/hostenv/sitecustomize.py``)."""
     env = _env()
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(HOSTENV), env.get("PYTHONPATH", "")) if p)
     if wall_shift_s is not None:
         env["SALAMANDER_TEST_WALL_SHIFT_S"] = repr(wall_shift_s)
     if fsize_bytes is not None:
         env["SALAMANDER_TEST_RLIMIT_FSIZE"] = str(fsize_bytes)
+    if step_s is not None and step_file is not None:
+        env["SALAMANDER_TEST_WALL_STEP_S"] = repr(step_s)
+        env["SALAMANDER_TEST_WALL_STEP_FILE"] = str(step_file)
     return env
 
 

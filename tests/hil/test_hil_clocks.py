@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -133,3 +134,41 @@ def test_estop_reset_from_a_host_with_a_skewed_clock_is_accepted(rig: Rig, shift
     offset = re.search(r"robot clock ([+-][0-9.]+) s", r.stdout)
     assert offset is not None and abs(float(offset.group(1)) + shift_s) < 0.02
     assert after.mode is Mode.STAND
+
+
+def test_a_step_of_the_offboard_clock_while_walking_is_a_reported_clock_jump(
+    rig: Rig, tmp_path
+) -> None:
+    step_file = tmp_path / "step-now"
+    rig.start_onboard()
+    offboard = rig.start_offboard(
+        "straight",
+        "pure-pursuit",
+        None,
+        env=host_env(wall_shift_s=-3.0, step_s=1.0, step_file=step_file),
+    )
+    rig.wait_mode(Mode.WALK, time.monotonic(), timeout=30.0)
+    time.sleep(0.5)
+    t_step = time.monotonic()
+    step_file.write_text("")
+
+    def jumped(payload_state: dict) -> bool:
+        return any(c["jumps"] >= 1 for c in payload_state["clocks"].values())
+
+    deadline = time.monotonic() + 5.0
+    reported = None
+    while reported is None and time.monotonic() < deadline:
+        for s in _states_with_clock(rig, t_step):
+            if jumped(s):
+                reported = s
+                break
+        time.sleep(0.05)
+    time.sleep(1.0)  # the new clock holds: the estimate re-syncs to it
+    (clock,) = _states_with_clock(rig, time.monotonic() - 0.2)[-1]["clocks"].values()
+    offboard.signal(signal.SIGINT)
+    offboard.proc.wait(timeout=10.0)
+
+    assert reported is not None, "no State reported the clock jump"
+    assert clock["jumps"] == 1
+    assert abs(clock["offset_s"] - (-2.0)) < 0.02  # re-synced to the stepped clock, reported
+    assert "jumped by" in offboard.stderr_tail(200)
