@@ -26,6 +26,7 @@ class StopRecovery:
     heartbeat: str = choice("auto", RECOVERY_CHOICES)
     pose: str = choice("auto", RECOVERY_CHOICES)
     corridor: str = choice("auto", RECOVERY_CHOICES)  # only when latch_corridor is false
+    frozen: str = choice("auto", RECOVERY_CHOICES)  # only when latch_frozen is false
 
     def for_cause(self, cause: str) -> str:
         """The recovery of supervisor cause ``cause`` (``auto`` for causes not listed here)."""

@@ -20,12 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Send EStop(ARM) until the state stream shows the robot armed."""
-    from onboard.modes import reason_is_disarmed
     from onboard.protocol import Mode
 
     def armed(state: object) -> bool:
-        mode, reason = state.mode, state.mode_reason  # type: ignore[attr-defined]
-        return mode not in (Mode.ESTOP, Mode.FAULT) and not reason_is_disarmed(reason)
+        return state.armed and state.mode not in (Mode.ESTOP, Mode.FAULT)  # type: ignore[attr-defined]
 
     return send_until_confirmed(
         args,

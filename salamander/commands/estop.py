@@ -2,8 +2,10 @@
 
 The request is repeated until the onboard's state confirms it (ESTOP latched, or out of ESTOP
 after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise. The onboard applies an
-e-stop whatever this host's clock says; a reset is checked for age like any message, and leaves
-the robot standing disarmed (`salamander arm` lets it walk again).
+e-stop whatever this host's clock says. A reset (and `salamander arm`) is aged by the onboard
+through its estimate of this host's clock, so those requests first exchange heartbeats with the
+onboard (``onboard.clock_exchange``) and keep sending them while they wait. A reset leaves the
+robot standing disarmed (`salamander arm` lets it walk again).
 """
 
 from __future__ import annotations
@@ -50,8 +52,10 @@ def send_until_confirmed(
 ) -> int:
     """Publish EStop(``action_name``) every RESEND_PERIOD_S until a State satisfies ``confirmed``.
 
+    Every action but ESTOP is aged by the onboard, so it first syncs this host's clock with it.
     Returns the exit status: 0 confirmed, 1 not confirmed within ``args.timeout``.
     """
+    from onboard.clock_exchange import ClockExchange
     from onboard.link import Link
     from onboard.protocol import (
         EStop,
@@ -81,15 +85,24 @@ def send_until_confirmed(
         link.subscribe(state_key(robot_id), on_state)
         publish = link.publisher(estop_key(robot_id), urgent=True, must_arrive=True)
         deadline = time.monotonic() + args.timeout
+        clock = None
+        if action is not EStopAction.ESTOP:
+            clock = ClockExchange(link, robot_id, sender)
+            clock.sync(max(deadline - time.monotonic() - 2 * RESEND_PERIOD_S, 0.0))
         sent = 0
         while time.monotonic() < deadline:
             publish(sender.seal(EStop(action), time.time_ns()))
+            if clock is not None:
+                clock.send_heartbeat()
             sent += 1
             time.sleep(RESEND_PERIOD_S)
             # The second send onwards: a state from before the first request cannot confirm it.
             if sent > 1 and latest and confirmed(latest[0]):
                 state = latest[0]
-                print(f"{command} confirmed: mode {state.mode.name} ({state.mode_reason})")
+                print(
+                    f"{command} confirmed: mode {state.mode.name} ({state.mode_reason})"
+                    + _clock_text(clock)
+                )
                 return 0
     if not seen.is_set():
         print(
@@ -116,3 +129,13 @@ def run(args: argparse.Namespace) -> int:
             args, "RESET", lambda s: s.mode not in (Mode.ESTOP, Mode.FAULT), "reset"
         )
     return send_until_confirmed(args, "ESTOP", lambda s: s.mode is Mode.ESTOP, "estop")
+
+
+def _clock_text(clock: object) -> str:
+    est = None if clock is None else clock.estimate()  # type: ignore[attr-defined]
+    if est is None:
+        return ""
+    return (
+        f"; robot clock {est.offset_ns / 1e9:+.6f} s ± {est.uncertainty_ns / 1e9:.6f} s "
+        "from this host"
+    )

@@ -94,9 +94,13 @@ def run(args: argparse.Namespace) -> int:
 
     recorder = None
     if args.log:
-        from onboard.telemetry import Recorder
+        from onboard.telemetry import LogError, Recorder, check_log_dir
 
-        recorder = Recorder(log_path(args.log, "offboard"))
+        try:
+            check_log_dir(args.log)
+            recorder = Recorder(log_path(args.log, "offboard"))
+        except LogError as exc:
+            raise ConfigError("--log", "", str(exc)) from None
     link = Link(link_cfg)
     try:
         service = OffboardService(
@@ -137,7 +141,15 @@ def run(args: argparse.Namespace) -> int:
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "robot_id": robot_id})
     if recorder is not None:
+        st = recorder.status()
         out["log"] = str(recorder.path)
+        out["log_status"] = {
+            "state": st.state.name,
+            "records": st.records,
+            "dropped": st.dropped,
+            "faults": st.faults,
+            "error": st.error,
+        }
     if args.json:
         print(json.dumps(out), flush=True)
     else:

@@ -1,15 +1,10 @@
-"""A protocol peer written from docs/protocol.md alone: its own struct packing, its own zenoh session.
+"""A protocol peer written from docs/protocol.md alone: its own struct layouts, no project codec.
 
-Nothing here imports the project's codec, sender or link, so the HIL tests that use it check the
-robot against the documented wire format, the way an independent client would talk to it. The
-tables it follows (update them here, in one place, when the document changes):
-
-- header, 32 bytes: ``magic "SLMD", u8 version 1, u8 type, u16 payload_len, u64 session,
-  u64 seq, i64 stamp_ns`` (little-endian, no padding);
-- Command (type 1): ``f64 left_m, f64 right_m, f64 spine_rad, u32 flags`` (bit 0 STOP);
-- Heartbeat (type 3): ``u8 role (2 offboard), f64 uptime_s``;
-- EStop (type 4): ``u8 action`` (1 ESTOP, 2 RESET, 3 ARM);
-- keys: ``salamander/<robot_id>/cmd``, ``.../estop``, ``.../heartbeat/offboard``.
+Used by the hardware-in-the-loop tests wherever the test itself talks to the robot, so what
+they check is the documented wire format, not the project's encoder agreeing with itself.
+``DocPeer`` builds messages; ``DocSession`` also owns a zenoh session (zenoh's default
+configuration, like any third-party client) to publish them. Update the layouts here, in one
+place, when the document changes.
 """
 
 from __future__ import annotations
@@ -17,21 +12,28 @@ from __future__ import annotations
 import secrets
 import struct
 import sys
+import threading
 import time
+from dataclasses import dataclass, field
 from typing import Any
 
-HEADER = struct.Struct("<4sBBHQQq")
-COMMAND = struct.Struct("<dddI")
-HEARTBEAT = struct.Struct("<Bd")
-ESTOP = struct.Struct("<B")
-
 MAGIC = b"SLMD"
-VERSION = 1
-TYPE_COMMAND, TYPE_HEARTBEAT, TYPE_ESTOP = 1, 3, 4
-ROLE_OFFBOARD = 2
-ESTOP_ACTION, RESET_ACTION, ARM_ACTION = 1, 2, 3
+VERSION = 2
+COMMAND, STATE, HEARTBEAT, ESTOP, MOCAP_POSE = 1, 2, 3, 4, 5
+ROLE_ONBOARD, ROLE_OFFBOARD, ROLE_OPERATOR = 1, 2, 3
+ESTOP_LATCH, ESTOP_RESET, ESTOP_ARM = 1, 2, 3
 FLAG_STOP = 1
 U64_MAX = 2**64 - 1
+MODES = {0: "STAND", 1: "WALK", 2: "SAFE_STOP", 3: "ESTOP", 4: "FAULT"}
+LOG_STATES = {0: "OFF", 1: "RECORDING", 2: "FAILED"}
+
+HEADER = struct.Struct("<4sBBHQQq")
+COMMAND_PAYLOAD = struct.Struct("<dddI")
+HEARTBEAT_FIXED = struct.Struct("<BdB")
+ECHO = struct.Struct("<Qqq")
+STATE_FIXED = struct.Struct("<BBBBQddQdddQBBQQQ")
+CLOCK = struct.Struct("<QdddI")
+MOCAP_FIXED = struct.Struct("<3d4dqBB")
 
 
 def message(msg_type: int, payload: bytes, session: int, seq: int, stamp_ns: int) -> bytes:
@@ -45,7 +47,161 @@ def header_fields(buf: bytes) -> tuple[int, int, int, int]:
     return msg_type, session, seq, stamp
 
 
+@dataclass
+class Parsed:
+    """A header and its payload."""
+
+    type: int
+    session: int
+    seq: int
+    stamp_ns: int
+    payload: bytes
+
+
+def parse(buf: bytes) -> Parsed:
+    """Split a message into header fields and payload (raises ValueError on a bad header)."""
+    magic, version, kind, n, session, seq, stamp = HEADER.unpack_from(buf)
+    if magic != MAGIC or version != VERSION or len(buf) != HEADER.size + n:
+        raise ValueError(f"not a version-{VERSION} message")
+    return Parsed(kind, session, seq, stamp, bytes(buf[HEADER.size :]))
+
+
+def heartbeat_fields(payload: bytes) -> tuple[int, float, list[tuple[int, int, int]]]:
+    """(role, uptime_s, [(session, t1_ns, t2_ns), ...])."""
+    role, uptime, n = HEARTBEAT_FIXED.unpack_from(payload)
+    echoes = [ECHO.unpack_from(payload, HEARTBEAT_FIXED.size + ECHO.size * i) for i in range(n)]
+    return role, uptime, echoes
+
+
+def _text(payload: bytes, off: int) -> tuple[str, int]:
+    n = payload[off]
+    return payload[off + 1 : off + 1 + n].decode(), off + 1 + n
+
+
+def state_fields(payload: bytes) -> dict:
+    """The documented State fields this test uses."""
+    f = STATE_FIXED.unpack_from(payload)
+    n = f[3]
+    off = STATE_FIXED.size + 16 * n
+    reason, off = _text(payload, off)
+    _driver, off = _text(payload, off)
+    n_rejections = payload[off]
+    off += 1
+    for _ in range(n_rejections):
+        _code, off = _text(payload, off)
+        off += 8  # u64 count
+    faults = []
+    n_faults = payload[off]
+    off += 1
+    for _ in range(n_faults):
+        text, off = _text(payload, off)
+        faults.append(text)
+    n_clocks = payload[off]
+    off += 1
+    clocks = {}
+    for _ in range(n_clocks):
+        session, offset, unc, rtt, jumps = CLOCK.unpack_from(payload, off)
+        clocks[session] = {"offset_s": offset, "uncertainty_s": unc, "rtt_s": rtt, "jumps": jumps}
+        off += CLOCK.size
+    assert off == len(payload), "State payload must end after the last clock entry"
+    return {
+        "mode": MODES[f[0]],
+        "reason": reason,
+        "armed": f[12] == 1,
+        "log_state": LOG_STATES[f[13]],
+        "log_records": f[14],
+        "log_dropped": f[15],
+        "log_faults": f[16],
+        "faults": faults,
+        "clocks": clocks,
+    }
+
+
+def mocap_fields(payload: bytes) -> tuple[tuple[float, ...], tuple[float, ...], int, bool, str]:
+    """(position, quaternion, capture_ns, tracked, body)."""
+    *vals, capture_ns, tracked, n = MOCAP_FIXED.unpack_from(payload)
+    body = payload[MOCAP_FIXED.size : MOCAP_FIXED.size + n].decode()
+    return tuple(vals[:3]), tuple(vals[3:]), capture_ns, tracked == 1, body
+
+
+def mocap_payload(
+    position: tuple[float, ...], quaternion: tuple[float, ...], capture_ns: int, body: str
+) -> bytes:
+    """A tracked MocapPose payload."""
+    name = body.encode()
+    return MOCAP_FIXED.pack(*position, *quaternion, capture_ns, 1, len(name)) + name
+
+
+@dataclass
 class DocPeer:
+    """One sender: a random session, its own sequence numbers, a wall clock shifted by ``shift_s``."""
+
+    shift_s: float = 0.0
+    session: int = field(default_factory=lambda: secrets.randbits(63) | 1)
+    seq: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def now_ns(self) -> int:
+        """This peer's wall clock."""
+        return time.time_ns() + round(self.shift_s * 1e9)
+
+    def message(self, kind: int, payload: bytes, stamp_ns: int | None = None) -> bytes:
+        """Header + payload, stamped now on this peer's clock unless ``stamp_ns`` is given."""
+        with self.lock:
+            self.seq += 1
+            stamp = self.now_ns() if stamp_ns is None else stamp_ns
+            return HEADER.pack(
+                MAGIC, VERSION, kind, len(payload), self.session, self.seq, stamp
+            ) + (payload)
+
+    def heartbeat(self, role: int, uptime_s: float, echoes: list[tuple[int, int, int]]) -> bytes:
+        """A Heartbeat echoing ``(session, t1_ns, t2_ns)`` entries."""
+        payload = HEARTBEAT_FIXED.pack(role, uptime_s, len(echoes)) + b"".join(
+            ECHO.pack(*e) for e in echoes
+        )
+        return self.message(HEARTBEAT, payload)
+
+    def estop(self, action: int) -> bytes:
+        """An EStop request."""
+        return self.message(ESTOP, struct.pack("<B", action))
+
+
+class FreezingRelay:
+    """Forwards the trunk mocap stream under another body name; ``freeze()`` then repeats the
+    last pose with fresh stamps (a mocap server stuck on one frame while its clock runs on)."""
+
+    def __init__(self, peer: DocPeer, publish, body: str = "relay") -> None:
+        self.peer = peer
+        self.body = body
+        self._publish = publish
+        self._frozen: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self.frozen_at: float | None = None
+        self._last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def freeze(self) -> float:
+        """Freeze on the last pose now; the monotonic time it happened."""
+        self._frozen = self._last
+        self.frozen_at = time.monotonic()
+        return self.frozen_at
+
+    def on_pose(self, _key: str, payload: bytes) -> None:
+        """Subscriber callback for the trunk stream."""
+        try:
+            msg = parse(payload)
+        except (ValueError, struct.error):
+            return
+        position, quaternion, capture_ns, tracked, _body = mocap_fields(msg.payload)
+        if not tracked:
+            return
+        self._last = (position, quaternion)
+        pose = self._frozen or self._last
+        now = self.peer.now_ns()
+        # Fresh capture and send stamps: only the pose itself is stuck.
+        out = mocap_payload(pose[0], pose[1], now if self._frozen else capture_ns, self.body)
+        self._publish(self.peer.message(MOCAP_POSE, out, now))
+
+
+class DocSession:
     """One sender session on its own zenoh session (zenoh's default configuration, like any
     third-party client), stamping with this host's wall clock shifted by ``clock_skew_s``."""
 
@@ -83,19 +239,18 @@ class DocPeer:
             self._pubs[suffix] = pub
         pub.put(data)
 
-    def estop(self, action: int = ESTOP_ACTION) -> None:
+    def estop(self, action: int = ESTOP_LATCH) -> None:
         """An EStop request (ESTOP, RESET or ARM)."""
-        payload = ESTOP.pack(action)
-        self.put("estop", message(TYPE_ESTOP, payload, self.sid, self.next_seq(), self.stamp()))
+        payload = struct.pack("<B", action)
+        self.put("estop", message(ESTOP, payload, self.sid, self.next_seq(), self.stamp()))
 
     def command(self, left: float, right: float, spine: float = 0.0, flags: int = 0) -> None:
         """A Command, followed by an offboard Heartbeat (as a planner sends them)."""
-        payload = COMMAND.pack(left, right, spine, flags)
-        self.put("cmd", message(TYPE_COMMAND, payload, self.sid, self.next_seq(), self.stamp()))
-        hb = HEARTBEAT.pack(ROLE_OFFBOARD, 1.0)
+        payload = COMMAND_PAYLOAD.pack(left, right, spine, flags)
+        self.put("cmd", message(COMMAND, payload, self.sid, self.next_seq(), self.stamp()))
+        hb = HEARTBEAT_FIXED.pack(ROLE_OFFBOARD, 1.0, 0)
         self.put(
-            "heartbeat/offboard",
-            message(TYPE_HEARTBEAT, hb, self.sid, self.next_seq(), self.stamp()),
+            "heartbeat/offboard", message(HEARTBEAT, hb, self.sid, self.next_seq(), self.stamp())
         )
 
     def close(self) -> None:
@@ -104,7 +259,7 @@ class DocPeer:
             pub.undeclare()
         self.session.close()
 
-    def __enter__(self) -> DocPeer:
+    def __enter__(self) -> DocSession:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -113,7 +268,7 @@ class DocPeer:
 
 def put_big(endpoint: str, robot_id: str, suffix: str, n_bytes: int) -> None:
     """Publish ``n_bytes`` of zeros on ``salamander/<robot_id>/<suffix>`` from a fresh session."""
-    with DocPeer(endpoint, robot_id) as peer:
+    with DocSession(endpoint, robot_id) as peer:
         time.sleep(0.5)  # zenoh routes a new session's publications after a moment
         peer.put(suffix, bytes(n_bytes))
         time.sleep(0.5)

@@ -32,12 +32,12 @@ import yaml
 from hal.config import read_yaml
 from onboard.protocol import EStopAction, Mode
 from tests.hil.doc_peer import (
-    ARM_ACTION,
     COMMAND,
-    RESET_ACTION,
-    TYPE_COMMAND,
+    COMMAND_PAYLOAD,
+    ESTOP_ARM,
+    ESTOP_RESET,
     U64_MAX,
-    DocPeer,
+    DocSession,
     header_fields,
     message,
 )
@@ -53,9 +53,9 @@ RSS_GROWTH_MAX_KB = 50 * 1024
 
 
 class Walker:
-    """A planner stand-in: commands a straight walk from a DocPeer at 20 Hz on its own thread."""
+    """A planner stand-in: commands a straight walk from a DocSession at 20 Hz on its own thread."""
 
-    def __init__(self, peer: DocPeer) -> None:
+    def __init__(self, peer: DocSession) -> None:
         self.peer = peer
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="doc-walker", daemon=True)
@@ -72,12 +72,12 @@ class Walker:
 
 
 @pytest.fixture
-def walking(rig: Rig) -> Iterator[DocPeer]:
-    """An onboard armed and walking under a DocPeer's commands (the peer is yielded)."""
+def walking(rig: Rig) -> Iterator[DocSession]:
+    """An onboard armed and walking under a DocSession's commands (the peer is yielded)."""
     rig.start_onboard()
-    with DocPeer(rig.endpoint, ROBOT_ID) as peer:
+    with DocSession(rig.endpoint, ROBOT_ID) as peer:
         t0 = time.monotonic()
-        peer.estop(ARM_ACTION)
+        peer.estop(ESTOP_ARM)
         walker = Walker(peer)
         try:
             rig.wait_mode(Mode.WALK, t0, timeout=10.0)
@@ -87,8 +87,10 @@ def walking(rig: Rig) -> Iterator[DocPeer]:
 
 
 @pytest.mark.parametrize("skew_s", [-5.0, -0.15, 0.06, 5.0])
-def test_an_estop_from_a_skewed_clock_is_applied(rig: Rig, walking: DocPeer, skew_s: float) -> None:
-    with DocPeer(rig.endpoint, ROBOT_ID, clock_skew_s=skew_s) as skewed:
+def test_an_estop_from_a_skewed_clock_is_applied(
+    rig: Rig, walking: DocSession, skew_s: float
+) -> None:
+    with DocSession(rig.endpoint, ROBOT_ID, clock_skew_s=skew_s) as skewed:
         time.sleep(0.5)  # zenoh routes a new session's publications after a moment
         t = time.monotonic()
         skewed.estop()
@@ -107,7 +109,7 @@ time.time_ns = lambda: _time_ns() + round(_shift * 1e9)
 
 @pytest.mark.parametrize("skew_s", [-0.15, 0.06])
 def test_salamander_estop_from_a_host_with_a_skewed_clock_is_confirmed(
-    rig: Rig, walking: DocPeer, tmp_path: Path, skew_s: float
+    rig: Rig, walking: DocSession, tmp_path: Path, skew_s: float
 ) -> None:
     # Only that process's wall clock moves (a sitecustomize), monotonic time is left alone.
     (tmp_path / "sitecustomize.py").write_text(SHIFT_CLOCK.format(shift=skew_s))
@@ -129,7 +131,10 @@ def test_a_reset_flood_after_an_estop_never_walks_and_arm_then_does(rig: Rig) ->
     rig.start_onboard()
     offboard = rig.start_offboard()
     rig.wait_mode(Mode.WALK, time.monotonic(), timeout=30.0)
-    with DocPeer(rig.endpoint, ROBOT_ID) as operator, DocPeer(rig.endpoint, ROBOT_ID) as flood:
+    with (
+        DocSession(rig.endpoint, ROBOT_ID) as operator,
+        DocSession(rig.endpoint, ROBOT_ID) as flood,
+    ):
         time.sleep(0.5)
         t_estop = time.monotonic()
         operator.estop()
@@ -137,7 +142,7 @@ def test_a_reset_flood_after_an_estop_never_walks_and_arm_then_does(rig: Rig) ->
         t_flood = time.monotonic()
         sent = 0
         while time.monotonic() - t_flood < FLOOD_S:
-            flood.estop(RESET_ACTION)
+            flood.estop(ESTOP_RESET)
             sent += 1
             time.sleep(FLOOD_PERIOD_S)
         time.sleep(0.5)
@@ -170,7 +175,7 @@ def _rss_kb(pid: int) -> int:
 
 
 def test_a_100_mb_message_is_dropped_by_the_transport_and_costs_no_memory(
-    rig: Rig, walking: DocPeer
+    rig: Rig, walking: DocSession
 ) -> None:
     pid = rig.onboard.pid  # type: ignore[union-attr]
     time.sleep(1.0)
@@ -204,7 +209,7 @@ def test_a_seq_2_64_minus_1_packet_is_refused_and_does_not_lock_the_planner_out(
     rig.link.subscribe(
         f"salamander/{ROBOT_ID}/cmd",
         lambda _k, p: (
-            planner.append(header_fields(p)[1]) if header_fields(p)[0] == TYPE_COMMAND else None
+            planner.append(header_fields(p)[1]) if header_fields(p)[0] == COMMAND else None
         ),
     )
     deadline = time.monotonic() + 5.0
@@ -212,11 +217,11 @@ def test_a_seq_2_64_minus_1_packet_is_refused_and_does_not_lock_the_planner_out(
         time.sleep(0.01)
     assert planner, "no planner command seen"
     session = planner[-1]
-    with DocPeer(rig.endpoint, ROBOT_ID) as attacker:
+    with DocSession(rig.endpoint, ROBOT_ID) as attacker:
         time.sleep(0.5)
         t = time.monotonic()
-        payload = COMMAND.pack(0.0, 0.0, 0.0, 0)
-        attacker.put("cmd", message(TYPE_COMMAND, payload, session, U64_MAX, time.time_ns()))
+        payload = COMMAND_PAYLOAD.pack(0.0, 0.0, 0.0, 0)
+        attacker.put("cmd", message(COMMAND, payload, session, U64_MAX, time.time_ns()))
         _, refused = rig.wait_state(lambda s: s.rejections.get("seq_jump", 0) >= 1, t, 5.0)
     time.sleep(1.0)
     after = rig.stream.states_since(t)
