@@ -265,10 +265,10 @@ def test_a_sequence_number_far_ahead_is_refused_and_does_not_advance_the_session
 
 def test_a_jump_of_exactly_the_window_is_accepted() -> None:
     v = MessageValidator(Heartbeat, ValidatorConfig(max_seq_jump=10))
-    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 5, T0))), T0)
-    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 15, T0))), T0)
+    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, header=Header(1, 5, T0))), T0)
+    v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, header=Header(1, 15, T0))), T0)
     with pytest.raises(SeqJump):
-        v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, Header(1, 26, T0))), T0)
+        v.accept(encode(Heartbeat(Role.OFFBOARD, 1.0, header=Header(1, 26, T0))), T0)
 
 
 def test_stale_heartbeat_is_refused() -> None:
