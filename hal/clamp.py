@@ -1,13 +1,22 @@
-"""Joint-limit and rate clamp: pure, applied in front of every driver backend."""
+"""Joint-limit and rate clamp: pure, applied in front of every driver backend.
+
+Targets are clamped to the joint limits, then moved at most ``max_speed * dt`` from the previous
+target. A joint that starts outside its limits (a robot lying on the floor at power-on) is
+therefore brought inside at the rate limit, never in one step. A target beyond
+``MAX_ABS_TARGET_RAD`` (1e6 rad) is refused instead of clamped: no joint can mean it, it
+is a fault upstream, and the error names the joint.
+"""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hal.errors import TargetError
+
+#: a target of larger magnitude (rad) is refused, not clamped
+MAX_ABS_TARGET_RAD = 1e6
 
 
 @dataclass(frozen=True)
@@ -47,10 +56,20 @@ class JointClamp:
             raise TargetError(
                 f"expected {len(self.names)} joint targets in robot.yaml order, got shape {arr.shape}"
             )
-        # One dot product is finite iff every entry is (cheap); only then find the culprits.
-        if not math.isfinite(float(arr @ arr)):
-            names = [self.names[i] for i in np.flatnonzero(~np.isfinite(arr))]
+        finite = np.isfinite(arr)
+        if not finite.all():
+            names = [self.names[i] for i in np.flatnonzero(~finite)]
             raise TargetError(f"non-finite target for joint(s) {', '.join(names)}; nothing sent")
+        far = np.abs(arr) > MAX_ABS_TARGET_RAD
+        if far.any():
+            bad = ", ".join(
+                f"{self.names[i]} = {arr[i]:.6g} rad (limits [{self.lower[i]:g}, {self.upper[i]:g}])"
+                for i in np.flatnonzero(far)
+            )
+            raise TargetError(
+                f"target beyond ±{MAX_ABS_TARGET_RAD:g} rad for joint(s) "
+                f"{bad}; nothing sent (check the controller that produced it)"
+            )
         return arr
 
     def apply(self, targets: np.ndarray, previous: np.ndarray | None, dt: float) -> ClampResult:
@@ -60,7 +79,8 @@ class JointClamp:
         if previous is None or dt <= 0.0:
             return ClampResult(lim, pos_mask, np.zeros_like(pos_mask))
         step = self.max_speed * dt
-        # previous is inside the limits, so clamping toward it cannot leave them.
+        # From inside the limits this cannot leave them; from outside it moves inwards at the
+        # rate limit, since ``lim`` is inside.
         out = np.minimum(np.maximum(lim, previous - step), previous + step)
         rate_mask = out != lim
         return ClampResult(out, pos_mask, rate_mask)

@@ -6,8 +6,13 @@ Lifecycle (ros2_control style), and what each state allows::
                                               \\-- fault --> FAULTED --close()--> CLOSED
 
 - ``read_state()``: OPEN, ENABLED, FAULTED.
-- ``write_targets()``: ENABLED only; non-finite targets are refused, the rest clamped to the joint
-  limits and the rate limit, counted, and only then passed to the backend's ``_write``.
+- ``enable()`` commands nothing but the measured position: the rate limit starts from where the
+  joints are, even outside their limits, so the first writes bring such a joint inside at the
+  rate limit instead of jumping. ``enable(joints=...)`` turns torque on for those joints only
+  (bus drivers; the others stay limp), as ``salamander jog`` does.
+- ``write_targets()``: ENABLED only; non-finite targets and absurd ones (beyond ±1e6 rad) are
+  refused with the joints named, the rest clamped to the joint limits and the rate limit, counted, and
+  only then passed to the backend's ``_write``.
 - ``close()``: from any state, idempotent; disables torque first when it is on.
 
 Backends implement the underscore hooks and never see an unclamped target.
@@ -25,7 +30,7 @@ import numpy as np
 from hal.clamp import JointClamp
 from hal.errors import DriverIOError, HalError, LifecycleError, ServoFaultError
 from hal.robot import RobotDescription, load_robot
-from hal.types import ClampCounters, DriverState, JointState
+from hal.types import BusStats, ClampCounters, DriverState, JointState
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +40,8 @@ class Driver(ABC):
 
     #: registry name of the backend (set by subclasses)
     name: str = "base"
+    #: whether ``enable(joints=...)`` can leave some joints limp (set by subclasses)
+    partial_torque: bool = False
 
     def __init__(
         self, robot: RobotDescription | str = "salamander", period: float = 0.005, **_: Any
@@ -51,6 +58,8 @@ class Driver(ABC):
         self.state = DriverState.CLOSED
         self.faults: tuple[str, ...] = ()
         self._last_target: np.ndarray | None = None
+        #: which joints get torque on enable (all unless ``enable(joints=...)`` chose some)
+        self.torque_mask = np.ones(len(self.joint_names), dtype=bool)
 
     # --- lifecycle -------------------------------------------------------------------------
     def open(self) -> None:
@@ -59,9 +68,13 @@ class Driver(ABC):
         self._guard(self._open)
         self.state = DriverState.OPEN
 
-    def enable(self) -> None:
-        """Turn torque on, holding the current measured position."""
+    def enable(self, joints: tuple[str, ...] | list[str] | None = None) -> None:
+        """Turn torque on, holding the current measured position.
+
+        ``joints`` (bus drivers only): torque on for these joints alone; the others stay limp.
+        """
         self._require(DriverState.OPEN, "enable")
+        self.torque_mask = self._mask(joints)
         js = self._guard(self._read)
         if js.faults:
             # A servo that reports an error at start-up must not get torque.
@@ -76,8 +89,9 @@ class Driver(ABC):
             self.state = DriverState.ENABLED
             self._fault(exc)
             raise
-        # Rate limiting starts from where the joints are, so the first write cannot jump.
-        self._last_target = np.clip(current, self.clamp.lower, self.clamp.upper)
+        # Rate limiting starts from where the joints are (not from the nearest limit), so the
+        # first write cannot jump, even for a joint resting outside its limits.
+        self._last_target = np.asarray(current, dtype=float).copy()
         self.state = DriverState.ENABLED
 
     def disable(self) -> None:
@@ -147,12 +161,32 @@ class Driver(ABC):
             self._fault(ServoFaultError(js.faults[0].split(":")[0], "; ".join(js.faults)))
         return js
 
+    def bus_stats(self) -> dict[str, BusStats]:
+        """Per-bus diagnostics (tx/rx, latency, timeouts, stray frames, errors); {} without a bus."""
+        return {}
+
     @property
     def last_target(self) -> np.ndarray | None:
         """The last target sent to the backend (after clamping), or None before the first."""
         return None if self._last_target is None else self._last_target.copy()
 
     # --- helpers ---------------------------------------------------------------------------
+    def _mask(self, joints: tuple[str, ...] | list[str] | None) -> np.ndarray:
+        if joints is None:
+            return np.ones(len(self.joint_names), dtype=bool)
+        if not self.partial_torque:
+            raise LifecycleError(
+                f"{self.name} driver: torque on for some joints only is not supported; "
+                "use a bus driver (can, dynamixel)"
+            )
+        unknown = [j for j in joints if j not in self.joint_names]
+        if unknown:
+            raise LifecycleError(
+                f"{self.name} driver: unknown joint(s) {', '.join(map(repr, unknown))}; "
+                f"known: {', '.join(self.joint_names)}"
+            )
+        return np.array([n in joints for n in self.joint_names])
+
     def _require(self, state: DriverState, action: str) -> None:
         if self.state is not state:
             hint = {

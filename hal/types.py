@@ -58,3 +58,28 @@ class ClampCounters:
     def total(self) -> int:
         """Targets changed for any reason (a target clamped for both causes counts once)."""
         return sum(self.per_joint.values())
+
+
+@dataclass(frozen=True)
+class BusStats:
+    """Diagnostics of one bus (a CAN channel, a serial port) since the driver was opened.
+
+    ``latency_p50_s``/``latency_p99_s``: request-to-reply time over the recent window (None
+    before the first reply). ``stray``: frames that were not a reply to an outstanding request
+    (foreign traffic, late or duplicate replies). ``error_frames``: bus error reports (CAN error
+    frames); ``bus_off``/``error_passive``/``warnings`` count those classes. ``last_error`` is
+    the latest problem seen on the bus, as text.
+    """
+
+    bus: str
+    tx: int = 0
+    rx: int = 0
+    timeouts: int = 0
+    stray: int = 0
+    error_frames: int = 0
+    bus_off: int = 0
+    error_passive: int = 0
+    warnings: int = 0
+    latency_p50_s: float | None = None
+    latency_p99_s: float | None = None
+    last_error: str = ""

@@ -65,6 +65,13 @@ class JointMap:
         """Motor positions (rad) to joint positions (rad)."""
         return self.direction * (np.asarray(motor) - self.offset)
 
+    def motor_range(
+        self, lower: np.ndarray, upper: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lowest and highest motor positions (rad) that joint limits [lower, upper] map to."""
+        a, b = self.to_motor(lower), self.to_motor(upper)
+        return np.minimum(a, b), np.maximum(a, b)
+
     def velocity_to_joint(self, motor_velocity: np.ndarray) -> np.ndarray:
         """Motor velocities to joint velocities (the offset does not apply)."""
         return self.direction * np.asarray(motor_velocity)
