@@ -2,13 +2,23 @@
 
 Each tick: one GroupSyncWrite of goal positions, one sync read of present velocity+position whose
 status packets are collected servo by servo, so a timeout, a corrupt packet or a hardware error
-alert names its joint. Servo ids are robot.yaml's servo ids; port, baud rate and the adapter's
-latency timer come from the ``dynamixel`` section of buses.yaml. ``dynamixel_sdk`` is imported
-when the port is opened.
+alert names its joint; a status packet from another id than the one waited for is an error
+naming both. Servo ids are robot.yaml's servo ids; port, baud rate and the adapter's latency
+timer come from the ``dynamixel`` section of buses.yaml. ``dynamixel_sdk`` is imported when the
+port is opened.
+
+Servo-side limits: the calibrated joint limits, mapped through the calibration, must fit the
+position-mode range (ticks 0..4095), or construction fails naming the joint and the numbers. At
+open the driver writes them as Min/Max Position Limit and reads them back, so the servos refuse
+goals outside the limits even if the host misbehaves. A joint resting outside its limits at
+enable gets its servo-side range widened to include where it rests (torque is still off then),
+so the host's rate-limited ramp can bring it inside; the next open or enable narrows it again.
 """
 
 from __future__ import annotations
 
+import logging
+import math
 import select
 import time
 from collections.abc import Mapping
@@ -18,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from hal.bus_stats import BusCounters
 from hal.config import bounded, load_file
 from hal.driver import Driver
 from hal.drivers import dynamixel_protocol as dx
@@ -28,9 +39,12 @@ from hal.errors import (
     DriverTimeoutError,
     HalError,
     ServoFaultError,
+    TargetError,
 )
 from hal.robot import RobotDescription
-from hal.types import JointState
+from hal.types import BusStats, JointState
+
+log = logging.getLogger(__name__)
 
 # X-series rates that dynamixel_sdk's PortHandler accepts (it refuses 4.5 Mbaud).
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -63,6 +77,59 @@ def load_dynamixel_config(
             f"{cfg.baudrate} is not an X-series baud rate; allowed {BAUD_RATES}",
         )
     return cfg
+
+
+def servo_limit_ticks(
+    robot: RobotDescription, joint_map: JointMap, source: str
+) -> list[tuple[int, int]]:
+    """(min, max) Goal Position ticks per servo from the calibrated joint limits.
+
+    Rounded outwards so the joint limits themselves stay reachable. Raises ConfigError naming the
+    joint and the numbers when the calibration puts a limit outside ticks 0..4095, where the
+    servo would saturate silently.
+    """
+    lo, hi = joint_map.motor_range(robot.lower, robot.upper)
+    out = []
+    for i, name in enumerate(robot.joint_names):
+        t_lo, t_hi = dx.rad_to_ticks_exact(float(lo[i])), dx.rad_to_ticks_exact(float(hi[i]))
+        if t_lo < dx.MIN_TICK - 1e-6 or t_hi > dx.MAX_TICK + 1e-6:
+            raise ConfigError(
+                source,
+                f"calibration of {name}",
+                f"direction {joint_map.direction[i]:+.0f}, offset {joint_map.offset[i]:.4g} rad "
+                f"and limits [{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad put the servo "
+                f"(Dynamixel id {robot.servo_ids[i]}) at ticks {t_lo:.1f}..{t_hi:.1f} "
+                f"({lo[i]:.4g}..{hi[i]:.4g} rad), outside its position range "
+                f"{dx.MIN_TICK}..{dx.MAX_TICK} ({dx.ticks_to_rad(dx.MIN_TICK):.4g}.."
+                f"{dx.ticks_to_rad(dx.MAX_TICK):.4g} rad); re-mount the horn or recalibrate",
+            )
+        out.append(
+            (max(dx.MIN_TICK, math.floor(t_lo + 1e-9)), min(dx.MAX_TICK, math.ceil(t_hi - 1e-9)))
+        )
+    return out
+
+
+def _handler_class() -> type:
+    from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
+
+    class RecordingPacketHandler(Protocol2PacketHandler):
+        """Protocol 2.0 handler that remembers the ids of the status packets it received.
+
+        The SDK skips a status packet whose id is not the awaited one and then reports a plain
+        timeout; the recorded ids let the driver say which servo answered instead.
+        """
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.received_ids: list[int] = []
+
+        def rxPacket(self, port: Any, fast_option: bool) -> Any:  # noqa: N802 (SDK name)
+            rxpacket, result = super().rxPacket(port, fast_option)
+            if result == COMM_SUCCESS:
+                self.received_ids.append(int(rxpacket[4]))
+            return rxpacket, result
+
+    return RecordingPacketHandler
 
 
 def _port_class() -> type:
@@ -99,6 +166,7 @@ class DynamixelDriver(Driver):
     """X-series servos on one Protocol 2.0 port (U2D2 or any USB-RS485/TTL adapter)."""
 
     name = "dynamixel"
+    partial_torque = True
 
     def __init__(
         self,
@@ -120,14 +188,15 @@ class DynamixelDriver(Driver):
         self.port_name = port or cfg.port
         self.baudrate = baudrate or cfg.baudrate
         self.joint_map = JointMap(self.joint_names, calibration)
+        source = str(config) if isinstance(config, str | Path) else str(buses_file(self.robot))
+        self.limit_ticks = servo_limit_ticks(self.robot, self.joint_map, source)
         self.ids = self.robot.servo_ids
         self._port: Any = None
         self._ph: Any = None
+        self._counters = BusCounters(self.port_name)
 
     # --- hooks -----------------------------------------------------------------------------
     def _open(self) -> None:
-        from dynamixel_sdk import PacketHandler
-
         port = _port_class()(self.port_name)
         port.latency_ms = self.config.latency_timer_ms
         try:
@@ -142,7 +211,8 @@ class DynamixelDriver(Driver):
                 f"dynamixel driver: {self.port_name!r} refused baud rate "
                 f"{self.baudrate}; use one of {BAUD_RATES}"
             )
-        self._port, self._ph = port, PacketHandler(2.0)
+        self._port, self._ph = port, _handler_class()()
+        self._counters = BusCounters(self.port_name)
         try:
             for i, dxl_id in enumerate(self.ids):
                 _model, result, error = self._ph.ping(self._port, dxl_id)
@@ -152,19 +222,37 @@ class DynamixelDriver(Driver):
             # return delay (500 us per reply) alone would take 9.5 ms of a 5 ms tick.
             self._ensure(dx.OPERATING_MODE, dx.POSITION_CONTROL_MODE, "position control mode")
             self._ensure(dx.RETURN_DELAY_TIME, 0, "return delay time 0")
+            self._write_limits(self.limit_ticks)
         except Exception:
             self._close()
             raise
 
     def _enable(self) -> None:
         present = self._read().position
+        ticks = self._ticks(present)
+        # A servo refuses goals outside its limits: widen them to where the joint rests, or the
+        # first goal it accepts would be the limit itself, a jump.
+        limits = [
+            (min(lo, t), max(hi, t)) for (lo, hi), t in zip(self.limit_ticks, ticks, strict=True)
+        ]
+        for i, (wide, cal) in enumerate(zip(limits, self.limit_ticks, strict=True)):
+            if wide != cal:
+                log.warning(
+                    "dynamixel driver: joint %r rests at tick %d, outside its limits %d..%d; "
+                    "servo-side range widened until it is brought inside",
+                    self.joint_names[i],
+                    ticks[i],
+                    *cal,
+                )
+        self._write_limits(limits)
         # Goal = present before torque on, so the servos do not jump to a stale goal.
-        self._write(present)
-        self._sync_write(dx.TORQUE_ENABLE, [1] * len(self.ids))
+        self._sync_write(dx.GOAL_POSITION, ticks)
+        on = [int(m) for m in self.torque_mask]
+        self._sync_write(dx.TORQUE_ENABLE, on)
         try:
             # A servo with a latched hardware error ignores torque enable: confirm each is on.
             for i, raw in enumerate(self._sync_read(*dx.TORQUE_ENABLE, "confirm torque on")):
-                if raw[0] != 1:
+                if raw[0] != on[i]:
                     raise ServoFaultError(
                         self.joint_names[i],
                         f"Dynamixel id {self.ids[i]} did not turn torque on; "
@@ -185,9 +273,61 @@ class DynamixelDriver(Driver):
             port.closePort()
 
     def _write(self, targets: np.ndarray) -> None:
-        motor = self.joint_map.to_motor(targets)
-        ticks = [min(max(dx.rad_to_ticks(float(r)), 0), dx.TICKS_PER_REV - 1) for r in motor]
-        self._sync_write(dx.GOAL_POSITION, ticks)
+        self._sync_write(dx.GOAL_POSITION, self._ticks(targets))
+
+    def bus_stats(self) -> dict[str, BusStats]:
+        """The serial bus: instructions sent, status packets, latency, timeouts, stray, errors."""
+        return {self.port_name: self._counters.snapshot()}
+
+    def read_register(self, joint: str, reg: tuple[int, int]) -> int:
+        """Read one register (address, size) of a joint's servo (bring-up tools, tests)."""
+        i = self.robot.index(joint)
+        self._ph.received_ids.clear()
+        data, result, error = self._ph.readTxRx(self._port, self.ids[i], reg[0], reg[1])
+        self._check(i, result, error, f"read address {reg[0]}")
+        return int.from_bytes(bytes(data), "little")
+
+    def _ticks(self, joint_positions: np.ndarray) -> list[int]:
+        motor = self.joint_map.to_motor(joint_positions)
+        ticks = [dx.rad_to_ticks(float(r)) for r in motor]
+        for i, t in enumerate(ticks):
+            if not dx.MIN_TICK <= t <= dx.MAX_TICK:
+                # The range check at construction keeps clamped targets inside: never saturate.
+                raise TargetError(
+                    f"dynamixel driver: joint {self.joint_names[i]!r} target "
+                    f"{float(joint_positions[i]):.4g} rad is servo tick {t}, outside "
+                    f"{dx.MIN_TICK}..{dx.MAX_TICK}; nothing sent"
+                )
+        return ticks
+
+    def _write_limits(self, limits: list[tuple[int, int]]) -> None:
+        """Set Min/Max Position Limit where they differ, then read every one back."""
+        for i, (lo, hi) in enumerate(limits):
+            for reg, value, what in (
+                (dx.MIN_POSITION_LIMIT, lo, "Min Position Limit"),
+                (dx.MAX_POSITION_LIMIT, hi, "Max Position Limit"),
+            ):
+                present = self._read4(i, reg, f"read {what}")
+                if present != value:
+                    self._ph.received_ids.clear()
+                    result, error = self._ph.write4ByteTxRx(
+                        self._port, self.ids[i], reg[0], value
+                    )
+                    self._check(i, result, error, f"set {what} {value}")
+                    back = self._read4(i, reg, f"read back {what}")
+                    if back != value:
+                        raise DriverIOError(
+                            f"dynamixel driver: joint {self.joint_names[i]!r} (Dynamixel id "
+                            f"{self.ids[i]}): wrote {what} {value}, read back {back}; "
+                            "the servo keeps other limits, check that torque is off and the "
+                            "EEPROM is not locked"
+                        )
+
+    def _read4(self, index: int, reg: tuple[int, int], what: str) -> int:
+        self._ph.received_ids.clear()
+        value, result, error = self._ph.read4ByteTxRx(self._port, self.ids[index], reg[0])
+        self._check(index, result, error, what)
+        return int(value)
 
     def _read(self) -> JointState:
         raw = self._sync_read(READ_START, READ_LENGTH, "sync read")
@@ -208,16 +348,21 @@ class DynamixelDriver(Driver):
         group = GroupSyncRead(self._port, self._ph, addr, length)
         for dxl_id in self.ids:
             group.addParam(dxl_id)
+        self._ph.received_ids.clear()
         result = group.txPacket()
+        self._counters.tx += 1
         if result != COMM_SUCCESS:
             raise DriverIOError(
                 f"dynamixel driver: {what} not sent on {self.port_name}: "
                 f"{self._ph.getTxRxResult(result)}; check the adapter"
             )
         out = []
+        sent = time.perf_counter()
         for i, dxl_id in enumerate(self.ids):
+            self._ph.received_ids.clear()
             data, result, error = self._ph.readRx(self._port, dxl_id, length)
-            self._check(i, result, error, what)
+            self._check(i, result, error, what, group=True)
+            self._counters.reply(time.perf_counter() - sent)
             out.append(bytes(data))
         return out
 
@@ -229,7 +374,9 @@ class DynamixelDriver(Driver):
         for dxl_id, value in zip(self.ids, values, strict=True):
             group.addParam(dxl_id, list(int(value).to_bytes(size, "little")))
         result = group.txPacket()
+        self._counters.tx += 1
         if result != COMM_SUCCESS:
+            self._counters.last_error = f"sync write to address {addr} failed"
             raise DriverIOError(
                 f"dynamixel driver: sync write to address {addr} failed on "
                 f"{self.port_name}: {self._ph.getTxRxResult(result)}"
@@ -237,16 +384,47 @@ class DynamixelDriver(Driver):
 
     def _ensure(self, reg: tuple[int, int], value: int, what: str) -> None:
         for i, dxl_id in enumerate(self.ids):
+            self._ph.received_ids.clear()
             present, result, error = self._ph.read1ByteTxRx(self._port, dxl_id, reg[0])
             self._check(i, result, error, f"read {what}")
             if present != value:
+                self._ph.received_ids.clear()
                 result, error = self._ph.write1ByteTxRx(self._port, dxl_id, reg[0], value)
                 self._check(i, result, error, f"set {what}")
 
-    def _check(self, index: int, result: int, error: int, what: str) -> None:
+    def _check(
+        self, index: int, result: int, error: int, what: str, group: bool = False
+    ) -> None:
+        try:
+            self._check_reply(index, result, error, what, group)
+        except HalError as exc:
+            self._counters.last_error = str(exc)
+            raise
+
+    def _check_reply(self, index: int, result: int, error: int, what: str, group: bool) -> None:
         joint = self.joint_names[index]
         where = f"joint {joint!r} (Dynamixel id {self.ids[index]} on {self.port_name})"
+        # In a sync read the next servos' packets may come while one is missing: those ids are
+        # expected, and the missing one is a timeout. Any other id answered in its place.
+        others = [
+            i
+            for i in self._ph.received_ids
+            if i != self.ids[index] and not (group and i in self.ids)
+        ]
+        if result != COMM_SUCCESS and others:
+            self._counters.stray += len(others)
+            known = {sid: n for sid, n in zip(self.ids, self.joint_names, strict=True)}
+            who = ", ".join(
+                f"id {i}" + (f" (joint {known[i]!r})" if i in known else " (not in robot.yaml)")
+                for i in dict.fromkeys(others)
+            )
+            raise DriverIOError(
+                f"dynamixel driver: {what}: waited for {where}, but the status packet came "
+                f"from {who}; two servos may share an id, or a servo has the wrong id "
+                "(check with salamander scan --driver dynamixel)"
+            )
         if result == COMM_RX_TIMEOUT:
+            self._counters.timeouts += 1
             raise DriverTimeoutError(
                 f"dynamixel driver: {what}: no reply from {where}; "
                 "check its power, id, baud rate and the daisy chain"

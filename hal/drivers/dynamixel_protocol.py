@@ -23,18 +23,26 @@ STATUS = 0x55
 
 # X-series (XM430, XL430, ...) control table: address, size
 MODEL_NUMBER = (0, 2)
+FIRMWARE_VERSION = (6, 1)
 RETURN_DELAY_TIME = (9, 1)  # unit 2 us; factory default 250 (500 us per reply)
 OPERATING_MODE = (11, 1)
+MAX_POSITION_LIMIT = (48, 4)  # EEPROM, ticks; bounds Goal Position in position control mode
+MIN_POSITION_LIMIT = (52, 4)
 TORQUE_ENABLE = (64, 1)
 HARDWARE_ERROR_STATUS = (70, 1)
 GOAL_POSITION = (116, 4)
 PRESENT_VELOCITY = (128, 4)
 PRESENT_POSITION = (132, 4)
+PRESENT_INPUT_VOLTAGE = (144, 2)  # 0.1 V
+PRESENT_TEMPERATURE = (146, 1)  # degrees C
+EEPROM_END = 64  # addresses below Torque Enable are EEPROM: writable only with torque off
 POSITION_CONTROL_MODE = 3
 XM430_W350_MODEL = 1020
 
 TICKS_PER_REV = 4096
 CENTER_TICK = 2048  # 0 rad
+MIN_TICK = 0  # position control mode range
+MAX_TICK = TICKS_PER_REV - 1
 VELOCITY_UNIT = 0.229 * 2.0 * math.pi / 60.0  # rad/s per LSB (0.229 rev/min)
 
 ALERT_BIT = 0x80  # in the status error byte: the servo's hardware error status is non-zero
@@ -172,6 +180,11 @@ def ticks_to_rad(ticks: int) -> float:
 def rad_to_ticks(rad: float) -> int:
     """Radians to position ticks, rounded to the nearest tick."""
     return round(rad * TICKS_PER_REV / (2.0 * math.pi)) + CENTER_TICK
+
+
+def rad_to_ticks_exact(rad: float) -> float:
+    """Radians to position ticks, unrounded (to report how far out of range a value is)."""
+    return rad * TICKS_PER_REV / (2.0 * math.pi) + CENTER_TICK
 
 
 def signed32(value: int) -> int:

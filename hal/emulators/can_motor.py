@@ -4,6 +4,12 @@ One :class:`EmulatedMitBus` serves every motor on one channel from a thread. pyt
 ``virtual`` interface only connects buses of one process, so the emulator runs in the test's
 process. Motor dynamics are first order, stepped by a fixed ``dt`` per command, so runs are
 deterministic. Faults are switched per motor with :meth:`EmulatedMitBus.set_fault`.
+
+As MIT-mode firmware does, a motor answers every frame on its own CAN id with a 6-byte reply on
+the host's CAN id (``host_id``, default 0) whose first byte is the motor id. Other nodes and the
+controller's own error reports are modelled with :meth:`EmulatedMitBus.send_foreign` and
+:meth:`EmulatedMitBus.send_error_frame` (error frames as SocketCAN delivers them: the class bits
+of ``linux/can/error.h`` in the id, details in the data).
 """
 
 from __future__ import annotations
@@ -14,6 +20,12 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from hal.drivers.can_errors import (
+    CAN_ERR_CRTL,
+    CAN_ERR_CRTL_RX_PASSIVE,
+    CAN_ERR_CRTL_TX_PASSIVE,
+    error_frame_fields,
+)
 from hal.drivers.mit_protocol import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
@@ -31,7 +43,7 @@ class MotorFault(Enum):
     NO_REPLY = "no_reply"  # processes commands, never answers
     WRONG_ID = "wrong_id"  # answers with another motor id in byte 0
     GARBAGE = "garbage"  # answers with a 3-byte frame
-    ERROR_FRAME = "error_frame"  # puts a CAN error frame on the bus instead of a reply
+    ERROR_FRAME = "error_frame"  # no reply; the controller reports error-passive instead
 
 
 @dataclass
@@ -96,12 +108,38 @@ class EmulatedMitBus:
         }
         self.frames_received = 0
         self._bus: Any = None
+        self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def set_fault(self, can_id: int, fault: MotorFault | None) -> None:
         """Switch a fault on (or off with None) for one motor."""
         self.motors[can_id].fault = fault
+
+    def send_foreign(self, arbitration_id: int, data: bytes, extended: bool = False) -> None:
+        """Put a frame of another node on the bus (traffic the driver must not take as a reply)."""
+        import can
+
+        self._send(
+            can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended)
+        )
+
+    def send_error_frame(
+        self, classes: int, controller: int = 0, tx_errors: int = 0, rx_errors: int = 0
+    ) -> None:
+        """Report a bus error the way SocketCAN does (classes: ``CAN_ERR_*`` bits)."""
+        import can
+
+        can_id, data = error_frame_fields(classes, controller, tx_errors, rx_errors)
+        self._send(
+            can.Message(arbitration_id=can_id, is_error_frame=True, is_extended_id=True, data=data)
+        )
+
+    def _send(self, msg: object) -> None:
+        if self._bus is None:
+            raise RuntimeError("emulated bus not started; call start() first")
+        with self._send_lock:
+            self._bus.send(msg)
 
     def start(self) -> EmulatedMitBus:
         """Connect to the channel and serve in a daemon thread."""
@@ -146,11 +184,11 @@ class EmulatedMitBus:
             if motor.fault is MotorFault.NO_REPLY:
                 continue
             if motor.fault is MotorFault.ERROR_FRAME:
+                can_id, data = error_frame_fields(
+                    CAN_ERR_CRTL, CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE, 128, 128
+                )
                 out = can.Message(
-                    arbitration_id=0x20000004,
-                    is_error_frame=True,
-                    is_extended_id=True,
-                    data=bytes(8),
+                    arbitration_id=can_id, is_error_frame=True, is_extended_id=True, data=data
                 )
             elif motor.fault is MotorFault.GARBAGE:
                 out = can.Message(
@@ -163,7 +201,8 @@ class EmulatedMitBus:
                 out = can.Message(
                     arbitration_id=self.host_id, data=bytes(data), is_extended_id=False
                 )
-            self._bus.send(out)
+            with self._send_lock:
+                self._bus.send(out)
 
 
 def emulate_driver_buses(
@@ -183,6 +222,10 @@ def emulate_driver_buses(
             if m.channel == ch and initial and m.joint in initial
         }
         out[ch] = EmulatedMitBus(
-            driver.channel_map.get(ch, ch), motors, dt=driver.period, initial=start
+            driver.channel_map.get(ch, ch),
+            motors,
+            dt=driver.period,
+            host_id=driver.reply_ids[ch],
+            initial=start,
         )
     return out

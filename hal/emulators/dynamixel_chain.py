@@ -4,8 +4,15 @@ The driver opens the slave tty path like a U2D2 (``/dev/pts/N``); a thread serve
 ping, read, write, sync read and sync write with real CRC-16, one status packet per addressed
 servo. Positions follow goals with first-order dynamics, stepped by ``dt`` per sync write of goal
 positions (one per control tick), so runs are deterministic. Faults, per servo: corrupted CRC of
-its replies, a silent (missing) servo, and hardware error bits (which also drop its torque, as a
-real servo does on overload).
+its replies, a silent (missing) servo, a servo answering with another id, and hardware error
+bits (which also drop its torque, as a real servo does on overload).
+
+As on X-series servos: a status packet's error byte carries the hardware-error alert bit (0x80)
+while the Hardware Error Status register (70) is non-zero (bit 0 input voltage, 2 overheating,
+3 motor encoder, 4 electrical shock, 5 overload); EEPROM (addresses below 64) is writable only
+with torque off (access error otherwise); a Goal Position outside Min/Max Position Limit
+(52/48) is refused with a data limit error (silently ignored in a sync write); a broadcast ping
+is answered by every servo with its model number and firmware version.
 """
 
 from __future__ import annotations
@@ -29,13 +36,20 @@ class EmulatedServo:
     table: bytearray = field(default_factory=lambda: bytearray(256))
     crc_fault: bool = False
     missing: bool = False
+    answer_as: int | None = None  # a wrong id in its status packets
+    firmware: int = 46
 
     def __post_init__(self) -> None:
-        self.write(dx.MODEL_NUMBER[0], dx.XM430_W350_MODEL.to_bytes(2, "little"))
-        self.write(dx.OPERATING_MODE[0], bytes([dx.POSITION_CONTROL_MODE]))
-        self.write(dx.RETURN_DELAY_TIME[0], bytes([250]))  # factory default
+        self.set_int(dx.MODEL_NUMBER, dx.XM430_W350_MODEL)
+        self.set_int(dx.FIRMWARE_VERSION, self.firmware)
+        self.set_int(dx.OPERATING_MODE, dx.POSITION_CONTROL_MODE)
+        self.set_int(dx.RETURN_DELAY_TIME, 250)  # factory default
+        self.set_int(dx.MAX_POSITION_LIMIT, dx.MAX_TICK)
+        self.set_int(dx.MIN_POSITION_LIMIT, dx.MIN_TICK)
         self.set_int(dx.PRESENT_POSITION, dx.CENTER_TICK)
         self.set_int(dx.GOAL_POSITION, dx.CENTER_TICK)
+        self.set_int(dx.PRESENT_INPUT_VOLTAGE, 120)
+        self.set_int(dx.PRESENT_TEMPERATURE, 31)
 
     def get_int(self, reg: tuple[int, int]) -> int:
         """Unsigned value of a register."""
@@ -47,11 +61,23 @@ class EmulatedServo:
         addr, size = reg
         self.table[addr : addr + size] = (value % (1 << (8 * size))).to_bytes(size, "little")
 
-    def write(self, addr: int, data: bytes) -> None:
-        """A host write; torque cannot be enabled while a hardware error is latched."""
+    def write(self, addr: int, data: bytes) -> int:
+        """A host write; returns the status error code (0: done, 6: data limit, 7: access).
+
+        Torque cannot be enabled while a hardware error is latched (the write is ignored).
+        """
+        if addr < dx.EEPROM_END and self.torque_on:
+            return 7
+        if addr == dx.GOAL_POSITION[0] and len(data) == dx.GOAL_POSITION[1]:
+            goal = dx.signed32(int.from_bytes(data, "little"))
+            lo = dx.signed32(self.get_int(dx.MIN_POSITION_LIMIT))
+            hi = dx.signed32(self.get_int(dx.MAX_POSITION_LIMIT))
+            if not lo <= goal <= hi:
+                return 6
         if addr == dx.TORQUE_ENABLE[0] and data[:1] == b"\x01" and self.hardware_error:
-            return
+            return 0
         self.table[addr : addr + len(data)] = data
+        return 0
 
     def read(self, addr: int, length: int) -> bytes:
         """A host read of ``length`` bytes from ``addr``."""
@@ -87,10 +113,11 @@ class EmulatedServo:
         else:
             self.set_int(dx.PRESENT_VELOCITY, 0)
 
-    def status(self, params: bytes = b"") -> bytes:
+    def status(self, params: bytes = b"", code: int = 0) -> bytes:
         """This servo's status packet (corrupted if the CRC fault is on)."""
-        error = dx.ALERT_BIT if self.hardware_error else 0
-        packet = bytearray(dx.build_status(self.dxl_id, error, params))
+        error = code | (dx.ALERT_BIT if self.hardware_error else 0)
+        who = self.dxl_id if self.answer_as is None else self.answer_as
+        packet = bytearray(dx.build_status(who, error, params))
         if self.crc_fault:
             packet[-1] ^= 0xFF
         return bytes(packet)
@@ -187,16 +214,22 @@ class EmulatedDynamixelChain:
                 if servo is not None and not servo.missing:
                     out += servo.status(servo.read(addr, size))
             return bytes(out)
+        if p.instruction == dx.PING and p.dxl_id == dx.BROADCAST_ID:
+            return b"".join(
+                s.status(s.read(*dx.MODEL_NUMBER) + s.read(*dx.FIRMWARE_VERSION))
+                for _, s in sorted(self.servos.items())
+                if not s.missing
+            )
         servo = self.servos.get(p.dxl_id)
         if servo is None or servo.missing:
             return b""
         if p.instruction == dx.PING:
-            return servo.status(servo.read(0, 2) + b"\x2e")  # model number, firmware 46
+            return servo.status(servo.read(*dx.MODEL_NUMBER) + servo.read(*dx.FIRMWARE_VERSION))
         if p.instruction == dx.READ:
             addr = int.from_bytes(p.params[0:2], "little")
             size = int.from_bytes(p.params[2:4], "little")
             return servo.status(servo.read(addr, size))
         if p.instruction == dx.WRITE:
-            servo.write(int.from_bytes(p.params[0:2], "little"), p.params[2:])
-            return servo.status()
+            code = servo.write(int.from_bytes(p.params[0:2], "little"), p.params[2:])
+            return servo.status(code=code)
         return dx.build_status(servo.dxl_id, 2)  # instruction error
