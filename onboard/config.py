@@ -20,6 +20,7 @@ from onboard.modes import ModeConfig
 from onboard.protocol.keys import validate_name
 from onboard.protocol.validator import ValidatorConfig
 from onboard.sim_mocap import SimMocapConfig
+from onboard.stand_ramp import StandRampConfig
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "onboard.yaml"
 DRIVER_NAMES = ("mujoco", "can", "dynamixel")
@@ -76,6 +77,7 @@ class OnboardConfig:
     robot_id: str | None = None  # None: robot.yaml's robot_id
     loop: LoopConfig = field(default_factory=LoopConfig)
     modes: ModeConfig = field(default_factory=ModeConfig)
+    stand: StandRampConfig = field(default_factory=StandRampConfig)
     validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     link: OnboardLinkConfig = field(default_factory=OnboardLinkConfig)
     sim_mocap: OnboardMocapConfig = field(default_factory=OnboardMocapConfig)

@@ -16,6 +16,10 @@ modes:
   estop_torque_off: false  # e-stop holds the last targets with torque on (true: torque off)
   history: 64
 
+stand:
+  ramp_s: 2.0              # after enable: measured pose -> stand pose in at least this time, no
+                           # gait command taken before; stretched to the joint rate limits [0, 60]
+
 validator:
   max_age_s: 0.1           # commands older than this (sender stamp) are refused as stale
   max_future_s: 0.05       # allowed clock skew ahead

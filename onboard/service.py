@@ -49,6 +49,7 @@ from onboard.protocol import (
     state_key,
 )
 from onboard.sim_mocap import MocapMock
+from onboard.stand_ramp import StandRamp
 from onboard.telemetry import Recorder
 
 log = logging.getLogger(__name__)
@@ -93,6 +94,7 @@ class OnboardService:
         self.robot_id = cfg.robot_id or robot.robot_id
         self.controller = LocomotionController(robot)
         self.modes = ModeMachine(cfg.modes)
+        self.stand_ramp = StandRamp(cfg.stand.ramp_s, robot.max_speed)
         self.command_validator = CommandValidator(cfg.validator, self.controller.limits)
         self.estop_validator: MessageValidator[EStop] = MessageValidator(EStop, cfg.validator)
         self.heartbeat_validator: MessageValidator[Heartbeat] = MessageValidator(
@@ -157,6 +159,7 @@ class OnboardService:
         self._measured = np.asarray(js.position, float).copy()
         self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
         self.controller.reset(self._measured)
+        self.stand_ramp.restart(self._measured)
         rid = self.robot_id
         self._publish_state = self.link.publisher(state_key(rid))
         self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"), urgent=True)
@@ -315,7 +318,8 @@ class OnboardService:
         link_lost = heartbeat_t is not None and now - heartbeat_t > self.cfg.loop.link_timeout_s
         decision = self.modes.update(
             now,
-            self.modes.is_fresh(now, cmd_t),
+            # No gait command is taken before the soft start reached the stand pose.
+            self.modes.is_fresh(now, cmd_t) and self.stand_ramp.done(),
             None if cmd is None else cmd.to_locomotion(),
             estop,
             reset,
@@ -348,9 +352,9 @@ class OnboardService:
         try:
             if driver.state is DriverState.OPEN:  # torque back on after an e-stop reset
                 driver.enable()
-                self._applied = np.clip(
-                    driver.read_state().position, self.robot.lower, self.robot.upper
-                )
+                resting = driver.read_state().position
+                self._applied = np.clip(resting, self.robot.lower, self.robot.upper)
+                self.stand_ramp.restart(resting)
             if decision.hold_position:
                 targets = self._applied
                 self._holding = True
@@ -359,7 +363,11 @@ class OnboardService:
                     # Leaving a hold: restart the gait blend from where the joints are.
                     self.controller.reset(self._measured)
                     self._holding = False
+                    if not self.stand_ramp.done():
+                        self.stand_ramp.restart(self._measured)
                 targets = self.controller.step(now, decision.command_to_apply)
+                if not self.stand_ramp.done():
+                    targets = self.stand_ramp.blend(now, targets)
             # The measured period lets a late tick move as far as the servos could meanwhile.
             self._applied = driver.write_targets(targets, dt=self._last_period)
         except HalError as exc:
@@ -409,6 +417,7 @@ class OnboardService:
         self._measured = np.asarray(js.position, float)
         self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
         self.controller.reset(self._measured)
+        self.stand_ramp.restart(self._measured)
         self._holding = False
 
     def _on_mode_event(self, event: ModeEvent) -> None:

@@ -2,7 +2,8 @@
 
 ``harness()`` builds an OnboardService on the MuJoCo driver in lockstep, driven tick by tick with
 a LockstepClock, listening on a free loopback port, plus a second zenoh session (the test's
-"offboard") connected to it. Teardown closes both and asserts that no thread and no session is
+"offboard") connected to it, and ticks until the soft start reached the stand pose
+(``stand_up=False`` skips that). Teardown closes both and asserts that no thread and no session is
 left behind.
 """
 
@@ -189,7 +190,7 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
     """Factory: ``harness(**config sections)`` -> a started, connected Harness."""
     made: list[Harness] = []
 
-    def make(driver: Driver | None = None, **sections: Any) -> Harness:
+    def make(driver: Driver | None = None, stand_up: bool = True, **sections: Any) -> Harness:
         cfg = lockstep_config(**sections)
         if driver is None:
             driver, _ = build_driver(cfg, robot, "lockstep")
@@ -202,6 +203,10 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
         made.append(h)
         svc.start()
         h.connect()
+        if stand_up:
+            # Gait commands are taken only once the soft start reached the stand pose.
+            while not svc.stand_ramp.done():
+                h.tick()
         return h
 
     yield make
