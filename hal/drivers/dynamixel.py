@@ -400,6 +400,8 @@ class DynamixelDriver(Driver):
         except HalError as exc:
             self._counters.last_error = str(exc)
             raise
+        finally:
+            self._ph.received_ids.clear()
 
     def _check_reply(self, index: int, result: int, error: int, what: str, group: bool) -> None:
         joint = self.joint_names[index]
