@@ -2,9 +2,10 @@
 
 After torque comes on the joints hold where they are. The onboard loop then blends its targets
 from that measured pose to the stand pose along a quintic ``s(x) = 10x^3 - 15x^4 + 6x^5`` (zero
-speed and acceleration at both ends) over ``stand.ramp_s`` seconds, stretched if needed so no
+speed and acceleration at both ends) over ``stand.ramp_s`` seconds (0: as fast as the rate limits allow), stretched if needed so no
 joint is asked to move faster than its rate limit, and takes no gait command before the blend is
-complete. The HAL's rate clamp still holds underneath.
+complete. The HAL's clamp still holds underneath: a joint that starts outside its limits is
+brought to the limit by the clamp at the rate limit, then follows the blend.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ class StandRamp:
         """Start a new blend from ``q0`` (the measured pose); its clock starts at the next blend."""
         self._q0 = np.asarray(q0, dtype=float).copy()
         self._t0 = None
-        self._done = self.seconds == 0.0
+        self._done = False
 
     def done(self) -> bool:
         """True once the blend reached the stand pose (or none was started)."""
