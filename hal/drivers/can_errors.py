@@ -97,7 +97,9 @@ class CanErrorFrame:
         if self.classes & CAN_ERR_CRTL:
             detail = [text for bit, text in CONTROLLER.items() if self.controller & bit]
             if detail:
-                parts[parts.index("controller problem")] = f"controller problem ({', '.join(detail)})"
+                parts[parts.index("controller problem")] = (
+                    f"controller problem ({', '.join(detail)})"
+                )
         if self.tx_errors is not None:
             parts.append(f"tx/rx error counters {self.tx_errors}/{self.rx_errors}")
         return ", ".join(parts)

@@ -310,9 +310,7 @@ class DynamixelDriver(Driver):
                 present = self._read4(i, reg, f"read {what}")
                 if present != value:
                     self._ph.received_ids.clear()
-                    result, error = self._ph.write4ByteTxRx(
-                        self._port, self.ids[i], reg[0], value
-                    )
+                    result, error = self._ph.write4ByteTxRx(self._port, self.ids[i], reg[0], value)
                     self._check(i, result, error, f"set {what} {value}")
                     back = self._read4(i, reg, f"read back {what}")
                     if back != value:
@@ -392,9 +390,7 @@ class DynamixelDriver(Driver):
                 result, error = self._ph.write1ByteTxRx(self._port, dxl_id, reg[0], value)
                 self._check(i, result, error, f"set {what}")
 
-    def _check(
-        self, index: int, result: int, error: int, what: str, group: bool = False
-    ) -> None:
+    def _check(self, index: int, result: int, error: int, what: str, group: bool = False) -> None:
         try:
             self._check_reply(index, result, error, what, group)
         except HalError as exc:

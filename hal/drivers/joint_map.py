@@ -65,9 +65,7 @@ class JointMap:
         """Motor positions (rad) to joint positions (rad)."""
         return self.direction * (np.asarray(motor) - self.offset)
 
-    def motor_range(
-        self, lower: np.ndarray, upper: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def motor_range(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Lowest and highest motor positions (rad) that joint limits [lower, upper] map to."""
         a, b = self.to_motor(lower), self.to_motor(upper)
         return np.minimum(a, b), np.maximum(a, b)

@@ -120,9 +120,7 @@ class EmulatedMitBus:
         """Put a frame of another node on the bus (traffic the driver must not take as a reply)."""
         import can
 
-        self._send(
-            can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended)
-        )
+        self._send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended))
 
     def send_error_frame(
         self, classes: int, controller: int = 0, tx_errors: int = 0, rx_errors: int = 0

@@ -76,7 +76,10 @@ def make_driver(robot, config=None, **kw) -> CanDriver:
 def rig(robot):
     """An opened, enabled can driver with emulated motors resting at mid-range."""
     driver = make_driver(robot)
-    mid = {n: 0.5 * (lo + hi) for n, lo, hi in zip(robot.joint_names, robot.lower, robot.upper)}
+    mid = {
+        n: 0.5 * (lo + hi)
+        for n, lo, hi in zip(robot.joint_names, robot.lower, robot.upper, strict=True)
+    }
     buses = emulate_driver_buses(driver, initial=mid)
     for bus in buses.values():
         bus.start()
@@ -122,9 +125,11 @@ def test_a_silent_motor_times_out_while_foreign_frames_carry_its_id(rig, robot):
     driver, buses = rig
     knee_id = robot.servo_ids[robot.index("LF_knee")]
     buses["can0"].set_fault(knee_id, MotorFault.NO_REPLY)
-    with ForeignNode(buses["can0"].channel, 0x5A5) as node:
-        with pytest.raises(DriverTimeoutError, match="LF_knee") as info:
-            hold(driver, 5)
+    with (
+        ForeignNode(buses["can0"].channel, 0x5A5) as node,
+        pytest.raises(DriverTimeoutError, match="LF_knee") as info,
+    ):
+        hold(driver, 5)
     assert node.sent > 0
     assert "stray" in str(info.value)
     assert driver.state is DriverState.FAULTED

@@ -113,21 +113,23 @@ def test_hardware_error_bits_become_the_fault_text(robot, chain, bit, text):
 
 def test_a_joint_resting_below_its_limit_is_brought_inside_at_the_rate_limit(robot):
     knee = robot.index("LF_knee")
-    with EmulatedDynamixelChain(robot.servo_ids, initial={knee_id(robot): -0.25}) as emu:
-        with DynamixelDriver(robot, port=emu.port) as driver:
-            driver.enable()
-            servo = emu.servos[knee_id(robot)]
-            assert dx.signed32(servo.get_int(dx.MIN_POSITION_LIMIT)) <= dx.rad_to_ticks(-0.25)
-            previous = driver.last_target
-            step = robot.max_speed * driver.period
-            target = np.clip(previous, robot.lower, robot.upper)
-            for _ in range(20):
-                sent = driver.write_targets(target)
-                assert np.all(np.abs(sent - previous) <= step + 1e-12)
-                previous = sent
-            assert previous[knee] == pytest.approx(0.0)
-            driver.read_state()  # a read is answered after the goals before it were applied
-            assert dx.signed32(servo.get_int(dx.GOAL_POSITION)) == dx.rad_to_ticks(0.0)
+    with (
+        EmulatedDynamixelChain(robot.servo_ids, initial={knee_id(robot): -0.25}) as emu,
+        DynamixelDriver(robot, port=emu.port) as driver,
+    ):
+        driver.enable()
+        servo = emu.servos[knee_id(robot)]
+        assert dx.signed32(servo.get_int(dx.MIN_POSITION_LIMIT)) <= dx.rad_to_ticks(-0.25)
+        previous = driver.last_target
+        step = robot.max_speed * driver.period
+        target = np.clip(previous, robot.lower, robot.upper)
+        for _ in range(20):
+            sent = driver.write_targets(target)
+            assert np.all(np.abs(sent - previous) <= step + 1e-12)
+            previous = sent
+        assert previous[knee] == pytest.approx(0.0)
+        driver.read_state()  # a read is answered after the goals before it were applied
+        assert dx.signed32(servo.get_int(dx.GOAL_POSITION)) == dx.rad_to_ticks(0.0)
 
 
 def test_enable_turns_torque_on_only_for_the_chosen_joints(robot, chain):

@@ -110,7 +110,7 @@ def test_on_the_can_driver_enable_and_soft_start_never_jump(start):
     driver = CanDriver(
         ROBOT, config=cfg, channel_map={c: f"soft-{tag}-{c}" for c in ("can0", "can1")}
     )
-    buses = emulate_driver_buses(driver, initial=dict(zip(ROBOT.joint_names, start)))
+    buses = emulate_driver_buses(driver, initial=dict(zip(ROBOT.joint_names, start, strict=True)))
     for bus in buses.values():
         bus.start()
     try:
