@@ -20,7 +20,7 @@ from hal.drivers import can_errors as ce
 from hal.drivers.can import CanDriver, load_can_config
 from hal.drivers.mit_protocol import MOTOR_MODELS, MitReply, pack_reply
 from hal.emulators.can_motor import MotorFault, emulate_driver_buses
-from hal.errors import ConfigError, DriverIOError, DriverTimeoutError
+from hal.errors import ConfigError, DriverIOError, DriverTimeoutError, TargetError
 from hal.types import DriverState
 
 FORGED_RAD = 2.038
@@ -256,3 +256,18 @@ def test_error_frames_decode_their_classes_as_error_h_defines_them():
     assert "tx error warning" in err.describe()
     assert ce.decode_error_frame(ce.CAN_ERR_RESTARTED, b"").names() == ["controller restarted"]
     assert ce.decode_error_frame(ce.CAN_ERR_LOSTARB, bytes(8)).names() == ["lost arbitration"]
+
+
+def test_a_huge_finite_target_is_refused_naming_the_joint_without_overflow(rig, robot):
+    import warnings
+
+    driver, buses = rig
+    targets = driver.last_target
+    targets[robot.index("LF_knee")] = 1e200
+    before = sum(bus.frames_received for bus in buses.values())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(TargetError, match=r"LF_knee = 1e\+200 rad.*\[0, 2\.3\]"):
+            driver.write_targets(targets)
+    assert sum(bus.frames_received for bus in buses.values()) == before
+    assert driver.state is DriverState.ENABLED
