@@ -83,3 +83,19 @@ class BusStats:
     latency_p50_s: float | None = None
     latency_p99_s: float | None = None
     last_error: str = ""
+
+
+@dataclass(frozen=True)
+class ServoInfo:
+    """A servo that answered a bus scan; fields the protocol does not carry are None.
+
+    ``position`` is in the servo's own frame (rad, before calibration).
+    """
+
+    servo_id: int
+    bus: str
+    model_number: int | None = None
+    firmware: int | None = None
+    position: float | None = None
+    voltage: float | None = None
+    temperature: float | None = None

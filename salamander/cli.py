@@ -28,6 +28,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "train": ("salamander.commands.train", "train SAC or SAC-IC in MuJoCo and export to ONNX"),
     "results": ("salamander.commands.results", "regenerate docs/results.md and its plots"),
     "calibrate": ("salamander.commands.calibrate", "calibration procedures"),
+    "doctor": ("salamander.commands.doctor", "check what a first robot bring-up needs"),
+    "scan": ("salamander.commands.scan", "list the servos that answer on a bus"),
+    "jog": ("salamander.commands.jog", "move one joint gently, torque on for it only"),
 }
 
 

@@ -204,3 +204,92 @@ def add_path_controller_args(
             parser.add_argument(flag, required=True, help=text)
         else:
             parser.add_argument(flag, default=default, help=f"{text} (default: {default})")
+
+
+BUS_DRIVERS = ("can", "dynamixel")
+
+
+def add_bus_args(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    """--driver can|dynamixel and the flags that say where the bus is (bring-up tools)."""
+    parser.add_argument(
+        "--driver",
+        choices=BUS_DRIVERS,
+        required=required,
+        default=None,
+        help="bus driver: can (MIT-mode motors, python-can) or dynamixel (Protocol 2.0 serial)",
+    )
+    add_robot_args(parser)
+    group = parser.add_argument_group("bus (defaults: the robot's buses.yaml)")
+    group.add_argument("--buses", default=None, metavar="FILE", help="bus configuration YAML")
+    group.add_argument(
+        "--calibration",
+        default=None,
+        metavar="FILE",
+        help="joint calibration (default: calibration/robots/<robot_id>.yaml when it exists)",
+    )
+    group.add_argument(
+        "--interface", default=None, help="can: python-can interface (socketcan, pcan, virtual...)"
+    )
+    group.add_argument(
+        "--channel",
+        action="append",
+        default=None,
+        metavar="NAME=DEVICE",
+        help="can: open configured channel NAME on DEVICE, e.g. can0=can2 (repeatable)",
+    )
+    group.add_argument("--port", default=None, help="dynamixel: serial device, e.g. /dev/ttyUSB0")
+    group.add_argument("--baudrate", type=int, default=None, help="dynamixel: baud rate")
+
+
+def calibration_mapping(robot_id: str, joint_names: tuple[str, ...], path: str | None) -> dict:
+    """``{joint: {"direction", "offset"}}`` from the calibration file (or {} without one).
+
+    The default file is used when it exists; an explicitly given one must exist.
+    """
+    from pathlib import Path
+
+    from calibration.schema import default_path, load_calibration
+    from hal.errors import ConfigError
+
+    file = Path(path) if path is not None else default_path(robot_id)
+    if not file.is_file():
+        if path is not None:
+            raise ConfigError(str(file), "", "calibration file not found (check --calibration)")
+        return {}
+    cal = load_calibration(file, joint_names)
+    if cal.joints is None:
+        return {}
+    return {
+        name: {"direction": j.direction, "offset": j.offset_rad}
+        for name, j in cal.joints.joints.items()
+    }
+
+
+def bus_driver_from_args(args: argparse.Namespace, period: float = 0.005) -> object:
+    """The bus driver (created, not opened) that the bring-up flags describe."""
+    from hal.errors import ConfigError
+    from hal.registry import create_driver
+    from hal.robot import load_robot
+
+    robot = load_robot(args.robot)
+    kwargs: dict[str, object] = {
+        "calibration": calibration_mapping(robot.robot_id, robot.joint_names, args.calibration)
+    }
+    if args.buses is not None:
+        kwargs["config"] = args.buses
+    if args.driver == "can":
+        if args.interface is not None:
+            kwargs["interface"] = args.interface
+        channel_map = {}
+        for item in args.channel or ():
+            name, sep, device = item.partition("=")
+            if not sep or not name or not device:
+                raise ConfigError("--channel", "", f"{item!r} is not NAME=DEVICE, e.g. can0=can2")
+            channel_map[name] = device
+        kwargs["channel_map"] = channel_map
+    else:
+        if args.port is not None:
+            kwargs["port"] = args.port
+        if args.baudrate is not None:
+            kwargs["baudrate"] = args.baudrate
+    return create_driver(args.driver, robot=robot, period=period, **kwargs)

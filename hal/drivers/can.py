@@ -40,7 +40,7 @@ from hal.drivers.mit_protocol import (
 )
 from hal.errors import ConfigError, DriverIOError, DriverTimeoutError, HalError, LifecycleError
 from hal.robot import RobotDescription
-from hal.types import BusStats, DriverState, JointState
+from hal.types import BusStats, DriverState, JointState, ServoInfo
 
 log = logging.getLogger(__name__)
 
@@ -217,6 +217,15 @@ class CanDriver(Driver):
 
     # --- hooks -----------------------------------------------------------------------------
     def _open(self) -> None:
+        self._open_buses()
+        try:
+            # Exit-motor-mode answers with the motor state and leaves it limp: a presence check.
+            self._exchange({m: EXIT_MOTOR_MODE for m in self.motors})
+        except HalError:
+            self._shutdown_buses()
+            raise
+
+    def _open_buses(self) -> None:
         import can
 
         self._counters = {ch: BusCounters(ch) for ch in self.channels}
@@ -241,12 +250,6 @@ class CanDriver(Driver):
                 "check the adapter is plugged in and the link is up (ip link set can0 up type can "
                 "bitrate 1000000)"
             ) from exc
-        try:
-            # Exit-motor-mode answers with the motor state and leaves it limp: a presence check.
-            self._exchange({m: EXIT_MOTOR_MODE for m in self.motors})
-        except HalError:
-            self._shutdown_buses()
-            raise
 
     def _enable(self) -> None:
         try:
@@ -298,6 +301,57 @@ class CanDriver(Driver):
             )
         chosen = [m for m in self.motors if m.joint in joints]
         self._guard(self._exchange, dict.fromkeys(chosen, ZERO_POSITION))
+
+    def scan(self, ids: tuple[int, ...] | range, wait: float = 0.05) -> list[ServoInfo]:
+        """Ask every id on every channel for its state (exit motor mode: limp) and list who answered.
+
+        Needs the driver closed: it opens the buses alone, without the presence check of
+        ``open()``, so missing motors are found rather than fatal. A motor answers with its id
+        in byte 0 on the channel's reply id; ``wait`` (s) is how long replies are collected.
+        """
+        import can
+
+        if self.state is not DriverState.CLOSED:
+            raise LifecycleError(f"can driver: scan() needs state closed, it is {self.state.value}")
+        self._open_buses()
+        found: list[ServoInfo] = []
+        model = MOTOR_MODELS[self.config.joints[self.joint_names[0]].model]
+        models = {(m.channel, m.can_id): m.model for m in self.motors}
+        try:
+            for ch, bus in self._buses.items():
+                for can_id in ids:
+                    bus.send(
+                        can.Message(arbitration_id=can_id, data=EXIT_MOTOR_MODE, is_extended_id=False)
+                    )
+                    self._counters[ch].tx += 1
+                deadline = time.perf_counter() + max(wait, self.config.reply_timeout)
+                seen: set[int] = set()
+                while (left := deadline - time.perf_counter()) > 0:
+                    msg = bus.recv(timeout=left)
+                    if msg is None:
+                        break
+                    data = bytes(msg.data)
+                    if (
+                        msg.is_error_frame
+                        or msg.arbitration_id != self.reply_ids[ch]
+                        or len(data) != self.config.reply_length
+                        or data[0] not in ids
+                        or data[0] in seen
+                    ):
+                        self._counters[ch].stray += 1
+                        continue
+                    seen.add(data[0])
+                    self._counters[ch].rx += 1
+                    reply = unpack_reply(data, models.get((ch, data[0]), model))
+                    temperature = float(data[6]) if len(data) == 8 else None
+                    found.append(
+                        ServoInfo(data[0], ch, position=reply.position, temperature=temperature)
+                    )
+        except can.CanError as exc:
+            raise DriverIOError(f"can driver: scan failed: {exc}; check the adapter") from exc
+        finally:
+            self._shutdown_buses()
+        return sorted(found, key=lambda s: (s.bus, s.servo_id))
 
     def bus_stats(self) -> dict[str, BusStats]:
         """Per channel: tx/rx, reply latency, timeouts, stray frames, error frames, last error."""

@@ -38,11 +38,12 @@ from hal.errors import (
     DriverIOError,
     DriverTimeoutError,
     HalError,
+    LifecycleError,
     ServoFaultError,
     TargetError,
 )
 from hal.robot import RobotDescription
-from hal.types import BusStats, JointState
+from hal.types import BusStats, DriverState, JointState, ServoInfo
 
 log = logging.getLogger(__name__)
 
@@ -197,6 +198,62 @@ class DynamixelDriver(Driver):
 
     # --- hooks -----------------------------------------------------------------------------
     def _open(self) -> None:
+        self._open_port()
+        try:
+            for i, dxl_id in enumerate(self.ids):
+                _model, result, error = self._ph.ping(self._port, dxl_id)
+                self._check(i, result, error, "ping")
+            self._sync_write(dx.TORQUE_ENABLE, [0] * len(self.ids))
+            # EEPROM registers: written only when wrong, and only with torque off. The factory
+            # return delay (500 us per reply) alone would take 9.5 ms of a 5 ms tick.
+            self._ensure(dx.OPERATING_MODE, dx.POSITION_CONTROL_MODE, "position control mode")
+            self._ensure(dx.RETURN_DELAY_TIME, 0, "return delay time 0")
+            self._write_limits(self.limit_ticks)
+        except Exception:
+            self._close()
+            raise
+
+    def scan(self) -> list[ServoInfo]:
+        """Broadcast ping, then read position, input voltage and temperature of each servo found.
+
+        Needs the driver closed: it opens the port alone, so missing servos are found rather
+        than fatal. Touches no register but reads.
+        """
+        if self.state is not DriverState.CLOSED:
+            raise LifecycleError(
+                f"dynamixel driver: scan() needs state closed, it is {self.state.value}"
+            )
+        self._open_port()
+        try:
+            answers, result = self._ph.broadcastPing(self._port)
+            if result not in (COMM_SUCCESS, COMM_RX_TIMEOUT):
+                raise DriverIOError(
+                    f"dynamixel driver: broadcast ping on {self.port_name}: "
+                    f"{self._ph.getTxRxResult(result)}; check cabling and baud rate"
+                )
+            found = []
+            for dxl_id, (model, firmware) in sorted(answers.items()):
+                values = []
+                for reg in (dx.PRESENT_POSITION, dx.PRESENT_INPUT_VOLTAGE, dx.PRESENT_TEMPERATURE):
+                    data, res, _err = self._ph.readTxRx(self._port, dxl_id, *reg)
+                    values.append(int.from_bytes(bytes(data), "little") if res == 0 else None)
+                ticks, decivolts, celsius = values
+                found.append(
+                    ServoInfo(
+                        dxl_id,
+                        self.port_name,
+                        model_number=int(model),
+                        firmware=int(firmware),
+                        position=None if ticks is None else dx.ticks_to_rad(dx.signed32(ticks)),
+                        voltage=None if decivolts is None else decivolts / 10.0,
+                        temperature=None if celsius is None else float(celsius),
+                    )
+                )
+            return found
+        finally:
+            self._close()
+
+    def _open_port(self) -> None:
         port = _port_class()(self.port_name)
         port.latency_ms = self.config.latency_timer_ms
         try:
@@ -213,19 +270,6 @@ class DynamixelDriver(Driver):
             )
         self._port, self._ph = port, _handler_class()()
         self._counters = BusCounters(self.port_name)
-        try:
-            for i, dxl_id in enumerate(self.ids):
-                _model, result, error = self._ph.ping(self._port, dxl_id)
-                self._check(i, result, error, "ping")
-            self._sync_write(dx.TORQUE_ENABLE, [0] * len(self.ids))
-            # EEPROM registers: written only when wrong, and only with torque off. The factory
-            # return delay (500 us per reply) alone would take 9.5 ms of a 5 ms tick.
-            self._ensure(dx.OPERATING_MODE, dx.POSITION_CONTROL_MODE, "position control mode")
-            self._ensure(dx.RETURN_DELAY_TIME, 0, "return delay time 0")
-            self._write_limits(self.limit_ticks)
-        except Exception:
-            self._close()
-            raise
 
     def _enable(self) -> None:
         present = self._read().position
