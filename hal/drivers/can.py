@@ -321,7 +321,9 @@ class CanDriver(Driver):
             for ch, bus in self._buses.items():
                 for can_id in ids:
                     bus.send(
-                        can.Message(arbitration_id=can_id, data=EXIT_MOTOR_MODE, is_extended_id=False)
+                        can.Message(
+                            arbitration_id=can_id, data=EXIT_MOTOR_MODE, is_extended_id=False
+                        )
                     )
                     self._counters[ch].tx += 1
                 deadline = time.perf_counter() + max(wait, self.config.reply_timeout)

@@ -14,6 +14,7 @@ Each line: status (ok, warn, fail, n/a), what was seen, and ``fix:`` when someth
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import errno
 import json
@@ -162,10 +163,8 @@ def check_clock_offset(link_cfg: Any, robot_id: str, timeout: float) -> Check:
     states: list[Any] = []
 
     def on_state(_key: str, payload: bytes) -> None:
-        try:
+        with contextlib.suppress(ProtocolError):  # a bad State is no clock estimate
             states.append(decode(payload, State))
-        except ProtocolError:
-            pass
 
     try:
         link = Link(link_cfg)

@@ -23,10 +23,10 @@ UP_1M = """\
 4: can0: <NOARP,UP,LOWER_UP,ECHO> mtu 16 qdisc pfifo_fast state UP mode DEFAULT group default qlen 10
     link/can  promiscuity 0 minmtu 0 maxmtu 0
     can state ERROR-ACTIVE (berr-counter tx 0 rx 0) restart-ms 100
-	  bitrate 1000000 sample-point 0.800
-	  tq 12 prop-seg 31 phase-seg1 32 phase-seg2 16 sjw 1
-	  pcan_usb_fd: tseg1 1..256 tseg2 1..128 sjw 1..128 brp 1..1024 brp-inc 1
-	  clock 80000000 numtxqueues 1 numrxqueues 1 gso_max_size 65536 gso_max_segs 65535
+\t  bitrate 1000000 sample-point 0.800
+\t  tq 12 prop-seg 31 phase-seg1 32 phase-seg2 16 sjw 1
+\t  pcan_usb_fd: tseg1 1..256 tseg2 1..128 sjw 1..128 brp 1..1024 brp-inc 1
+\t  clock 80000000 numtxqueues 1 numrxqueues 1 gso_max_size 65536 gso_max_segs 65535
 """
 # Older iproute2 wording (kernel can.rst example): flags before state, sample_point.
 OLD_500K = """\
@@ -40,7 +40,7 @@ DOWN = """\
 5: can0: <NOARP,ECHO> mtu 16 qdisc noop state DOWN mode DEFAULT group default qlen 10
     link/can  promiscuity 0 minmtu 0 maxmtu 0
     can state STOPPED (berr-counter tx 0 rx 0) restart-ms 0
-	  bitrate 1000000 sample-point 0.750
+\t  bitrate 1000000 sample-point 0.750
 """
 BUS_OFF = UP_1M.replace(
     "ERROR-ACTIVE (berr-counter tx 0 rx 0)", "BUS-OFF (berr-counter tx 248 rx 0)"
