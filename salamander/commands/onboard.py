@@ -1,7 +1,8 @@
 """`salamander onboard`: run the onboard service (locomotion + HAL) until SIGINT/SIGTERM.
 
 Prints ``onboard ready`` (stdout and stderr) once the driver is enabled and the zenoh session
-is up. Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
+is up, and ``onboard stopped: torque off, ...`` (stderr) after a clean stop (SIGINT, SIGTERM,
+``--seconds``). Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ EXIT_OK = 0
 EXIT_CONFIG = 2
 EXIT_DRIVER_FAULT = 3
 READY_LINE = "onboard ready"
+STOPPED_LINE = "onboard stopped"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -166,4 +168,6 @@ def run(args: argparse.Namespace) -> int:
         service.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
+    # close() turns torque off before it disconnects; say so for whoever supervises the process.
+    print(f"{STOPPED_LINE}: torque off, {driver.name} driver {driver.state.value}", file=sys.stderr)
     return EXIT_OK
