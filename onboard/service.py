@@ -10,6 +10,7 @@ acts on the robot until the next tick. The clock is injected: ``RealClock`` on t
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -500,6 +501,9 @@ class OnboardService:
         self._send(self._publish_state, state)
         if self.recorder is not None:
             self._record("/state", state_dict(state, now))
+            buses = self.driver.bus_stats()
+            if buses:
+                self._record("/bus", {name: dataclasses.asdict(b) for name, b in buses.items()})
 
     def _mocap_tick(self) -> None:
         pose = self.driver.trunk_pose()  # type: ignore[attr-defined]

@@ -19,6 +19,7 @@ from onboard.config import DriverConfig
 from onboard.link import Link, LinkConfig
 from onboard.protocol import Command, Mode, Sender, State, cmd_key, decode, state_key
 from onboard.service import OnboardService
+from onboard.stand_ramp import StandRampConfig
 from tests.contract.rigs import BUILDERS
 from tests.integration.onboard.conftest import ROBOT_ID, lockstep_config, wait_until
 
@@ -31,7 +32,10 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
     name: str, robot: RobotDescription, no_leaks: list[Link]
 ) -> None:
     rig = BUILDERS[name](robot)
-    cfg = dataclasses.replace(lockstep_config(), driver=DriverConfig(name=name))
+    # A short soft start, so the walk part of the run is not spent standing up.
+    cfg = dataclasses.replace(
+        lockstep_config(stand=StandRampConfig(ramp_s=0.2)), driver=DriverConfig(name=name)
+    )
     svc_link = Link(cfg.link)
     peer = Link(LinkConfig(connect=list(cfg.link.listen)))
     no_leaks.extend([svc_link, peer])
@@ -78,3 +82,34 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
         peer.close()
         for stop in rig.teardown:
             stop()
+
+
+def test_per_bus_diagnostics_are_logged_with_the_state(
+    robot: RobotDescription, no_leaks: list[Link], tmp_path
+) -> None:
+    from onboard.clock import LockstepClock
+    from onboard.telemetry import Recorder, read_log
+
+    rig = BUILDERS["can"](robot)
+    cfg = dataclasses.replace(lockstep_config(), driver=DriverConfig(name="can"))
+    svc_link = Link(cfg.link)
+    no_leaks.append(svc_link)
+    log_path = tmp_path / "onboard.mcap"
+    clock = LockstepClock(cfg.period)
+    svc = OnboardService(cfg, rig.driver, robot, clock, svc_link, Recorder(log_path))
+    try:
+        svc.start()
+        for _ in range(20):
+            svc.tick(clock.tick())
+    finally:
+        svc.close()
+        for stop in rig.teardown:
+            stop()
+    buses = [m for channel, _t, m in read_log(log_path) if channel == "/bus"]
+    assert buses, "no /bus records in the log"
+    last = buses[-1]
+    assert set(last) == {"can0", "can1"}
+    for stats in last.values():
+        assert stats["rx"] > 0 and stats["tx"] >= stats["rx"]
+        assert stats["timeouts"] == 0 and stats["stray"] == 0
+        assert stats["latency_p50_s"] is not None
