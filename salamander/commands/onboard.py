@@ -72,29 +72,17 @@ def _with_calibration(cfg, robot, path: str | None):
 
     Calibration is data (calibration/robots/<robot_id>.yaml); the CLI reads it because the
     onboard package sits below calibration and must not import it. The simulated robot has no
-    servo offsets to correct, so the mujoco driver gets none.
+    servo offsets to correct, so the mujoco driver gets none (a given file is still validated).
     """
     import dataclasses
-    from pathlib import Path
 
-    from calibration.schema import default_path, load_calibration
+    from salamander.common import calibration_mapping
 
     if cfg.driver.name == "mujoco" and path is None:
         return cfg
-    file = Path(path) if path is not None else default_path(robot.robot_id)
-    if not file.is_file():
-        if path is not None:
-            from hal.errors import ConfigError
-
-            raise ConfigError(str(file), "", "calibration file not found (check --calibration)")
+    mapping = calibration_mapping(robot.robot_id, robot.joint_names, path)
+    if not mapping or cfg.driver.name == "mujoco":
         return cfg
-    cal = load_calibration(file, robot.joint_names)
-    if cal.joints is None or cfg.driver.name == "mujoco":
-        return cfg
-    mapping = {
-        name: {"direction": j.direction, "offset": j.offset_rad}
-        for name, j in cal.joints.joints.items()
-    }
     kwargs = {**cfg.driver.kwargs, "calibration": mapping}
     return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
