@@ -12,9 +12,7 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -24,24 +22,10 @@ from hal.drivers import dynamixel_protocol as dx
 from hal.drivers.can import CanDriver, load_can_config
 from hal.emulators.can_motor import emulate_driver_buses
 from hal.emulators.dynamixel_chain import EmulatedDynamixelChain
-from hal.robot import RobotDescription, load_robot
 from salamander.cli import main
 
 UNKNOWN_ID = 77
 REPO = Path(__file__).resolve().parents[3]
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotDescription:
-    return load_robot("salamander")
-
-
-@pytest.fixture(autouse=True)
-def no_thread_leak() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    leaked = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
-    assert not leaked, f"test left threads running: {leaked}"
 
 
 def torque_off_everywhere(chain, timeout: float = 2.0) -> bool:

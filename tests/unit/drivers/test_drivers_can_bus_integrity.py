@@ -183,64 +183,59 @@ def test_bus_stats_count_frames_and_reply_latency(rig, robot):
     assert stats["can0"].timeouts == 0
 
 
-def test_motors_answer_on_the_configured_reply_id(robot, tmp_path: Path):
-    cfg = load_can_config(robot)
+def buses_with_channels(robot, tmp_path: Path, channels: dict) -> Path:
+    """The shipped can section with a ``channels`` section added, written to tmp_path."""
+    joints = {n: dataclasses.asdict(j) for n, j in load_can_config(robot).joints.items()}
     path = tmp_path / "buses.yaml"
-    joints = {n: dataclasses.asdict(j) for n, j in cfg.joints.items()}
-    path.write_text(
-        yaml.safe_dump({"can": {"joints": joints, "channels": {"can1": {"reply_id": 0x10}}}})
-    )
-    driver = make_driver(robot, load_can_config(robot, path))
-    assert driver.reply_ids == {"can0": 0, "can1": 0x10}
-    buses = emulate_driver_buses(driver)
-    for bus in buses.values():
-        bus.start()
-    try:
-        driver.open()
-        assert driver.bus_stats()["can1"].rx == 8
-    finally:
+    path.write_text(yaml.safe_dump({"can": {"joints": joints, "channels": channels}}))
+    return path
+
+
+@pytest.fixture
+def reply_id_rig(robot, tmp_path: Path):
+    """Factory: a driver whose channels are configured as given, and its emulated motors."""
+    made = []
+
+    def make(channels: dict):
+        path = buses_with_channels(robot, tmp_path, channels)
+        driver = make_driver(robot, load_can_config(robot, path))
+        buses = emulate_driver_buses(driver)
+        made.append((driver, buses))
+        return driver, buses
+
+    yield make
+    for driver, buses in made:
         driver.close()
         for bus in buses.values():
             bus.stop()
 
 
-def test_replies_on_another_id_than_the_configured_one_are_a_timeout(robot, tmp_path: Path):
-    cfg = load_can_config(robot)
-    path = tmp_path / "buses.yaml"
-    joints = {n: dataclasses.asdict(j) for n, j in cfg.joints.items()}
-    path.write_text(
-        yaml.safe_dump({"can": {"joints": joints, "channels": {"can0": {"reply_id": 0x10}}}})
-    )
-    driver = make_driver(robot, load_can_config(robot, path))
-    buses = emulate_driver_buses(driver)
+def test_motors_answer_on_the_configured_reply_id(reply_id_rig):
+    driver, buses = reply_id_rig({"can1": {"reply_id": 0x10}})
+    assert driver.reply_ids == {"can0": 0, "can1": 0x10}
+    for bus in buses.values():
+        bus.start()
+    driver.open()
+    assert driver.bus_stats()["can1"].rx == 8
+
+
+def test_replies_on_another_id_than_the_configured_one_are_a_timeout(reply_id_rig):
+    driver, buses = reply_id_rig({"can0": {"reply_id": 0x10}})
     buses["can0"].host_id = 0  # firmware left at the default host id
     for bus in buses.values():
         bus.start()
-    try:
-        with pytest.raises(DriverTimeoutError, match="reply id 0x10"):
-            driver.open()
-    finally:
-        driver.close()
-        for bus in buses.values():
-            bus.stop()
+    with pytest.raises(DriverTimeoutError, match="reply id 0x10"):
+        driver.open()
 
 
 def test_a_channel_no_joint_uses_is_a_config_error(robot, tmp_path: Path):
-    cfg = load_can_config(robot)
-    joints = {n: dataclasses.asdict(j) for n, j in cfg.joints.items()}
-    path = tmp_path / "buses.yaml"
-    path.write_text(yaml.safe_dump({"can": {"joints": joints, "channels": {"can7": {}}}}))
+    path = buses_with_channels(robot, tmp_path, {"can7": {}})
     with pytest.raises(ConfigError, match=r"can\.channels\.can7.*can0, can1"):
         load_can_config(robot, path)
 
 
 def test_a_reply_id_beyond_11_bits_is_a_config_error(robot, tmp_path: Path):
-    cfg = load_can_config(robot)
-    joints = {n: dataclasses.asdict(j) for n, j in cfg.joints.items()}
-    path = tmp_path / "buses.yaml"
-    path.write_text(
-        yaml.safe_dump({"can": {"joints": joints, "channels": {"can0": {"reply_id": 4096}}}})
-    )
+    path = buses_with_channels(robot, tmp_path, {"can0": {"reply_id": 4096}})
     with pytest.raises(ConfigError, match=r"can\.channels\.can0\.reply_id.*2047"):
         load_can_config(robot, path)
 
