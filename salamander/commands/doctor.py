@@ -37,6 +37,15 @@ CLOCK_FIELD_HINT = "offset"  # State fields whose name has this carry the clock 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander doctor`."""
+    parser.epilog = (
+        "Checks: onboard config, robot description (robot.yaml + MJCF), calibration file, bus "
+        "config and that the calibrated limits fit the servos, CAN links (ip -details link show: "
+        "up, not bus-off, bitrate) or serial device permissions and USB latency timer, every "
+        "servo answering, zenoh listen endpoints free and connect endpoints reachable, and the "
+        "clock offset to the other host when the robot's State carries it. Each line: ok, warn, "
+        "fail or n/a, what was seen and a fix. Exit status: 0 nothing failed, 1 a check failed, "
+        "2 bad flags."
+    )
     parser.add_argument(
         "--config", default=None, metavar="FILE", help="onboard config YAML (default: shipped)"
     )

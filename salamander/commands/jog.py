@@ -25,6 +25,12 @@ SETTLE_TIMEOUT_S = 2.0  # extra time allowed after the planned move
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander jog`."""
+    parser.epilog = (
+        "Torque goes on for JOINT only; the other joints stay limp. The joint moves from where it "
+        "is to the goal at --speed times its rate limit, inside its limits (a goal outside them "
+        "is refused), then is released or held. Prints start, end and goal. Exit status: 0 done, "
+        "2 bad flags, config, unknown joint, goal outside the limits or a bus fault."
+    )
     parser.add_argument("joint", help="joint name from robot.yaml, e.g. LF_knee")
     goal = parser.add_mutually_exclusive_group(required=True)
     goal.add_argument(

@@ -45,6 +45,15 @@ def parse_ids(text: str) -> range | tuple[int, ...]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander scan`."""
+    parser.epilog = (
+        "Torque stays off. Dynamixel: one broadcast ping, then position, input voltage and "
+        "temperature of each servo. CAN: an exit-motor-mode frame (answered with the motor's "
+        "state, leaves it limp) to every configured id and --ids, replies on each channel's "
+        'reply_id. --json prints {"found": [{"id", "joint", "model_number", "firmware", "bus", '
+        '"position_rad", "voltage_v", "temperature_c"}], "missing": [joint names], '
+        '"unexpected": [ids]}. Exit status: 0 no joint missing, 1 a joint\'s servo is missing, '
+        "2 bad flags, config or bus."
+    )
     add_bus_args(parser)
     parser.add_argument(
         "--ids",

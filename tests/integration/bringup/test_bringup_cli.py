@@ -278,14 +278,16 @@ def test_doctor_warns_about_an_unknown_id(robot, capsys):
     assert str(UNKNOWN_ID) in checks["servos on the bus"]["detail"]
 
 
-def test_doctor_refuses_a_calibration_outside_the_servo_range(full_chain, tmp_path, capsys, robot):
+def knee_out_of_range(tmp_path: Path) -> tuple[Path, Path]:
+    """(robot.yaml, calibration) whose LF_knee maps past the servo's last tick.
+
+    The schema allows offsets up to 0.6 rad; with the shipped knee limit of 2.3 rad that is tick
+    3938, still inside. A robot whose knee reaches 3.0 rad puts it at 3.6 rad = tick 4394.8.
+    """
     cal = yaml.safe_load((REPO / "calibration/robots/salamander.yaml").read_text())
-    cal["joints"]["joints"]["LF_knee"]["offset_rad"] = 0.6
-    cal["joints"]["joints"]["LF_knee"]["direction"] = 1
-    path = tmp_path / "cal.yaml"
-    path.write_text(yaml.safe_dump(cal))
-    # With offset 0.6 the knee's 2.3 rad limit is 2.9 rad = tick 3938, still inside; push the
-    # limit out through a robot whose knee reaches 3.0 rad.
+    cal["joints"]["joints"]["LF_knee"] = {"offset_rad": 0.6, "direction": 1}
+    cal_path = tmp_path / "cal.yaml"
+    cal_path.write_text(yaml.safe_dump(cal))
     robot_yaml = yaml.safe_load((REPO / "hal/description/salamander/robot.yaml").read_text())
     for j in robot_yaml["joints"]:
         if j["name"] == "LF_knee":
@@ -296,21 +298,30 @@ def test_doctor_refuses_a_calibration_outside_the_servo_range(full_chain, tmp_pa
         if f.name != "robot.yaml":
             (desc / f.name).symlink_to(f)
     (desc / "robot.yaml").write_text(yaml.safe_dump(robot_yaml))
+    return desc / "robot.yaml", cal_path
+
+
+def test_doctor_refuses_a_calibration_outside_the_servo_range(full_chain, tmp_path, capsys):
+    robot_yaml, cal = knee_out_of_range(tmp_path)
     code, checks = doctor_json(
         capsys,
-        "--driver",
-        "dynamixel",
-        "--port",
-        full_chain.port,
-        "--robot",
-        str(desc / "robot.yaml"),
-        "--calibration",
-        str(path),
+        *("--driver", "dynamixel", "--port", full_chain.port),
+        *("--robot", str(robot_yaml), "--calibration", str(cal)),
     )
     assert code == 1
     check = checks["dynamixel config and servo ranges"]
     assert check["status"] == "fail"
     assert "LF_knee" in check["detail"] and "4394.8" in check["detail"]
+
+
+def test_onboard_refuses_a_calibration_outside_the_servo_range_at_load(tmp_path):
+    robot_yaml, cal = knee_out_of_range(tmp_path)
+    proc = salamander(
+        *("onboard", "--driver", "dynamixel"),
+        *("--robot", str(robot_yaml), "--calibration", str(cal)),
+    )
+    assert proc.returncode == 2
+    assert "LF_knee" in proc.stderr and "4394.8" in proc.stderr and "0..4095" in proc.stderr
 
 
 def test_doctor_reports_can_links_through_ip(can_rig, capsys):
