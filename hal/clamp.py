@@ -1,8 +1,11 @@
 """Joint-limit and rate clamp: pure, applied in front of every driver backend.
 
 Targets are clamped to the joint limits, then moved at most ``max_speed * dt`` from the previous
-target. A joint that starts outside its limits (a robot lying on the floor at power-on) is
-therefore brought inside at the rate limit, never in one step. A target beyond
+target. A joint whose previous target is outside its limits (a robot lying on the floor at
+power-on: enable holds the measured pose) may be commanded anywhere between where it is and its
+limits, never further out, and never faster than the rate limit: it comes inside along whatever
+the layer above asks (the onboard's soft start), at most at the rate limit, never in one step.
+A target beyond
 ``MAX_ABS_TARGET_RAD`` (1e6 rad) is refused instead of clamped: no joint can mean it, it
 is a fault upstream, and the error names the joint.
 """
@@ -73,14 +76,19 @@ class JointClamp:
         return arr
 
     def apply(self, targets: np.ndarray, previous: np.ndarray | None, dt: float) -> ClampResult:
-        """Clamp finite ``targets`` to the limits, then to the rate limit from ``previous``."""
-        lim = np.minimum(np.maximum(targets, self.lower), self.upper)
-        pos_mask = lim != targets
+        """Clamp finite ``targets`` to the limits, then to the rate limit from ``previous``.
+
+        The limits are widened to include ``previous``, so a joint outside them is never pulled
+        in faster than asked, and never let further out.
+        """
         if previous is None or dt <= 0.0:
-            return ClampResult(lim, pos_mask, np.zeros_like(pos_mask))
+            lim = np.minimum(np.maximum(targets, self.lower), self.upper)
+            return ClampResult(lim, lim != targets, np.zeros(len(self.names), dtype=bool))
+        lim = np.minimum(
+            np.maximum(targets, np.minimum(self.lower, previous)), np.maximum(self.upper, previous)
+        )
+        pos_mask = lim != targets
         step = self.max_speed * dt
-        # From inside the limits this cannot leave them; from outside it moves inwards at the
-        # rate limit, since ``lim`` is inside.
         out = np.minimum(np.maximum(lim, previous - step), previous + step)
         rate_mask = out != lim
         return ClampResult(out, pos_mask, rate_mask)

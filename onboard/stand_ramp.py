@@ -4,8 +4,8 @@ After torque comes on the joints hold where they are. The onboard loop then blen
 from that measured pose to the stand pose along a quintic ``s(x) = 10x^3 - 15x^4 + 6x^5`` (zero
 speed and acceleration at both ends) over ``stand.ramp_s`` seconds (0: as fast as the rate limits allow), stretched if needed so no
 joint is asked to move faster than its rate limit, and takes no gait command before the blend is
-complete. The HAL's clamp still holds underneath: a joint that starts outside its limits is
-brought to the limit by the clamp at the rate limit, then follows the blend.
+complete. The HAL's clamp still holds underneath; a joint that starts outside its limits follows
+the blend inwards (the clamp allows targets between where it is and its limits).
 """
 
 from __future__ import annotations
