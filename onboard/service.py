@@ -158,7 +158,7 @@ class OnboardService:
             self.driver.enable()
         js = self.driver.read_state()
         self._measured = np.asarray(js.position, float).copy()
-        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self._applied = self._measured.copy()  # hold where the joints are, even outside limits
         self.controller.reset(self._measured)
         self.stand_ramp.restart(self._measured)
         rid = self.robot_id
@@ -354,7 +354,7 @@ class OnboardService:
             if driver.state is DriverState.OPEN:  # torque back on after an e-stop reset
                 driver.enable()
                 resting = driver.read_state().position
-                self._applied = np.clip(resting, self.robot.lower, self.robot.upper)
+                self._applied = np.asarray(resting, float).copy()
                 self.stand_ramp.restart(resting)
             if decision.hold_position:
                 targets = self._applied
@@ -416,7 +416,7 @@ class OnboardService:
             return
         self.faults.clear()
         self._measured = np.asarray(js.position, float)
-        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self._applied = self._measured.copy()  # hold where the joints are, even outside limits
         self.controller.reset(self._measured)
         self.stand_ramp.restart(self._measured)
         self._holding = False
