@@ -265,22 +265,29 @@ def calibration_mapping(robot_id: str, joint_names: tuple[str, ...], path: str |
     }
 
 
-def bus_driver_from_args(args: argparse.Namespace, period: float = 0.005) -> object:
-    """The bus driver (created, not opened) that the bring-up flags describe."""
+def bus_driver_from_args(
+    args: argparse.Namespace, period: float = 0.005, base: dict | None = None
+) -> object:
+    """The bus driver (created, not opened) that the bring-up flags describe.
+
+    ``base``: constructor arguments to start from (e.g. the onboard config's ``driver.kwargs``);
+    the flags override them.
+    """
     from hal.errors import ConfigError
     from hal.registry import create_driver
     from hal.robot import load_robot
 
     robot = load_robot(args.robot)
-    kwargs: dict[str, object] = {
-        "calibration": calibration_mapping(robot.robot_id, robot.joint_names, args.calibration)
-    }
+    kwargs: dict[str, object] = dict(base or {})
+    mapping = calibration_mapping(robot.robot_id, robot.joint_names, args.calibration)
+    if mapping or "calibration" not in kwargs:
+        kwargs["calibration"] = mapping
     if args.buses is not None:
         kwargs["config"] = args.buses
     if args.driver == "can":
         if args.interface is not None:
             kwargs["interface"] = args.interface
-        channel_map = {}
+        channel_map = dict(kwargs.get("channel_map") or {})  # type: ignore[call-overload]
         for item in args.channel or ():
             name, sep, device = item.partition("=")
             if not sep or not name or not device:

@@ -240,8 +240,12 @@ def run_checks(args: argparse.Namespace) -> list[Check]:
         checks.append(Check("bus", NA, f"driver {driver_name}: no bus to check"))
     else:
         args.driver, args.robot = driver_name, robot_name
+        # The onboard config's driver arguments (port, channel map, ...) are what the service
+        # will use; the bus flags override them.
+        same = cfg is not None and cfg.driver.name == driver_name
+        base = dict(cfg.driver.kwargs) if same else {}
         drv_check, driver = _guarded(
-            f"{driver_name} config and servo ranges", lambda: bus_driver_from_args(args)
+            f"{driver_name} config and servo ranges", lambda: bus_driver_from_args(args, base=base)
         )
         if driver is not None:
             drv_check = dataclasses.replace(

@@ -352,3 +352,14 @@ def test_doctor_says_the_clock_offset_is_not_available_without_state_fields(caps
         assert check["status"] == "warn" and "no State" in check["detail"]
     else:
         assert check["status"] == "n/a" and "not available" in check["detail"]
+
+
+def test_doctor_checks_the_bus_the_onboard_config_names(full_chain, tmp_path, capsys):
+    config = yaml.safe_load((REPO / "onboard" / "onboard.yaml").read_text())
+    config["driver"] = {"name": "dynamixel", "kwargs": {"port": full_chain.port}}
+    path = tmp_path / "onboard.yaml"
+    path.write_text(yaml.safe_dump(config))
+    code, checks = doctor_json(capsys, "--config", str(path))
+    assert code == 0, checks
+    assert checks[f"permissions of {full_chain.port}"]["status"] == "ok"
+    assert checks["servos on the bus"]["status"] == "ok"

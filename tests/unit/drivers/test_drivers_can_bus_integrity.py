@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hal.drivers import can_errors as ce
 from hal.drivers.can import CanDriver, load_can_config
@@ -266,3 +268,15 @@ def test_a_huge_finite_target_is_refused_naming_the_joint_without_overflow(rig, 
             driver.write_targets(targets)
     assert sum(bus.frames_received for bus in buses.values()) == before
     assert driver.state is DriverState.ENABLED
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    can_id=st.integers(0, 0xFFFFFFFF),
+    data=st.binary(max_size=8),
+)
+def test_any_error_frame_decodes_and_bus_off_is_exactly_its_class_bit(can_id, data):
+    err = ce.decode_error_frame(can_id, data)
+    assert err.bus_off == bool(can_id & ce.CAN_ERR_BUSOFF)
+    assert err.classes == can_id & ce.CAN_ERR_MASK
+    assert isinstance(err.describe(), str) and err.describe()
