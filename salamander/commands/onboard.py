@@ -158,4 +158,16 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(s, handler)
     # close() turns torque off before it disconnects; say so for whoever supervises the process.
     print(f"{STOPPED_LINE}: torque off, {driver.name} driver {driver.state.value}", file=sys.stderr)
+    for name, b in driver.bus_stats().items():
+        latency = (
+            "-"
+            if b.latency_p50_s is None
+            else f"{b.latency_p50_s * 1e3:.2f}/{(b.latency_p99_s or 0.0) * 1e3:.2f} ms"
+        )
+        print(
+            f"bus {name}: tx {b.tx}, rx {b.rx}, reply p50/p99 {latency}, timeouts {b.timeouts}, "
+            f"stray {b.stray}, error frames {b.error_frames} (bus-off {b.bus_off}, "
+            f"error-passive {b.error_passive}), last error: {b.last_error or 'none'}",
+            file=sys.stderr,
+        )
     return EXIT_OK

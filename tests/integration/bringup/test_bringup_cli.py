@@ -363,3 +363,17 @@ def test_doctor_checks_the_bus_the_onboard_config_names(full_chain, tmp_path, ca
     assert code == 0, checks
     assert checks[f"permissions of {full_chain.port}"]["status"] == "ok"
     assert checks["servos on the bus"]["status"] == "ok"
+
+
+def test_onboard_on_a_bus_reports_each_bus_when_it_stops(full_chain, tmp_path, capsys):
+    config = yaml.safe_load((REPO / "onboard" / "onboard.yaml").read_text())
+    config["driver"] = {"name": "dynamixel", "kwargs": {"port": full_chain.port}}
+    config["link"]["listen"] = [f"tcp/127.0.0.1:{free_port()}"]
+    path = tmp_path / "onboard.yaml"
+    path.write_text(yaml.safe_dump(config))
+    assert main(["onboard", "--config", str(path), "--seconds", "0.3"]) == 0
+    err = capsys.readouterr().err
+    assert "onboard stopped: torque off, dynamixel driver closed" in err
+    line = next(x for x in err.splitlines() if x.startswith(f"bus {full_chain.port}:"))
+    assert "timeouts 0" in line and "last error: none" in line
+    assert torque_off_everywhere(full_chain)
