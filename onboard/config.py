@@ -21,6 +21,7 @@ from onboard.protocol.clock_offset import ClockSyncConfig
 from onboard.protocol.keys import validate_name
 from onboard.protocol.validator import ValidatorConfig
 from onboard.sim_mocap import SimMocapConfig
+from onboard.stand_ramp import StandRampConfig
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "onboard.yaml"
 DRIVER_NAMES = ("mujoco", "can", "dynamixel")
@@ -80,6 +81,7 @@ class OnboardConfig:
     robot_id: str | None = None  # None: robot.yaml's robot_id
     loop: LoopConfig = field(default_factory=LoopConfig)
     modes: ModeConfig = field(default_factory=ModeConfig)
+    stand: StandRampConfig = field(default_factory=StandRampConfig)
     validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     clock: ClockSyncConfig = field(default_factory=ClockSyncConfig)
     link: OnboardLinkConfig = field(default_factory=OnboardLinkConfig)

@@ -21,6 +21,10 @@ modes:
     stop_command: auto
     command_not_finite: auto
 
+stand:
+  ramp_s: 2.0              # after enable: measured pose -> stand pose in at least this time, no
+                           # gait command taken before; stretched to the joint rate limits [0, 60]
+
 validator:
   max_age_s: 0.1           # commands older than this (sender stamp) are refused as stale
   max_future_s: 0.05       # allowed clock skew ahead

@@ -10,6 +10,7 @@ acts on the robot until the next tick. The clock is injected: ``RealClock`` on t
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -55,6 +56,7 @@ from onboard.protocol import (
 from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
 from onboard.protocol.codec import MAX_CLOCKS
 from onboard.sim_mocap import MocapMock
+from onboard.stand_ramp import StandRamp
 from onboard.telemetry import RateLimitedCounts, Recorder
 
 log = logging.getLogger(__name__)
@@ -99,6 +101,7 @@ class OnboardService:
         self.robot_id = cfg.robot_id or robot.robot_id
         self.controller = LocomotionController(robot)
         self.modes = ModeMachine(cfg.modes)
+        self.stand_ramp = StandRamp(cfg.stand.ramp_s, robot.max_speed)
         # Peer clock estimates from the heartbeat exchange; guarded by _lock like the validators.
         self.clocks = PeerClocks(cfg.clock)
         self.command_validator = CommandValidator(
@@ -170,8 +173,9 @@ class OnboardService:
             self.driver.enable()
         js = self.driver.read_state()
         self._measured = np.asarray(js.position, float).copy()
-        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self._applied = self._measured.copy()  # hold where the joints are, even outside limits
         self.controller.reset(self._measured)
+        self.stand_ramp.restart(self._measured)
         rid = self.robot_id
         self._publish_state = self.link.publisher(state_key(rid))
         self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"), urgent=True)
@@ -407,7 +411,8 @@ class OnboardService:
         link_lost = heartbeat_t is not None and now - heartbeat_t > self.cfg.loop.link_timeout_s
         decision = self.modes.update(
             now,
-            self.modes.is_fresh(now, cmd_t),
+            # No gait command is taken before the soft start reached the stand pose.
+            self.modes.is_fresh(now, cmd_t) and self.stand_ramp.done(),
             None if cmd is None else cmd.to_locomotion(),
             estop,
             reset,
@@ -444,9 +449,9 @@ class OnboardService:
         try:
             if driver.state is DriverState.OPEN:  # torque back on after an e-stop reset
                 driver.enable()
-                self._applied = np.clip(
-                    driver.read_state().position, self.robot.lower, self.robot.upper
-                )
+                resting = driver.read_state().position
+                self._applied = np.asarray(resting, float).copy()
+                self.stand_ramp.restart(resting)
             if decision.hold_position:
                 targets = self._applied
                 self._holding = True
@@ -455,7 +460,11 @@ class OnboardService:
                     # Leaving a hold: restart the gait blend from where the joints are.
                     self.controller.reset(self._measured)
                     self._holding = False
+                    if not self.stand_ramp.done():
+                        self.stand_ramp.restart(self._measured)
                 targets = self.controller.step(now, decision.command_to_apply)
+                if not self.stand_ramp.done():
+                    targets = self.stand_ramp.blend(now, targets)
             # The measured period lets a late tick move as far as the servos could meanwhile.
             self._applied = driver.write_targets(targets, dt=self._last_period)
         except HalError as exc:
@@ -503,8 +512,9 @@ class OnboardService:
             return
         self.faults.clear()
         self._measured = np.asarray(js.position, float)
-        self._applied = np.clip(self._measured, self.robot.lower, self.robot.upper)
+        self._applied = self._measured.copy()  # hold where the joints are, even outside limits
         self.controller.reset(self._measured)
+        self.stand_ramp.restart(self._measured)
         self._holding = False
 
     def _on_mode_event(self, event: ModeEvent) -> None:
@@ -607,6 +617,9 @@ class OnboardService:
         self._send(self._publish_state, state)
         if self.recorder is not None:
             self._record("/state", state_dict(state, now))
+            buses = self.driver.bus_stats()
+            if buses:
+                self._record("/bus", {name: dataclasses.asdict(b) for name, b in buses.items()})
 
     def _mocap_tick(self) -> None:
         pose = self.driver.trunk_pose()  # type: ignore[attr-defined]

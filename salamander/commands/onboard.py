@@ -1,8 +1,10 @@
 """`salamander onboard`: run the onboard service (locomotion + HAL) until SIGINT/SIGTERM.
 
 Prints ``onboard ready`` (stdout and stderr) once the driver is enabled and the zenoh session
-is up. The robot starts standing and disarmed: it walks only after an operator arms it
-(`salamander arm`, ``g`` in `salamander teleop`, or `salamander offboard --arm`). Exit codes: 0 normal stop, 2 bad config or flags, 3 driver fault at start-up.
+is up, and ``onboard stopped: torque off, ...`` (stderr) after a clean stop (SIGINT, SIGTERM,
+``--seconds``). The robot starts standing and disarmed: it walks only after an operator arms it
+(`salamander arm`, ``g`` in `salamander teleop`, or `salamander offboard --arm`). Exit codes: 0
+normal stop, 2 bad config or flags, 3 driver fault at start-up.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ EXIT_OK = 0
 EXIT_CONFIG = 2
 EXIT_DRIVER_FAULT = 3
 READY_LINE = "onboard ready"
+STOPPED_LINE = "onboard stopped"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,29 +74,17 @@ def _with_calibration(cfg, robot, path: str | None):
 
     Calibration is data (calibration/robots/<robot_id>.yaml); the CLI reads it because the
     onboard package sits below calibration and must not import it. The simulated robot has no
-    servo offsets to correct, so the mujoco driver gets none.
+    servo offsets to correct, so the mujoco driver gets none (a given file is still validated).
     """
     import dataclasses
-    from pathlib import Path
 
-    from calibration.schema import default_path, load_calibration
+    from salamander.common import calibration_mapping
 
     if cfg.driver.name == "mujoco" and path is None:
         return cfg
-    file = Path(path) if path is not None else default_path(robot.robot_id)
-    if not file.is_file():
-        if path is not None:
-            from hal.errors import ConfigError
-
-            raise ConfigError(str(file), "", "calibration file not found (check --calibration)")
+    mapping = calibration_mapping(robot.robot_id, robot.joint_names, path)
+    if not mapping or cfg.driver.name == "mujoco":
         return cfg
-    cal = load_calibration(file, robot.joint_names)
-    if cal.joints is None or cfg.driver.name == "mujoco":
-        return cfg
-    mapping = {
-        name: {"direction": j.direction, "offset": j.offset_rad}
-        for name, j in cal.joints.joints.items()
-    }
     kwargs = {**cfg.driver.kwargs, "calibration": mapping}
     return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
@@ -176,4 +167,18 @@ def run(args: argparse.Namespace) -> int:
         service.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
+    # close() turns torque off before it disconnects; say so for whoever supervises the process.
+    print(f"{STOPPED_LINE}: torque off, {driver.name} driver {driver.state.value}", file=sys.stderr)
+    for name, b in driver.bus_stats().items():
+        latency = (
+            "-"
+            if b.latency_p50_s is None
+            else f"{b.latency_p50_s * 1e3:.2f}/{(b.latency_p99_s or 0.0) * 1e3:.2f} ms"
+        )
+        print(
+            f"bus {name}: tx {b.tx}, rx {b.rx}, reply p50/p99 {latency}, timeouts {b.timeouts}, "
+            f"stray {b.stray}, error frames {b.error_frames} (bus-off {b.bus_off}, "
+            f"error-passive {b.error_passive}), last error: {b.last_error or 'none'}",
+            file=sys.stderr,
+        )
     return EXIT_OK
