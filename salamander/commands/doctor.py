@@ -4,8 +4,8 @@ Checks, in bring-up order: the robot description (robot.yaml + MJCF), the bus co
 the calibration file (including that the calibrated limits fit the servos' ranges), the CAN links
 (up, not bus-off, at the configured bitrate, via ``ip -details link show``; socketcan only) or
 the serial adapter (device permissions, USB latency timer), the zenoh endpoints of the onboard
-config (listen endpoints free on this host, connect endpoints reachable), and the clock offset to
-the other host when the robot's State carries it. ``--driver`` defaults to the onboard config's.
+config (listen endpoints free on this host, connect endpoints reachable), and this host's clock
+offset to the robot's (a heartbeat exchange with the onboard, docs/protocol.md "Clocks"). ``--driver`` defaults to the onboard config's.
 Each line: status (ok, warn, fail, n/a), what was seen, and ``fix:`` when something is wrong.
 ``--json`` prints a list of {name, status, detail, fix}. Exit 0 when no check fails, 1 otherwise,
 2 for bad flags.
@@ -14,12 +14,10 @@ Each line: status (ok, warn, fail, n/a), what was seen, and ``fix:`` when someth
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import errno
 import json
 import socket
-import time
 from typing import Any
 
 from hal.bringup import FAIL, NA, OK, WARN, Check
@@ -32,7 +30,7 @@ from salamander.common import (
 )
 
 EXIT_FAILED = 1
-CLOCK_FIELD_HINT = "offset"  # State fields whose name has this carry the clock offset
+CLOCK_WARN_S = 1.0  # beyond this offset doctor suggests NTP (the stack copes, but clocks step)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,8 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Checks: onboard config, robot description (robot.yaml + MJCF), calibration file, bus "
         "config and that the calibrated limits fit the servos, CAN links (ip -details link show: "
         "up, not bus-off, bitrate) or serial device permissions and USB latency timer, every "
-        "servo answering, zenoh listen endpoints free and connect endpoints reachable, and the "
-        "clock offset to the other host when the robot's State carries it. Each line: ok, warn, "
+        "servo answering, zenoh listen endpoints free and connect endpoints reachable, and this "
+        "host's clock offset to the robot's (a heartbeat exchange with the onboard). Each line: ok, warn, "
         "fail or n/a, what was seen and a fix. Exit status: 0 nothing failed, 1 a check failed, "
         "2 bad flags."
     )
@@ -152,54 +150,40 @@ def check_servos(driver: Any) -> Check:
     return Check(name, OK, f"all {len(found)} servos answer")
 
 
-def clock_offset_fields() -> list[str]:
-    """Names of the State fields that carry the clock offset to the other host (may be none)."""
-    from onboard.protocol import State
-
-    return [f.name for f in dataclasses.fields(State) if CLOCK_FIELD_HINT in f.name]
-
-
 def check_clock_offset(link_cfg: Any, robot_id: str, timeout: float) -> Check:
-    """The clock offset the robot reports in its State, when this version's State has it."""
-    name = "clock offset to the other host"
-    fields = clock_offset_fields()
-    if not fields:
-        return Check(name, NA, "not available: this version's State carries no clock offset")
+    """This host's clock against the robot's, from a heartbeat exchange with the onboard."""
     from hal.errors import HalError
+    from onboard.clock_exchange import ClockExchange
     from onboard.link import Link
-    from onboard.protocol import ProtocolError, State, decode, state_key
 
-    states: list[Any] = []
-
-    def on_state(_key: str, payload: bytes) -> None:
-        with contextlib.suppress(ProtocolError):  # a bad State is no clock estimate
-            states.append(decode(payload, State))
-
+    name = "clock offset to the robot"
     try:
         link = Link(link_cfg)
     except HalError as exc:
         return Check(name, FAIL, f"cannot open a zenoh session: {exc}", "fix the zenoh flags")
     try:
-        link.subscribe(state_key(robot_id), on_state)
-        deadline = time.monotonic() + timeout
-        while not states and time.monotonic() < deadline:
-            time.sleep(0.02)
+        est = ClockExchange(link, robot_id).sync(timeout)
     finally:
         link.close()
-    if not states:
+    if est is None:
         return Check(
             name,
             WARN,
-            f"no State from robot {robot_id!r} within {timeout:g} s",
+            f"no clock exchange with robot {robot_id!r} within {timeout:g} s",
             "start salamander onboard, and run doctor with --zenoh-connect to it",
         )
-    values = {f: getattr(states[-1], f) for f in fields}
-    known = {f: v for f, v in values.items() if v is not None}
-    if not known:
+    detail = (
+        f"robot clock {est.offset_ns / 1e9:+.6f} s ± {est.uncertainty_ns / 1e9:.6f} s from this "
+        f"host, round trip {est.rtt_ns / 1e9 * 1e3:.2f} ms"
+    )
+    if abs(est.offset_ns) > CLOCK_WARN_S * 1e9:
         return Check(
-            name, WARN, "the robot has no estimate yet", "connect an offboard (heartbeats)"
+            name,
+            WARN,
+            detail + " (the stack estimates the offset, but a clock that far off can still step)",
+            "run NTP (chrony or systemd-timesyncd) on both hosts",
         )
-    return Check(name, OK, ", ".join(f"{k} = {v}" for k, v in known.items()))
+    return Check(name, OK, detail)
 
 
 def run_checks(args: argparse.Namespace) -> list[Check]:

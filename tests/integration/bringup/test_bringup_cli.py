@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
 import uuid
@@ -259,7 +260,7 @@ def test_doctor_on_a_healthy_dynamixel_chain_passes(full_chain, capsys):
     assert checks[f"permissions of {full_chain.port}"]["status"] == "ok"
     assert checks[f"latency timer of {full_chain.port}"]["status"] == "n/a"
     assert checks["servos on the bus"]["status"] == "ok"
-    assert checks["clock offset to the other host"]["status"] in ("n/a", "warn")
+    assert checks["clock offset to the robot"]["status"] == "warn"  # no onboard is running
 
 
 def test_doctor_names_a_missing_servo_and_fails(chain_without_knee, capsys):
@@ -343,15 +344,58 @@ def test_doctor_checks_that_connect_endpoints_answer(capsys):
     assert code == 1 and check["status"] == "fail" and "start the peer" in check["fix"]
 
 
-def test_doctor_says_the_clock_offset_is_not_available_without_state_fields(capsys):
-    from salamander.commands.doctor import clock_offset_fields
-
+def test_doctor_warns_when_no_onboard_answers_the_clock_exchange(capsys):
     _, checks = doctor_json(capsys)
-    check = checks["clock offset to the other host"]
-    if clock_offset_fields():
-        assert check["status"] == "warn" and "no State" in check["detail"]
-    else:
-        assert check["status"] == "n/a" and "not available" in check["detail"]
+    check = checks["clock offset to the robot"]
+    assert check["status"] == "warn" and "no clock exchange with robot" in check["detail"]
+    assert "start salamander onboard" in check["fix"]
+
+
+def test_doctor_measures_the_clock_offset_to_a_running_onboard(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    onboard = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "salamander",
+            "onboard",
+            "--driver",
+            "mujoco",
+            "--zenoh-listen",
+            endpoint,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    try:
+        assert "onboard ready" in onboard.stdout.readline()
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "salamander",
+                "doctor",
+                "--json",
+                "--timeout",
+                "3",
+                "--zenoh-connect",
+                endpoint,
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=60,
+        )
+    finally:
+        onboard.send_signal(signal.SIGINT)
+        onboard.wait(timeout=30)
+    check = {c["name"]: c for c in json.loads(out.stdout)}["clock offset to the robot"]
+    # One host, one clock: the estimate is ok and within its own small uncertainty of zero.
+    assert check["status"] == "ok", check
+    assert "robot clock" in check["detail"] and "round trip" in check["detail"]
 
 
 def test_doctor_checks_the_bus_the_onboard_config_names(full_chain, tmp_path, capsys):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -164,10 +166,37 @@ def test_a_missing_device_fails_with_how_to_find_it():
     assert check.status == FAIL and "/dev/serial/by-id" in check.fix
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may open anything")
-def test_a_device_without_access_fails_with_the_dialout_fix(tmp_path):
-    dev = tmp_path / "ttyUSB0"
-    dev.touch()
-    dev.chmod(0o000)
-    check = check_device_access(str(dev))
-    assert check.status == FAIL and "dialout" in check.fix
+def _as_unprivileged_user(fn, *args):
+    """``fn(*args)`` in a forked child that dropped to user ``nobody`` (root may open anything)."""
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: never returns into pytest
+        try:
+            os.close(read_fd)
+            os.setgid(65534)
+            os.setuid(65534)
+            check = fn(*args)
+            os.write(write_fd, json.dumps([check.status, check.fix]).encode())
+        finally:
+            os._exit(0)
+    os.close(write_fd)
+    with os.fdopen(read_fd) as pipe:
+        data = pipe.read()
+    os.waitpid(pid, 0)
+    return json.loads(data)
+
+
+def test_a_device_without_access_fails_with_the_dialout_fix():
+    # Not tmp_path: pytest's base directory is private to its user, and the check must see the
+    # device exist and be refused, as a user outside the dialout group would.
+    with tempfile.TemporaryDirectory() as folder:
+        os.chmod(folder, 0o755)
+        dev = Path(folder) / "ttyUSB0"
+        dev.touch()
+        dev.chmod(0o000)
+        if os.geteuid() == 0:
+            status, fix = _as_unprivileged_user(check_device_access, str(dev))
+        else:
+            check = check_device_access(str(dev))
+            status, fix = check.status, check.fix
+    assert status == FAIL and "dialout" in fix
