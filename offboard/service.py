@@ -33,7 +33,6 @@ from offboard.tracker import PathTracker, TrackingStep
 from onboard.clock import RealClock
 from onboard.link import Link
 from onboard.protocol import (
-    FLAG_STOP,
     Command,
     Echo,
     EStop,
@@ -45,18 +44,37 @@ from onboard.protocol import (
     Role,
     Sender,
     State,
+    StopCause,
     check_age,
     cmd_key,
     estop_key,
     heartbeat_key,
     state_key,
+    stop_flags,
 )
 from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
 from onboard.telemetry import RateLimitedCounts
 
 log = logging.getLogger(__name__)
 
-STOP_MESSAGE = Command(0.0, 0.0, 0.0, FLAG_STOP)
+#: The STOP command the planner sends for each stop cause; the robot's State then names the cause.
+STOP_CAUSES = {
+    "complete": StopCause.PATH_COMPLETE,
+    "corridor": StopCause.CORRIDOR,
+    "pose": StopCause.MOCAP_STALE,
+    "frozen": StopCause.MOCAP_FROZEN,
+    "heartbeat": StopCause.HEARTBEAT_LOST,
+    ARM_CAUSE: StopCause.WAITING_FOR_ARM,
+    "onboard": StopCause.ONBOARD_LATCHED,
+}
+
+
+def stop_message(cause: str | None) -> Command:
+    """The STOP command for supervisor cause ``cause`` (None or ``ok``: the planner is stopping)."""
+    code = STOP_CAUSES.get(cause or "", StopCause.PLANNER_STOPPING)
+    return Command(0.0, 0.0, 0.0, stop_flags(code))
+
+
 # Onboard modes in which walking commands make no sense: the offboard holds STOP until they clear,
 # so the robot does not walk off the instant an e-stop is reset (docs/safety.md).
 BLOCKING_MODES = (Mode.ESTOP, Mode.FAULT)
@@ -491,7 +509,7 @@ class OffboardService:
         elif verdict.changed:
             log.info("supervisor: %s", verdict.reason)
         self.last_verdict = verdict
-        msg: Command = STOP_MESSAGE
+        msg: Command = stop_message(None if verdict.ok else verdict.cause)
         if verdict.ok and not force_stop and pose is not None and self._step is not None:
             if control or self._cmd is None:
                 self._cmd = self._decide(now, pose, self._step)

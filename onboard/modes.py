@@ -34,6 +34,8 @@ __all__ = [
 DISARMED = "disarmed"
 WAITING_FOR_ARM = "waiting for arm"
 RECOVERY_CHOICES = ("auto", "arm")
+#: The reason of a SAFE_STOP entered for a STOP command (``: <cause>`` follows when one is given).
+STOP_REASON = "stop command"
 
 
 @dataclass(frozen=True)
@@ -121,10 +123,14 @@ class ModeMachine:
         *,
         link_lost: bool = False,
         arm: bool = False,
+        stop_detail: str | None = None,
     ) -> ModeDecision:
-        """Advance one tick; ``estop``/``reset``/``arm`` are requests received since the last tick."""
+        """Advance one tick; ``estop``/``reset``/``arm`` are requests received since the last tick.
+
+        ``stop_detail`` is the sender's reason for a STOP command (reason ``stop command: <it>``).
+        """
         mode, reason, armed = self._next(
-            command_fresh, command, estop, reset, fault, link_lost, arm
+            command_fresh, command, estop, reset, fault, link_lost, arm, stop_detail
         )
         event = None
         if mode != self.mode or armed != self.armed:
@@ -144,6 +150,7 @@ class ModeMachine:
         fault: str | None,
         link_lost: bool,
         arm: bool,
+        stop_detail: str | None = None,
     ) -> tuple[Mode, str, bool]:
         current = (self.mode, self.reason, self.armed)
         # Latches first, in order of severity; a latch is released on this tick disarmed, and an
@@ -168,7 +175,10 @@ class ModeMachine:
         if stop_cause is not None:
             if mode != Mode.WALK:
                 return mode, reason, armed
-            if self.cfg.recovery.for_cause(stop_cause) == "arm":
+            recovery = self.cfg.recovery.for_cause(stop_cause)
+            if stop_cause == STOP_REASON and stop_detail:
+                stop_cause = f"{STOP_REASON}: {stop_detail}"
+            if recovery == "arm":
                 return Mode.SAFE_STOP, _disarmed(stop_cause), False
             return Mode.SAFE_STOP, stop_cause, armed
         if mode == Mode.WALK:
@@ -184,7 +194,7 @@ class ModeMachine:
         if not _finite(command):
             return "command not finite"
         if command.is_stop:
-            return "stop command"
+            return STOP_REASON
         return None
 
     def _decision(self, command: LocomotionCommand | None, event: ModeEvent | None) -> ModeDecision:

@@ -46,6 +46,7 @@ from onboard.protocol import (
     Role,
     Sender,
     State,
+    StopCause,
     check_age,
     cmd_key,
     estop_key,
@@ -60,6 +61,14 @@ from onboard.stand_ramp import StandRamp
 from onboard.telemetry import RateLimitedCounts, Recorder
 
 log = logging.getLogger(__name__)
+
+
+def _stop_detail(cmd: Command | None) -> str | None:
+    """The sender's stated cause of a STOP command, for the mode reason (None if not given)."""
+    if cmd is None or not cmd.stop or cmd.stop_cause is StopCause.UNSPECIFIED:
+        return None
+    return cmd.stop_cause.text
+
 
 #: a rejection reason is logged at most once per this many seconds (all are counted)
 REJECTION_LOG_INTERVAL_S = 1.0
@@ -419,6 +428,7 @@ class OnboardService:
             fault,
             link_lost=link_lost,
             arm=arm,
+            stop_detail=_stop_detail(cmd),
         )
         self.decision = decision
         if decision.event is not None:

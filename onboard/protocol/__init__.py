@@ -50,7 +50,9 @@ from onboard.protocol.messages import (
     PeerClock,
     Role,
     State,
+    StopCause,
     new_session_id,
+    stop_flags,
 )
 from onboard.protocol.sender import Sender
 from onboard.protocol.validator import (
@@ -99,6 +101,7 @@ __all__ = [
     "SequenceTracker",
     "Stale",
     "State",
+    "StopCause",
     "TooLarge",
     "TruncatedMessage",
     "ValidatorConfig",
@@ -116,5 +119,6 @@ __all__ = [
     "new_session_id",
     "robot_root",
     "state_key",
+    "stop_flags",
     "validate_name",
 ]

@@ -25,10 +25,13 @@ from onboard.protocol.errors import (
     WrongVersion,
 )
 from onboard.protocol.messages import (
+    FLAG_STOP,
     KNOWN_FLAGS,
     MAGIC,
     MESSAGE_TYPES,
     PROTOCOL_VERSION,
+    STOP_CAUSE_MASK,
+    STOP_CAUSE_SHIFT,
     Command,
     Echo,
     EStop,
@@ -43,6 +46,7 @@ from onboard.protocol.messages import (
     PeerClock,
     Role,
     State,
+    StopCause,
 )
 
 T = TypeVar("T")
@@ -128,6 +132,13 @@ def _check_command(m: Command) -> None:
     if m.flags & ~KNOWN_FLAGS:
         raise OutOfRange(
             f"command.flags 0x{m.flags:08x} sets reserved bits; allowed mask 0x{KNOWN_FLAGS:08x}"
+        )
+    cause = (m.flags & STOP_CAUSE_MASK) >> STOP_CAUSE_SHIFT
+    if cause and not m.flags & FLAG_STOP:
+        raise OutOfRange(f"command.flags 0x{m.flags:08x} gives a stop cause without STOP (bit 0)")
+    if cause not in StopCause._value2member_map_:
+        raise OutOfRange(
+            f"command.flags stop cause {cause} is unknown; known 0-{max(StopCause)} (docs/protocol.md)"
         )
 
 

@@ -62,9 +62,40 @@ class LogState(IntEnum):
     FAILED = 2
 
 
+class StopCause(IntEnum):
+    """Why a STOP command stops the robot: bits 8-15 of ``Command.flags`` (0: not given).
+
+    The onboard reports it in its State (``mode_reason`` ``stop command: <text>``), so the robot's
+    own state says why the planner stopped it.
+    """
+
+    UNSPECIFIED = 0
+    OPERATOR = 1
+    PATH_COMPLETE = 2
+    CORRIDOR = 3
+    MOCAP_STALE = 4
+    MOCAP_FROZEN = 5
+    HEARTBEAT_LOST = 6
+    WAITING_FOR_ARM = 7
+    ONBOARD_LATCHED = 8
+    PLANNER_STOPPING = 9
+
+    @property
+    def text(self) -> str:
+        """The cause as it appears in a mode reason (``mocap frozen``)."""
+        return self.name.lower().replace("_", " ")
+
+
 #: Command flag bits; all other bits are reserved and must be zero.
 FLAG_STOP = 1 << 0
-KNOWN_FLAGS = FLAG_STOP
+STOP_CAUSE_SHIFT = 8
+STOP_CAUSE_MASK = 0xFF << STOP_CAUSE_SHIFT
+KNOWN_FLAGS = FLAG_STOP | STOP_CAUSE_MASK
+
+
+def stop_flags(cause: StopCause = StopCause.UNSPECIFIED) -> int:
+    """The flags of a STOP command that gives ``cause``."""
+    return FLAG_STOP | (int(cause) << STOP_CAUSE_SHIFT)
 
 
 def new_session_id() -> int:
@@ -98,6 +129,11 @@ class Command:
     def stop(self) -> bool:
         """True when the sender asks the robot to stop (the STOP flag)."""
         return bool(self.flags & FLAG_STOP)
+
+    @property
+    def stop_cause(self) -> StopCause:
+        """Why a STOP command stops the robot (``UNSPECIFIED`` when not given)."""
+        return StopCause((self.flags & STOP_CAUSE_MASK) >> STOP_CAUSE_SHIFT)
 
     def to_locomotion(self) -> LocomotionCommand:
         """The locomotion command to apply; a STOP command is the standing command."""

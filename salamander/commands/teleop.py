@@ -165,7 +165,6 @@ def run(args: argparse.Namespace) -> int:
     from onboard.locomotion.config import load_locomotion_config
     from onboard.modes import reason_is_disarmed
     from onboard.protocol import (
-        FLAG_STOP,
         Command,
         EStop,
         EStopAction,
@@ -173,10 +172,12 @@ def run(args: argparse.Namespace) -> int:
         Role,
         Sender,
         State,
+        StopCause,
         cmd_key,
         decode,
         estop_key,
         state_key,
+        stop_flags,
     )
 
     try:
@@ -243,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
                     elif request is not None:
                         action = EStopAction[request.upper()]  # arm, estop, reset
                         pub_estop(sender.seal(EStop(action), time.time_ns()))
-                flags = FLAG_STOP if keys.stopped else 0
+                flags = stop_flags(StopCause.OPERATOR) if keys.stopped else 0
                 cmd = Command(keys.left, keys.right, keys.spine, flags)
                 pub_cmd(sender.seal(cmd, time.time_ns()))
                 clock.send_heartbeat()
@@ -264,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
         # Leave the robot standing rather than waiting for the watchdog.
-        pub_cmd(sender.seal(Command(0.0, 0.0, 0.0, FLAG_STOP), time.time_ns()))
+        pub_cmd(sender.seal(Command(0.0, 0.0, 0.0, stop_flags(StopCause.OPERATOR)), time.time_ns()))
         time.sleep(0.05)
     with lock:
         summary = {"sent": sent, "modes_seen": list(modes_seen), "last_mode": last.get("mode")}

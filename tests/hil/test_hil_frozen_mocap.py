@@ -39,7 +39,8 @@ def test_a_frozen_mocap_stream_ends_in_safe_stop_mocap_frozen_within_1_5_s(rig: 
 
     print(f"frozen mocap: freeze -> SAFE_STOP state {rx_stop - t_freeze:.3f} s")
     assert rx_stop - t_freeze < FROZEN_STOP_WITHIN_S
-    assert stopped.mode_reason == "stop command"  # the offboard's STOP, not the watchdog
+    # The offboard's STOP (not the watchdog), and the robot's own State names the cause.
+    assert stopped.mode_reason == "stop command: mocap frozen"
     assert out["reason"].startswith("mocap frozen")
     assert out["stops_by_cause"].get("frozen", 0) > 0
     assert status == 1 and out["completed"] is False

@@ -41,7 +41,7 @@ def test_a_mocap_dropout_stops_the_robot_and_walking_resumes_when_poses_return(r
     relay.withhold = False
     rx_walk, _ = rig.wait_mode(Mode.WALK, t_back, timeout=5.0)
 
-    assert stopped.mode_reason == "stop command"  # the offboard's STOP, not the watchdog
+    assert stopped.mode_reason == "stop command: mocap stale"  # the offboard's STOP, with its cause
     assert all(s.mode == Mode.SAFE_STOP for _, s in during)
     assert rx_walk > t_back
 
@@ -56,7 +56,7 @@ def test_leaving_the_corridor_stops_the_robot_and_ends_the_run_not_completed(rig
     status = offboard.proc.wait(timeout=10.0)
     out = json.loads(offboard.stdout_text().splitlines()[-1])
 
-    assert stopped.mode_reason == "stop command"
+    assert stopped.mode_reason == "stop command: corridor"
     assert status == 1
     assert out["completed"] is False
     assert "corridor" in out["reason"]

@@ -285,3 +285,18 @@ def test_mode_config_wrong_type_is_refused() -> None:
 def test_recovery_config_refuses_an_unknown_choice() -> None:
     with pytest.raises(ConfigError, match=r"modes\.recovery\.link_lost.*auto.*arm"):
         load_section({"recovery": {"link_lost": "never"}}, ModeConfig, "onboard.yaml", "modes")
+
+
+def test_a_stop_command_with_a_cause_names_it_in_the_reason() -> None:
+    m = ModeMachine()
+    drive(m, [ARM])
+    d = m.update(1.0, True, STOP, False, False, None, stop_detail="mocap frozen")
+    assert (d.mode, d.reason) == (Mode.SAFE_STOP, "stop command: mocap frozen")
+
+
+def test_the_stop_command_recovery_applies_whatever_cause_it_gives() -> None:
+    m = ModeMachine(ModeConfig(recovery=SafeStopRecovery(stop_command="arm")))
+    drive(m, [ARM])
+    d = m.update(1.0, True, STOP, False, False, None, stop_detail="corridor")
+    assert (d.mode, m.armed) == (Mode.SAFE_STOP, False)
+    assert d.reason == "disarmed: stop command: corridor, waiting for arm"

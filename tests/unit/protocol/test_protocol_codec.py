@@ -32,6 +32,7 @@ from onboard.protocol import (
     ProtocolError,
     Role,
     State,
+    StopCause,
     TooLarge,
     TruncatedMessage,
     WrongType,
@@ -39,6 +40,7 @@ from onboard.protocol import (
     decode,
     decode_header,
     encode,
+    stop_flags,
 )
 from onboard.protocol.clock_offset import exchange
 from onboard.protocol.codec import (
@@ -439,3 +441,18 @@ def test_worked_heartbeat_example_in_docs_matches_encoder() -> None:
         "22 11 00 00 2a 36 fe 9c 97 17 90 2e fe e8 fe 9c 97 17"
     )
     assert exchange(t1, t2, t3, t4) == (3_000_000_000, 500_000)
+
+
+def test_a_stop_cause_round_trips_in_the_command_flags() -> None:
+    cmd = Command(0.0, 0.0, 0.0, stop_flags(StopCause.MOCAP_FROZEN), Header(1, 1, 0))
+    back = decode(encode(cmd), Command)
+    assert back.stop and back.stop_cause is StopCause.MOCAP_FROZEN
+    assert back.flags == 1 | (5 << 8)  # docs/protocol.md: bits 8-15, code 5
+
+
+def test_a_stop_cause_without_stop_is_out_of_range() -> None:
+    rejects(command_bytes(flags=5 << 8), OutOfRange, "stop cause without STOP")
+
+
+def test_an_unknown_stop_cause_is_out_of_range() -> None:
+    rejects(command_bytes(flags=1 | (200 << 8)), OutOfRange, "stop cause 200 is unknown")

@@ -107,7 +107,12 @@ class Harness:
                     "<d", buf, field, rng.choice([-1, 1]) * rng.uniform(bound * 1.01, 1e6)
                 )
             else:
-                struct.pack_into("<I", buf, HEADER_SIZE + 24, 1 | (1 << rng.randrange(1, 32)))
+                # A reserved bit, or an unknown stop cause (bits 8-15 hold codes 0-9).
+                if rng.random() < 0.5:
+                    flags = 1 | (1 << rng.choice([*range(1, 8), *range(16, 32)]))
+                else:
+                    flags = 1 | (rng.randrange(10, 256) << 8)
+                struct.pack_into("<I", buf, HEADER_SIZE + 24, flags)
             return bytes(buf)
         if kind == "replayed":
             if not self.accepted_bufs:
