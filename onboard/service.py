@@ -62,6 +62,9 @@ from onboard.telemetry import RateLimitedCounts, Recorder
 
 log = logging.getLogger(__name__)
 
+#: How long a peer's clock jump stays listed in State's faults (its count stays in ``clocks``).
+CLOCK_FAULT_SHOWN_S = 10.0
+
 
 def _stop_detail(cmd: Command | None) -> str | None:
     """The sender's stated cause of a STOP command, for the mode reason (None if not given)."""
@@ -154,6 +157,7 @@ class OnboardService:
         self.rejections_by_key: dict[str, dict[str, int]] = {}
 
         self.faults: list[str] = []
+        self._clock_fault: tuple[str, float] | None = None  # (text, monotonic time) of a jump
         self.ticks = 0
         self.decision: ModeDecision | None = None
         self._periods: deque[float] = deque(maxlen=cfg.loop.stats_window)
@@ -385,6 +389,7 @@ class OnboardService:
             f"{0.0 if est is None else est.offset_ns / 1e9:+.6f} s"
         )
         log.error("onboard: %s", text)
+        self._clock_fault = (text, time.monotonic())
         self._record(
             "/clock",
             {
@@ -596,6 +601,10 @@ class OnboardService:
             if st.error is not None:
                 # Reported, not latched: the mode machine only sees the driver's faults.
                 faults = [*faults[-(MAX_FAULTS_REPORTED - 1) :], _clip_text(st.error, 255)]
+        jump = self._clock_fault
+        if jump is not None and time.monotonic() - jump[1] <= CLOCK_FAULT_SHOWN_S:
+            # Reported like the recorder's fault: in State, not latched (the jumps count stays).
+            faults = [*faults[-(MAX_FAULTS_REPORTED - 1) :], _clip_text(jump[0], 255)]
         return State(
             mode=Mode(mode),
             mode_reason=_clip_text(reason, 255),

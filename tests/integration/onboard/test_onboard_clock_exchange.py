@@ -11,7 +11,7 @@ import time
 
 from onboard.config import TelemetryConfig
 from onboard.log_reader import read_log
-from onboard.protocol import Command, Echo, Heartbeat, Role, Sender, heartbeat_key
+from onboard.protocol import Command, Echo, Heartbeat, Mode, Role, Sender, heartbeat_key
 from tests.integration.onboard.conftest import ROBOT_ID, Harness, wait_until
 
 SHIFT_NS = 2_000_000_000
@@ -99,6 +99,21 @@ def test_a_jump_of_the_peer_clock_is_reported_and_its_commands_refused(harness) 
     assert h.svc.rejections_by_key["cmd"] == {"future": 1}
     # Its heartbeats still feed the exchange but no longer count as alive: they are from the future.
     assert h.svc.rejections_by_key["heartbeat"]["future"] >= 1
+
+
+def test_a_jump_of_the_peer_clock_is_listed_in_the_states_faults(harness) -> None:
+    h = harness()
+    peer = SkewedPeer(h)
+    peer.exchange()
+    peer.shift_ns += 1_000_000_000
+    for _ in range(3):
+        h.tick(10)
+        peer.heartbeat()
+    h.states.clear()
+    assert wait_until(lambda: (h.tick(), bool(h.states))[1])
+    state = h.states[-1]
+    assert any("jumped by +" in f and "max_jump_s" in f for f in state.faults), state.faults
+    assert state.mode is not Mode.FAULT  # reported, not latched
 
 
 def test_heartbeat_rejections_are_recorded_once_per_second_with_their_count(
