@@ -7,17 +7,43 @@ command change never makes the joint targets jump.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from hal.robot import RobotDescription
+from onboard.locomotion import kernel
 from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig, load_locomotion_config
 from onboard.locomotion.gait import IS_LEFT, BodyShift, foot_offset, leg_phases
 from onboard.locomotion.ik import LegIK
-from onboard.locomotion.kinematics import LegKinematics
+from onboard.locomotion.kinematics import LEG_ORDER, LegKinematics
 from onboard.locomotion.spine import SpineOscillator
+
+#: Environment variable choosing the tick implementation (see :data:`KERNELS`).
+KERNEL_ENV = "SALAMANDER_LOCOMOTION_KERNEL"
+#: "auto": compiled when numba is installed, else Python; "compiled": numba or an error;
+#: "python": the pure-Python reference.
+KERNELS = ("auto", "compiled", "python")
+
+
+def resolve_kernel(choice: str | None = None) -> str:
+    """The tick implementation to use ("compiled" or "python") for ``choice`` or $KERNEL_ENV."""
+    name = choice if choice is not None else os.environ.get(KERNEL_ENV, "auto")
+    if name not in KERNELS:
+        raise ValueError(
+            f"locomotion kernel {name!r} (argument or ${KERNEL_ENV}) is not one of "
+            f"{', '.join(KERNELS)}"
+        )
+    if name == "auto":
+        return "compiled" if kernel.AVAILABLE else "python"
+    if name == "compiled" and not kernel.AVAILABLE:
+        raise ValueError(
+            "locomotion kernel 'compiled' needs numba: pip install 'salamander-stack[fast]' "
+            f"(or set ${KERNEL_ENV}=python)"
+        )
+    return name
 
 
 def _toward(current: float, target: float, max_delta: float) -> float:
@@ -44,6 +70,7 @@ class LocomotionController:
         robot: RobotDescription,
         cfg: LocomotionConfig | None = None,
         kinematics: LegKinematics | None = None,
+        kernel: str | None = None,
     ) -> None:
         self.robot = robot
         self.cfg = cfg if cfg is not None else load_locomotion_config(robot)
@@ -72,7 +99,68 @@ class LocomotionController:
         if any(len(s) == 0 for s in source):
             raise ValueError("every joint must be a spine joint or a leg joint")
         self._source = source
+        self.kernel = resolve_kernel(kernel)
+        self._compiled_args = self._pack() if self.kernel == "compiled" else ()
         self.reset()
+        if self.kernel == "compiled":
+            self._warm_up()
+
+    def _pack(self) -> tuple:
+        """The kernel's static arguments: configuration and kinematic chain as arrays."""
+        g, ik, r = self.cfg.gait, self.cfg.ik, self.cfg.ramp
+        params = np.zeros(kernel.PARAM_SIZE)
+        params[kernel.P_FREQ] = g.frequency_hz
+        params[kernel.P_DUTY] = g.duty_factor
+        params[kernel.P_LIFT] = g.lift_height_m
+        params[kernel.P_TURN_SWEEP] = g.turn_sweep
+        params[kernel.P_TRACK] = self._track
+        params[kernel.P_STRIDE_RATE] = r.stride_rate_mps
+        params[kernel.P_SPINE_RATE] = r.spine_rate_radps
+        params[kernel.P_ACTIVITY_RATE] = r.activity_rate
+        params[kernel.P_DAMPING] = ik.damping
+        params[kernel.P_SINGULAR] = ik.singular_threshold
+        params[kernel.P_POSTURE_GAIN] = ik.posture_gain
+        params[kernel.P_STEP_MAX] = ik.max_step_rad
+        params[kernel.P_ITERATIONS] = ik.iterations
+        c = self.kin.chain()
+        return (
+            params,
+            np.array([g.phase_offsets[leg] for leg in LEG_ORDER]),
+            np.array(IS_LEFT),
+            np.array(self.body_shift._coef),
+            np.array(self._nominal),
+            np.array(self._foot_x),
+            np.array(self.ik.lower, dtype=float),
+            np.array(self.ik.upper, dtype=float),
+            np.array(self.ik.posture, dtype=float),
+            np.array(self.spine.amplitudes),
+            np.array(self.spine.phases),
+            np.array(self.spine.weights),
+            self.spine_idx.astype(np.int64),
+            np.asarray(self.leg_idx, dtype=np.int64),
+            c.kind,
+            c.joint,
+            c.vec,
+            c.mat,
+            c.axis,
+            c.count,
+            c.qpos0,
+            c.site,
+        )
+
+    def _warm_up(self) -> None:
+        # Compile (or load the cached machine code) now, not on the first real-time tick.
+        state, q = self._state.copy(), self._q_arr.copy()
+        kernel.tick(
+            np.zeros(1),
+            np.zeros((1, 3)),
+            state,
+            q,
+            np.zeros((1, 4)),
+            np.zeros((1, 4)),
+            np.zeros((1, len(self._source))),
+            *self._compiled_args,
+        )
 
     def _assemble(self, spine: list[float], legs: list[list[float]]) -> list[float]:
         return [spine[s[0]] if len(s) == 1 else legs[s[0]][s[1]] for s in self._source]
@@ -92,9 +180,42 @@ class LocomotionController:
         self._q_legs = (
             self.home_legs if q is None else np.asarray(q, float)[self.leg_idx]
         ).tolist()
-        self.status = ControllerStatus(
+        self._status: ControllerStatus | None = ControllerStatus(
             0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4), np.zeros(4, bool)
         )
+        # The compiled path's state (one robot: leading axis of length 1).
+        self._state = np.zeros((1, kernel.STATE_SIZE))
+        self._q_arr = np.array([self._q_legs], dtype=float)
+        self._err = np.zeros((1, 4))
+        self._stance = np.ones((1, 4))
+        self._out = np.zeros((1, len(self._source)))
+        self._t_arr = np.zeros(1)
+        self._cmd_arr = np.zeros((1, 3))
+
+    @property
+    def status(self) -> ControllerStatus:
+        """What the last tick did (built on demand from the compiled path's state)."""
+        if self._status is None:
+            st = self._state[0]
+            e = self._err[0].copy()
+            self._status = ControllerStatus(
+                float(st[kernel.S_PHASE]),
+                float(st[kernel.S_ACTIVITY]),
+                LocomotionCommand(
+                    float(st[kernel.S_LEFT]), float(st[kernel.S_RIGHT]), float(st[kernel.S_SPINE])
+                ),
+                self._stance[0] > 0.5,
+                e,
+                e > max(self.cfg.ik.tolerance_m, 1e-3),
+            )
+        return self._status
+
+    @property
+    def stance(self) -> np.ndarray:
+        """Per leg (LEG_ORDER), 1.0 in stance and 0.0 in swing at the last tick (live, no copy)."""
+        if self.kernel == "compiled":
+            return self._stance[0]
+        return self.status.stance.astype(float)
 
     def _ramp(self, cmd: LocomotionCommand, dt: float) -> None:
         r = self.cfg.ramp
@@ -111,6 +232,28 @@ class LocomotionController:
 
     def step(self, t: float, cmd: LocomotionCommand) -> np.ndarray:
         """Joint targets (19,) in robot.yaml order for time ``t`` (s) and ``cmd`` (clipped)."""
+        if self.kernel == "python":
+            return self._step_python(t, cmd)
+        if cmd is not self._last_cmd:  # commands change at the high-level rate, not per tick
+            self._last_cmd, c = cmd, self.cfg.limits.clip(cmd)
+            self._last_clipped = c
+            self._cmd_arr[0, 0], self._cmd_arr[0, 1], self._cmd_arr[0, 2] = c.left, c.right, c.spine
+        self._t_arr[0] = t
+        kernel.tick(
+            self._t_arr,
+            self._cmd_arr,
+            self._state,
+            self._q_arr,
+            self._err,
+            self._stance,
+            self._out,
+            *self._compiled_args,
+        )
+        self._status = None
+        return self._out[0].copy()
+
+    def _step_python(self, t: float, cmd: LocomotionCommand) -> np.ndarray:
+        # The reference implementation: the compiled kernel repeats this arithmetic in order.
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
         if cmd is not self._last_cmd:  # commands change at the high-level rate, not per tick
@@ -142,7 +285,7 @@ class LocomotionController:
         flat = self._assemble(self.spine.angles(phase, a.spine, self._activity), q_legs)
         q = np.array(flat)
         e = np.array(err)
-        self.status = ControllerStatus(
+        self._status = ControllerStatus(
             phase % 1.0,
             self._activity,
             a,

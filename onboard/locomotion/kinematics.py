@@ -28,6 +28,29 @@ class LegIndex:
     girdle_body: np.ndarray  # (4,)
 
 
+CHAIN_BODY = 0
+CHAIN_HINGE = 1
+
+
+@dataclass(frozen=True)
+class LegChain:
+    """The four legs as operation lists (girdle frame to foot), arrays for the compiled kernel.
+
+    Operation i of leg k is a body transform (``kind`` CHAIN_BODY: translate by ``vec``, rotate by
+    ``mat``) or a hinge (CHAIN_HINGE: leg joint ``joint``, anchor ``vec``, unit ``axis``, all in
+    the current body frame); ``site`` is the foot site in the last body's frame.
+    """
+
+    kind: np.ndarray  # (4, n) int
+    joint: np.ndarray  # (4, n) int, -1 for body transforms
+    vec: np.ndarray  # (4, n, 3)
+    mat: np.ndarray  # (4, n, 3, 3)
+    axis: np.ndarray  # (4, n, 3)
+    count: np.ndarray  # (4,) operations used per leg
+    qpos0: np.ndarray  # (4, 4) joint reference angles
+    site: np.ndarray  # (4, 3)
+
+
 class LegKinematics:
     """Foot positions and 3x4 Jacobians of the four legs, in girdle frames, from the MJCF."""
 
@@ -106,6 +129,57 @@ class LegKinematics:
                 leg.append((ay * rz - az * ry, az * rx - ax * rz, ax * ry - ay * rx))
             cols.append(leg)
         return feet, cols
+
+    def chain(self) -> LegChain:
+        """Each leg's kinematic chain from its girdle frame to the foot site, read from the MJCF.
+
+        The compiled kernel evaluates the same transforms as ``mj_kinematics`` (parent pose, then
+        each hinge about its anchor), so it needs no MjData.
+        """
+        m = self.model
+        bodies = [self._bodies_to_foot(k) for k in range(4)]
+        n_ops = max(len(b) + int(sum(m.body_jntnum[x] for x in b)) for b in bodies)
+        kind = np.zeros((4, n_ops), np.int64)
+        joint = np.full((4, n_ops), -1, np.int64)
+        vec = np.zeros((4, n_ops, 3))
+        mat = np.zeros((4, n_ops, 3, 3))
+        axis = np.zeros((4, n_ops, 3))
+        count = np.zeros(4, np.int64)
+        qpos0 = np.zeros((4, 4))
+        site = np.zeros((4, 3))
+        for k in range(4):
+            i = 0
+            for body in bodies[k]:
+                kind[k, i] = CHAIN_BODY
+                vec[k, i] = m.body_pos[body]
+                mujoco.mju_quat2Mat(mat[k, i].reshape(9), m.body_quat[body])
+                i += 1
+                for jid in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
+                    if m.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
+                        raise ValueError(
+                            f"leg {LEG_ORDER[k]}: joint {m.joint(jid).name!r} is not a hinge; "
+                            "the compiled locomotion kernel handles hinge legs only"
+                        )
+                    j = self._jnt_lists[k].index(jid)
+                    kind[k, i], joint[k, i] = CHAIN_HINGE, j
+                    vec[k, i], axis[k, i] = m.jnt_pos[jid], m.jnt_axis[jid]
+                    qpos0[k, j] = m.qpos0[m.jnt_qposadr[jid]]
+                    i += 1
+            count[k] = i
+            site[k] = m.site_pos[self.index.foot_site[k]]
+        return LegChain(kind, joint, vec, mat, axis, count, qpos0, site)
+
+    def _bodies_to_foot(self, k: int) -> list[int]:
+        m = self.model
+        body = int(m.site_bodyid[self.index.foot_site[k]])
+        girdle = int(self.index.girdle_body[k])
+        bodies = []
+        while body != girdle:
+            if body == 0:
+                raise ValueError(f"leg {LEG_ORDER[k]}: foot site is not below its girdle body")
+            bodies.append(body)
+            body = int(m.body_parentid[body])
+        return bodies[::-1]
 
     def home_legs(self) -> np.ndarray:
         """Leg joint angles (4, 4) of the home keyframe."""
