@@ -129,6 +129,11 @@ class Simulation:
         # Live views into MjData (its buffers never move), to save attribute look-ups per tick.
         self._warn = self.data.warning.number
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        d = self.data
+        self._site_xpos = d.site_xpos
+        self._snapshot_sites = np.concatenate(([self.trunk_site], self.foot_sites))
+        self._trunk_xmat = d.site_xmat[self.trunk_site]
+        self._trunk_com = d.subtree_com[self.trunk_body]
         self.reset()
 
     # --- configuration ---------------------------------------------------------------------
@@ -327,9 +332,18 @@ class Simulation:
         xpos = self.data.site_xpos[self.foot_sites]
         return {leg: xpos[k].copy() for k, leg in enumerate(self.legs)}
 
-    def foot_contacts(self) -> dict[str, bool]:
-        """Whether each foot touches the floor (contacts of the last physics step)."""
-        touching = np.zeros(len(self.legs), dtype=bool)
+    def snapshot(self, sites: np.ndarray, trunk_xmat: np.ndarray, com: np.ndarray) -> None:
+        """Write the world positions of the trunk site then the foot sites (legs order) into
+        ``sites`` (1 + n_legs, 3), the trunk site's rotation matrix into ``trunk_xmat`` (9,) and
+        the CoM into ``com`` (3,), without allocating: the per-tick recording path."""
+        self._kinematics()
+        np.take(self._site_xpos, self._snapshot_sites, axis=0, out=sites)
+        trunk_xmat[:] = self._trunk_xmat
+        com[:] = self._trunk_com
+
+    def contacts_into(self, touching: np.ndarray) -> None:
+        """Per leg (legs order), whether its foot touches the floor, into the bool array given."""
+        touching[:] = False
         n = self.data.ncon
         if n:
             g = self.data.contact.geom[:n]
@@ -337,6 +351,11 @@ class Simulation:
                 legs = self._geom_leg[g[:, a]]
                 hit = (legs >= 0) & self._geom_world[g[:, b]]
                 touching[legs[hit]] = True
+
+    def foot_contacts(self) -> dict[str, bool]:
+        """Whether each foot touches the floor (contacts of the last physics step)."""
+        touching = np.zeros(len(self.legs), dtype=bool)
+        self.contacts_into(touching)
         return {leg: bool(touching[k]) for k, leg in enumerate(self.legs)}
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from hal.robot import RobotDescription, load_robot
@@ -17,7 +18,12 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.locomotion.kinematics import LEG_ORDER
-from onboard.walk_metrics import polygon_margin, support_margin
+from onboard.walk_metrics import (
+    ordered_polygon_margins,
+    polygon_margin,
+    support_margin,
+    support_margins,
+)
 
 CCW_LEGS = ("LF", "LH", "RH", "RF")
 
@@ -109,3 +115,72 @@ class LockstepRobot:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class WalkRecorder:
+    """A lockstep walk's per-tick record in preallocated arrays, margins computed at the end.
+
+    :meth:`record` after each tick copies the trunk pose, the feet, the CoM and the gait's stance
+    flags (no Python objects per tick); every ``contact_every``-th tick also the physical foot
+    contacts, which cost more to read. The support margins of all ticks are then computed in
+    one vectorised pass.
+    """
+
+    def __init__(self, sim: LockstepRobot, ticks: int, contact_every: int = 4) -> None:
+        if ticks < 1 or contact_every < 1:
+            raise ValueError(f"ticks ({ticks}) and contact_every ({contact_every}) must be >= 1")
+        self.sim = sim
+        self._core = sim.driver.sim
+        self.contact_every = contact_every
+        legs = self._core.legs
+        self._to_leg_order = [legs.index(leg) for leg in LEG_ORDER]
+        self.t = np.empty(ticks)
+        self._sites = np.empty((ticks, 1 + len(legs), 3))  # trunk site, then the feet
+        self._xmat = np.empty((ticks, 9))
+        self.com = np.empty((ticks, 3))
+        self.stance = np.empty((ticks, 4))
+        self._contacts = np.zeros(((ticks + contact_every - 1) // contact_every, len(legs)), bool)
+        self.n = 0
+
+    def record(self) -> None:
+        """Store the state after the tick just run."""
+        k, core = self.n, self._core
+        core.snapshot(self._sites[k], self._xmat[k], self.com[k])
+        self.t[k] = core.data.time
+        self.stance[k] = self.sim.controller.stance
+        if k % self.contact_every == 0:
+            core.contacts_into(self._contacts[k // self.contact_every])
+        self.n = k + 1
+
+    @property
+    def position(self) -> np.ndarray:
+        """World trunk site positions (n, 3)."""
+        return self._sites[: self.n, 0]
+
+    def quaternions(self) -> np.ndarray:
+        """World trunk site orientations (n, 4), w first."""
+        quat = np.empty((self.n, 4))
+        for k in range(self.n):
+            mujoco.mju_mat2Quat(quat[k], self._xmat[k])
+        return quat
+
+    @property
+    def feet(self) -> np.ndarray:
+        """World foot positions (n, 4, 3), LEG_ORDER."""
+        return self._sites[: self.n, 1:][:, self._to_leg_order]
+
+    def stance_margins(self) -> np.ndarray:
+        """Per tick, the CoM margin (m) inside the polygon of the feet in stance by the gait."""
+        ccw = [LEG_ORDER.index(leg) for leg in CCW_LEGS]
+        feet = self.feet[:, ccw, :2]
+        return ordered_polygon_margins(
+            self.com[: self.n, :2], feet, self.stance[: self.n, ccw] > 0.5
+        )
+
+    def contact_margins(self) -> np.ndarray:
+        """Per contact sample, the CoM margin (m) inside the feet physically touching the floor."""
+        ccw = [LEG_ORDER.index(leg) for leg in CCW_LEGS]
+        rows = np.arange(0, self.n, self.contact_every)
+        touching = self._contacts[: len(rows)][:, self._to_leg_order][:, ccw]
+        feet = self.feet[rows][:, ccw, :2]
+        return support_margins(self.com[rows, :2], feet, touching)

@@ -69,6 +69,54 @@ def polygon_margin(cx: float, cy: float, ccw: list[tuple[float, float]]) -> floa
     return margin
 
 
+def _mask_groups(mask: np.ndarray):  # -> Iterator[(rows, kept point indices)]
+    p = mask.shape[1]
+    codes = mask.astype(np.int64) @ (1 << np.arange(p))
+    for code in np.unique(codes):
+        keep = [i for i in range(p) if code >> i & 1]
+        if len(keep) >= 3:
+            yield np.flatnonzero(codes == code), keep
+
+
+def _ordered_margins(com_xy: np.ndarray, poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Margins (M,) of com (M, 2) inside the ordered polygons (M, K, 2), and whether each
+    polygon is strictly convex counter-clockwise as ordered."""
+    e = np.roll(poly, -1, axis=1) - poly
+    norm = np.hypot(e[..., 0], e[..., 1])
+    c = com_xy[:, None, :] - poly
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = (c[..., 0] * -e[..., 1] + c[..., 1] * e[..., 0]) / norm
+    d[norm == 0.0] = np.inf  # a zero-length edge bounds nothing
+    en = np.roll(e, -1, axis=1)
+    convex = np.all(e[..., 0] * en[..., 1] - e[..., 1] * en[..., 0] > 0.0, axis=1)
+    return d.min(axis=1), convex
+
+
+def ordered_polygon_margins(
+    com_xy: np.ndarray, points_xy: np.ndarray, mask: np.ndarray
+) -> np.ndarray:
+    """:func:`polygon_margin` for many samples at once: (N,) margins of ``com_xy`` (N, 2) inside
+    the polygon of the points (N, P, 2) where ``mask`` (N, P) is set, taken in the given
+    (counter-clockwise, convex) order. Fewer than three points give -inf."""
+    out = np.full(len(mask), -np.inf)
+    for rows, keep in _mask_groups(mask):
+        out[rows] = _ordered_margins(com_xy[rows], points_xy[rows][:, keep])[0]
+    return out
+
+
+def support_margins(com_xy: np.ndarray, points_xy: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """:func:`support_margin` for many samples: (N,) margins inside the convex hull of the points
+    (N, P, 2) where ``mask`` (N, P) is set. Points given in counter-clockwise order are their own
+    hull when that polygon is strictly convex; the other samples get the exact hull."""
+    out = np.full(len(mask), -np.inf)
+    for rows, keep in _mask_groups(mask):
+        margin, convex = _ordered_margins(com_xy[rows], points_xy[rows][:, keep])
+        out[rows] = margin
+        for r in rows[~convex]:
+            out[r] = support_margin(com_xy[r], points_xy[r][mask[r]])
+    return out
+
+
 @dataclass(frozen=True)
 class WalkMetrics:
     """What `salamander walk` reports."""

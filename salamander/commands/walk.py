@@ -11,6 +11,7 @@ import numpy as np
 
 from salamander.common import UsageError, add_rate_arg, add_robot_args, bounded_float
 
+#: Physical contacts are costlier to read than positions: sample them at 50 Hz.
 CONTACT_EVERY = 4
 
 
@@ -49,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Walk, measure and print."""
     from hal.robot import load_robot
-    from onboard.lockstep import LockstepRobot
+    from onboard.lockstep import LockstepRobot, WalkRecorder
     from onboard.locomotion.command import LocomotionCommand
     from onboard.locomotion.config import load_locomotion_config
     from onboard.walk_metrics import walk_metrics
@@ -72,24 +73,27 @@ def run(args: argparse.Namespace) -> int:
         )
     cmd = LocomotionCommand(left, right, args.spine)
     ticks = round(args.seconds * args.rate)
-    t = np.empty(ticks)
-    xy = np.empty((ticks, 2))
-    quat = np.empty((ticks, 4))
-    stance_margin = np.empty(ticks)
-    contact_margin = np.empty((ticks + CONTACT_EVERY - 1) // CONTACT_EVERY)
     with LockstepRobot(robot, args.rate, cfg, viewer=args.viewer) as sim:
         sim.reset()
+        rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
         wall0 = time.perf_counter()
-        for k in range(ticks):
+        for _ in range(ticks):
             sim.tick(cmd)
-            pose = sim.trunk_pose()
-            t[k], xy[k], quat[k] = pose.t, pose.position[:2], pose.quaternion
-            stance_margin[k] = sim.stance_margin()
-            if k % CONTACT_EVERY == 0:  # physical contacts are costlier to read: sample at 50 Hz
-                contact_margin[k // CONTACT_EVERY] = sim.contact_margin()
+            rec.record()
+        stance_margin = rec.stance_margins()
+        contact_margin = rec.contact_margins()
+        quat = rec.quaternions()
         wall = time.perf_counter() - wall0
         clamped = sim.driver.counters.total
-    m = walk_metrics(t, xy, quat, stance_margin, clamped, wall, 1.0 / cfg.gait.frequency_hz)
+    m = walk_metrics(
+        rec.t,
+        rec.position[:, :2],
+        quat,
+        stance_margin,
+        clamped,
+        wall,
+        1.0 / cfg.gait.frequency_hz,
+    )
     out = {
         "distance_m": m.distance_m,
         "lateral_m": m.lateral_m,
