@@ -73,11 +73,57 @@ def bench_env(steps: int, integral: bool) -> dict[str, float]:
     }
 
 
+def _bare_rate(sim_seconds: float) -> float:
+    """Simulated seconds per wall second of bare mj_step (one process)."""
+    r = bare_mj_step(sim_seconds)
+    return r["steps"] * r["timestep_s"] / r["wall_s"]
+
+
+def bench_vec_env(steps: int, n_envs: int, sim_seconds_bare: float) -> dict[str, float]:
+    """The training's vectorised env (n env processes, updates overlapped) against bare mj_step
+    run in n processes at the same time on the same cores."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from offboard.training.overlap import OverlappedVecEnv
+    from offboard.training.train import TrainOptions, _make_env
+
+    cfg = load_planner_config()
+    opts = TrainOptions(envs=n_envs)
+    venv = OverlappedVecEnv(SubprocVecEnv([_make_env(cfg, opts, r) for r in range(n_envs)]))
+    rng = np.random.default_rng(0)
+    try:
+        venv.reset()
+        rounds = max(1, steps // n_envs)
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            a = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3, (n_envs, 3)), -1, 1).astype(np.float32)
+            venv.step(a)
+        wall = time.perf_counter() - t0
+    finally:
+        venv.close()
+    with ProcessPoolExecutor(n_envs) as pool:
+        bare = sum(pool.map(_bare_rate, [sim_seconds_bare] * n_envs))
+    period = cfg.loop.control_period_s
+    env_rate = rounds * n_envs / wall
+    return {
+        "envs": n_envs,
+        "env_steps_per_s": round(env_rate, 1),
+        "bare_mj_step_env_steps_per_s_on_those_cores": round(bare / period, 1),
+        "ratio_to_bare_mj_step": round(env_rate * period / bare, 3),
+    }
+
+
 def main() -> int:
     """Measure, print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--envs", type=int, default=None, help="vectorised env size (default: cores)")
     args = ap.parse_args()
+    from offboard.training.train import default_envs
+
+    n_envs = default_envs() if args.envs is None else args.envs
     period = load_planner_config().loop.control_period_s
     env = bench_env(args.steps, integral=True)
     bare = bare_mj_step(args.steps * period)
@@ -99,6 +145,9 @@ def main() -> int:
         "ratio_env_to_bare_mj_step": round(env["wall_s"] / bare["wall_s"], 2),
         "mj_timestep_s": bare["timestep_s"],
         "resets": env["resets"],
+        "ratio_to_bare_mj_step": round(bare["wall_s"] / env["wall_s"], 3),
+        "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(out, indent=2))
     store("env", out)

@@ -2,8 +2,10 @@
 
     python benchmarks/bench_locomotion.py [--ticks 6000] [--seconds 30] [--no-save]
 
-Writes ``controller_tick`` and ``walk`` into benchmarks/results.json. Targets (issue 2): tick p99
-<= 250 µs; `salamander walk` lockstep real-time factor >= 20x at the default 200 Hz.
+Writes ``controller_tick`` (compiled kernel and pure-Python reference) and ``walk`` into
+benchmarks/results.json. ``walk`` compares `salamander walk --json` with bare ``mj_step`` of the
+same scene measured in the same run: the home keyframe standing, and the walk's own joint
+commands replayed (the physics of walking costs more than that of standing).
 """
 
 from __future__ import annotations
@@ -25,9 +27,9 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
 
 
-def controller_tick(ticks: int, rate: float) -> dict:
+def controller_tick(ticks: int, rate: float, kernel: str = "auto") -> dict:
     robot = load_robot()
-    ctrl = LocomotionController(robot)
+    ctrl = LocomotionController(robot, kernel=kernel)
     clamp = JointClamp(robot.joint_names, robot.lower, robot.upper, robot.max_speed)
     cmd = LocomotionCommand(0.06, 0.05, 0.05)
     prev = ctrl.step(0.0, cmd)
@@ -58,6 +60,31 @@ def bare_mj_step(seconds: float) -> dict:
     }
 
 
+def walking_physics(seconds: float, rate: float = 200.0) -> dict:
+    """Bare mj_step of the scene driven by the walk's recorded actuator commands."""
+    import numpy as np
+
+    from onboard.lockstep import LockstepRobot
+
+    with LockstepRobot(rate_hz=rate) as sim:
+        sim.reset()
+        cmd = LocomotionCommand(0.06, 0.06, 0.0)
+        ticks = round(seconds * rate)
+        ctrls = np.empty((ticks, sim.driver.model.nu))
+        for k in range(ticks):
+            sim.tick(cmd)
+            ctrls[k] = sim.driver.data.ctrl
+        sim.reset()
+        m, d = sim.driver.model, sim.driver.data
+        n = round(1.0 / rate / m.opt.timestep)
+        t0 = time.perf_counter()
+        for k in range(ticks):
+            d.ctrl[:] = ctrls[k]
+            mujoco.mj_step(m, d, n)
+        wall = time.perf_counter() - t0
+    return {"rtf": round(seconds / wall, 1), "note": "the walk's actuator commands replayed"}
+
+
 def walk_rtf(seconds: float) -> dict:
     import contextlib
     import io
@@ -84,20 +111,43 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="keep the least disturbed run")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
-    tick = min(
-        (controller_tick(a.ticks, 200.0) for _ in range(a.repeats)), key=lambda s: s["p99_us"]
-    )
-    bare = max((bare_mj_step(10.0) for _ in range(a.repeats)), key=lambda s: s["rtf"])
-    walk = max((walk_rtf(a.seconds) for _ in range(a.repeats)), key=lambda s: s["rtf"])
-    walk["bare_mj_step_rtf"] = bare["rtf"]
-    walk["ratio_to_bare_mj_step"] = round(walk["rtf"] / bare["rtf"], 3)
+
+    def least_disturbed(kernel: str) -> dict:
+        runs = (controller_tick(a.ticks, 200.0, kernel) for _ in range(a.repeats))
+        return min(runs, key=lambda s: s["p99_us"])
+
+    compiled, python = least_disturbed("compiled"), least_disturbed("python")
+    # Interleaved, so that a load change on the shared machine hits both sides alike.
+    bare, walk, walking = [], [], []
+    for _ in range(a.repeats):
+        bare.append(bare_mj_step(10.0))
+        walk.append(walk_rtf(a.seconds))
+        walking.append(walking_physics(10.0))
+    runs = [
+        {
+            **w,
+            "bare_mj_step_rtf": b["rtf"],
+            "ratio_to_bare_mj_step": round(w["rtf"] / b["rtf"], 3),
+            "walking_physics_rtf": p["rtf"],
+            "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
+        }
+        for w, b, p in zip(walk, bare, walking, strict=True)
+    ]
+    best = max(runs, key=lambda r: r["ratio_to_bare_mj_step"])
     result = {
         "controller_tick": {
-            **tick,
-            "target_p99_us": 250,
-            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp",
+            **compiled,
+            "python_reference": python,
+            "target_p99_us": 30,
+            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp; compiled kernel (numba), "
+            "python_reference: the same tick in pure Python",
         },
-        "walk": {**walk, "target_rtf": 20, "bare_mj_step": bare},
+        "walk": {
+            **best,
+            "target_ratio_to_bare_mj_step": 0.5,
+            "bare_mj_step": bare[runs.index(best)],
+            "runs": runs,
+        },
     }
     print(json.dumps(result, indent=2))
     if not a.no_save:

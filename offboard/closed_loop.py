@@ -71,8 +71,12 @@ class HighLevelLoop:
         ``trajectory``, if given, receives the true trunk (x, y) of every tick.
         """
         sim, mocap = self.sim, self.mocap
-        for _ in range(self.n_ll):
+        last = self.n_ll - 1
+        for i in range(self.n_ll):
             sim.tick(cmd)
+            # The pose costs a kinematics pass: only read it when something uses it.
+            if trajectory is None and i != last and not mocap.due(sim.t):
+                continue
             pose = sim.trunk_pose()
             mocap.capture(sim.t, pose)
             if trajectory is not None:

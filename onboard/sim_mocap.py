@@ -52,9 +52,13 @@ class MocapMock:
         self._queue.clear()
         self._next_capture = t
 
+    def due(self, t: float) -> bool:
+        """Whether :meth:`capture` at time ``t`` would take a frame (callers can skip the pose)."""
+        return t + 1e-12 >= self._next_capture
+
     def capture(self, t: float, pose: Pose) -> None:
         """Offer the true pose at time ``t``; it is captured if a frame is due."""
-        if t + 1e-12 < self._next_capture:
+        if not self.due(t):
             return
         self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
         cfg = self.cfg

@@ -65,7 +65,7 @@ class TrainingMonitor(BaseCallback):
         out: Path,
         total_steps: int,
         wall_before: float,
-        evaluate: Callable[[Path], dict[str, dict]] | None,
+        evaluate: Any,
         export: Callable[[Any, Path], Path],
         eval_every: int,
         checkpoint_every: int,
@@ -75,6 +75,7 @@ class TrainingMonitor(BaseCallback):
     ) -> None:
         super().__init__()
         self.average = average  # ActorAverage or None: updated after every gradient step
+        # EvalWorker / InlineEval (offboard/training/eval_worker.py) or None
         self.out = out
         self.total = total_steps
         self.wall_before = wall_before
@@ -141,24 +142,32 @@ class TrainingMonitor(BaseCallback):
             self._bar.update(self._task, completed=self.num_timesteps, info=mean)
         if self.eval_every and self.num_timesteps >= self._next_eval:
             self._next_eval += self.eval_every
-            self._run_eval()
+            self._submit_eval()
+        if self.evaluate is not None:
+            for tag, results in self.evaluate.ready():
+                self._record_eval(tag, results)
         if self.num_timesteps >= self._next_ckpt:
             self._next_ckpt += self.checkpoint_every
             self.save_checkpoint()
         return True
 
-    def _run_eval(self) -> None:
+    def _submit_eval(self) -> None:
         if self.evaluate is None:
             return
-        onnx_path = self.export(self.model, self.out / "eval.onnx")
-        results = self.evaluate(onnx_path)
+        # One file per snapshot: it must not change while the worker evaluates it.
+        onnx_path = self.export(self.model, self.out / f"eval_{self.num_timesteps}.onnx")
+        self.evaluate.submit(onnx_path, (self.num_timesteps, round(self.wall_s, 1), onnx_path))
+
+    def _record_eval(self, tag: tuple[int, float, Path], results: dict[str, dict]) -> None:
+        """Log one snapshot's results; keep it as best.onnx when it scores best so far."""
+        timesteps, wall_s, onnx_path = tag
         score = 0.0
         for path, s in results.items():
             ok = passes_bar(s) if path == "straight" else bool(s["completed"])
             self._evals.write(
                 {
-                    "timesteps": self.num_timesteps,
-                    "wall_s": round(self.wall_s, 1),
+                    "timesteps": timesteps,
+                    "wall_s": wall_s,
                     "path": path,
                     "completed": s["completed"],
                     "rms_cross_track_m": round(s["rms_cross_track_m"], 5),
@@ -175,19 +184,18 @@ class TrainingMonitor(BaseCallback):
         straight = results.get("straight")
         if straight is not None and not passes_bar(straight):
             score += 1.0  # the straight-path bar comes first
-        shutil.copyfile(onnx_path, self.out / f"eval_{self.num_timesteps}.onnx")
         if straight is not None and passes_bar(straight) and "first_bar" not in self.state:
             # The episode's own wall_s would shadow the training wall time: keep both, named.
             self.state["first_bar"] = {
                 **straight,
                 "episode_wall_s": straight.get("wall_s"),
-                "timesteps": self.num_timesteps,
-                "wall_s": round(self.wall_s, 1),
+                "timesteps": timesteps,
+                "wall_s": wall_s,
             }
         best = self.state.get("best_score")
         if best is None or score < best:
             self.state["best_score"] = score
-            self.state["best_timesteps"] = self.num_timesteps
+            self.state["best_timesteps"] = timesteps
             self.state["best_eval"] = results
             shutil.copyfile(onnx_path, self.out / "best.onnx")
         self._save_state()
@@ -207,6 +215,9 @@ class TrainingMonitor(BaseCallback):
         self._save_state()
 
     def _on_training_end(self) -> None:
+        if self.evaluate is not None:
+            for tag, results in self.evaluate.drain():
+                self._record_eval(tag, results)
         if self._bar is not None:
             self._bar.stop()
         self._curve.close()

@@ -8,7 +8,9 @@ periodic evaluation).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,12 +46,13 @@ class TrainOptions:
     algo: str = "sac-ic"
     steps: int = 30_000
     seed: int = 0
-    envs: int = 1
+    envs: int | None = None  # None: one per core (default_envs())
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
     eval_every: int = 2500
     eval_paths: tuple[str, ...] = EVAL_SCENARIOS
+    eval_in_worker: bool = True  # periodic evaluation in its own process, beside learning
     checkpoint_every: int = 10_000
     randomize: DomainRandomization = field(default_factory=lambda: SHIPPED)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
@@ -72,6 +75,11 @@ class TrainResult:
     timesteps: int
     wall_s: float
     state: dict
+
+
+def default_envs() -> int:
+    """Env processes by default: one per core this process may run on."""
+    return max(1, len(os.sched_getaffinity(0)))
 
 
 def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable[[], gym.Env]
@@ -111,17 +119,22 @@ def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
     }
 
 
+def _checked_scenarios(hl: Any, names: tuple[str, ...]) -> dict[str, tuple[Any, float]]:
+    scenarios = _validation_scenarios(hl)
+    unknown = [n for n in names if n not in scenarios]
+    if unknown:
+        raise ValueError(f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}")
+    return scenarios
+
+
 def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
     """A function: ONNX file -> {scenario: `salamander eval` summary} on the nominal robot."""
     from offboard.controllers.onnx_policy import OnnxPolicy
     from offboard.evaluation import run_episode, start_beside
     from onboard.lockstep import LockstepRobot
 
+    scenarios = _checked_scenarios(cfg.highlevel, names)
     sim = LockstepRobot("salamander")
-    scenarios = _validation_scenarios(cfg.highlevel)
-    unknown = [n for n in names if n not in scenarios]
-    if unknown:
-        raise ValueError(f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}")
 
     def evaluate(onnx_path: Path) -> dict[str, dict]:
         ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
@@ -140,7 +153,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from offboard.training.callbacks import TrainingMonitor, plot_learning_curve
+    from offboard.training.eval_worker import EvalWorker, InlineEval
     from offboard.training.export import export_actor
+    from offboard.training.overlap import OverlappedVecEnv, overlap_updates
 
     if opts.algo not in ("sac", "sac-ic"):
         raise ValueError(f"unknown algorithm {opts.algo!r}; use sac or sac-ic")
@@ -148,8 +163,11 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     integral = opts.algo == "sac-ic"
-    fns = [_make_env(cfg, opts, r) for r in range(opts.envs)]
-    venv = SubprocVecEnv(fns) if opts.envs > 1 else DummyVecEnv(fns)
+    n_envs = default_envs() if opts.envs is None else opts.envs
+    opts = dataclasses.replace(opts, envs=n_envs)
+    fns = [_make_env(cfg, opts, r) for r in range(n_envs)]
+    # With env processes the updates run while they simulate (offboard/training/overlap.py).
+    venv = OverlappedVecEnv(SubprocVecEnv(fns)) if n_envs > 1 else DummyVecEnv(fns)
     h = opts.hyper
     state: dict = {}
     ckpt = out / "checkpoint.zip"
@@ -203,6 +221,10 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             device="cpu",
             verbose=0,
         )
+    if isinstance(venv, OverlappedVecEnv):
+        overlap_updates(model, venv)
+    else:
+        model.gradient_steps = -1  # one update per collected transition, whatever --envs
     state.setdefault("command", opts.command)
     state.setdefault("algo", opts.algo)
     state.setdefault("hyper", h)
@@ -240,7 +262,11 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         actor = average.actor if average is not None else None
         return export_actor(m, path, cfg, integral, opts.actions, meta, actor)
 
-    evaluate = _evaluator(cfg, opts.eval_paths) if opts.eval_every and opts.eval_paths else None
+    evaluate = None
+    if opts.eval_every and opts.eval_paths:
+        build = functools.partial(_evaluator, cfg, opts.eval_paths)
+        _checked_scenarios(cfg.highlevel, opts.eval_paths)  # fail here, not in the worker
+        evaluate = EvalWorker(build) if opts.eval_in_worker else InlineEval(build)
     monitor = TrainingMonitor(
         out,
         done_before + opts.steps,
@@ -262,6 +288,8 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         monitor.save_checkpoint()
     finally:
         venv.close()
+        if evaluate is not None:
+            evaluate.close()
     wall = wall_before + time.perf_counter() - t0
     state["wall_s"] = round(wall, 1)
     (out / "state.json").write_text(json.dumps(state, indent=2, default=str))

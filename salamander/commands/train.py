@@ -26,8 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--envs",
         type=int,
-        default=1,
-        help="parallel environments (SubprocVecEnv when > 1; default 1)",
+        default=None,
+        help="env processes (SubprocVecEnv when > 1, SAC updates run while they simulate); "
+        "default: one per core",
     )
     parser.add_argument("--out", required=True, help="run directory (checkpoints, logs, ONNX)")
     parser.add_argument(
@@ -52,6 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="straight,straight-offset,validation-curve",
         help="comma-separated scenarios of the periodic evaluation: straight (the bar), "
         "straight-offset (start 0.2 m off), validation-curve (a sine none of the results use)",
+    )
+    parser.add_argument(
+        "--eval-inline",
+        action="store_true",
+        help="run the periodic evaluation in the learner process (default: a worker process, "
+        "so learning goes on while it runs)",
     )
     parser.add_argument(
         "--actor-average",
@@ -112,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
 
     for flag, value, lo in (
         ("--steps", args.steps, 1),
-        ("--envs", args.envs, 1),
+        ("--envs", 1 if args.envs is None else args.envs, 1),
         ("--learning-starts", args.learning_starts, 0),
         ("--eval-every", args.eval_every, 0),
     ):
@@ -162,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
         learning_starts=args.learning_starts,
         eval_every=args.eval_every,
         eval_paths=scenarios,
+        eval_in_worker=not args.eval_inline,
         actor_average_tau=args.actor_average or None,
         randomize=NOMINAL if args.no_randomization else SHIPPED,
         progress=not args.no_progress,

@@ -87,8 +87,8 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         progress=False,
         episode=EpisodeConfig(path_length_m=[0.5, 0.8]),
     )
-    train(cfg, TrainOptions(steps=300, **base))
-    res = train(cfg, TrainOptions(steps=200, resume=True, **base))
+    train(cfg, TrainOptions(steps=300, envs=1, **base))
+    res = train(cfg, TrainOptions(steps=200, resume=True, envs=1, **base))
     assert res.timesteps == 500
     with pytest.raises(ConfigError, match="stored its replay buffer with --envs 1; resume it"):
         train(cfg, TrainOptions(steps=200, resume=True, envs=2, **base))
