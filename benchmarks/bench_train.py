@@ -57,6 +57,26 @@ def sustained_bar(eval_csv: Path) -> dict:
     }
 
 
+def produced_policies(run_dir: Path) -> dict:
+    """The run's final and best policies on the straight path, with the bar verdict."""
+    from offboard.planner_config import load_planner_config
+    from offboard.training.callbacks import passes_bar
+    from offboard.training.train import _evaluator
+
+    evaluate = _evaluator(load_planner_config(), ("straight",))
+    out = {}
+    for name in ("policy.onnx", "best.onnx"):
+        if (run_dir / name).exists():
+            s = evaluate(run_dir / name)["straight"]
+            out[name] = {
+                "rms_cross_track_m": round(s["rms_cross_track_m"], 4),
+                "mean_cross_track_m": round(s["mean_cross_track_m"], 4),
+                "completed": s["completed"],
+                "passes_bar": passes_bar(s),
+            }
+    return out
+
+
 def main() -> int:
     """Train (or read a run), print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -65,6 +85,11 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench-sac-ic")
     ap.add_argument("--from-run", default=None, help="read DIR/state.json instead of training")
+    ap.add_argument(
+        "--load-note",
+        default=None,
+        help="how loaded the machine was during the run (e.g. `uptime` before and after)",
+    )
     args = ap.parse_args()
     if args.from_run:
         run_dir = Path(args.from_run)
@@ -131,6 +156,9 @@ def main() -> int:
         ),
     }
     out.update(sustained_bar(run_dir / "eval.csv"))
+    out["produced_policies_on_straight"] = produced_policies(run_dir)
+    out["target_total_wall_s"] = 240
+    out["load"] = {"note": args.load_note, "load_avg_1min_now": round(os.getloadavg()[0], 2)}
     print(json.dumps(out, indent=2))
     store("train", out)
     return 0

@@ -40,7 +40,7 @@ def test_env_processes_give_the_transitions_of_single_envs_with_the_same_seeds()
                 if done:
                     o, _ = env.reset()
                 assert dones[r] == done
-                assert rewards[r] == np.float32(reward)
+                assert rewards[r] == reward
                 np.testing.assert_array_equal(obs[r], o)
     finally:
         venv.close()

@@ -7,7 +7,7 @@ import pytest
 
 from hal.robot import RobotDescription
 from onboard.locomotion import kernel
-from onboard.locomotion.command import LocomotionCommand
+from onboard.locomotion.command import STOP, LocomotionCommand
 from onboard.locomotion.controller import KERNEL_ENV, LocomotionController, resolve_kernel
 from onboard.locomotion.kinematics import LegKinematics
 
@@ -113,3 +113,19 @@ def test_the_environment_variable_selects_the_python_reference(
 ) -> None:
     monkeypatch.setenv(KERNEL_ENV, "python")
     assert resolve_kernel() == "python"
+
+
+def test_one_kernel_call_advances_several_robots_as_separate_controllers_do(
+    robot: RobotDescription, kin: LegKinematics
+) -> None:
+    cmds = [LocomotionCommand(0.06, 0.06, 0.0), LocomotionCommand(0.08, 0.02, -0.1), STOP]
+    singles = [LocomotionController(robot, kinematics=kin, kernel="compiled") for _ in cmds]
+    n, c = len(cmds), singles[0]
+    state = np.zeros((n, kernel.STATE_SIZE))
+    q = np.repeat(c._q_arr, n, axis=0)
+    err, stance, out = np.zeros((n, 4)), np.ones((n, 4)), np.zeros((n, len(robot.joint_names)))
+    cmd = np.array([[x.left, x.right, x.spine] for x in cmds])
+    for k in range(300):
+        kernel.tick(np.full(n, k / RATE), cmd, state, q, err, stance, out, *c._compiled_args)
+        for r, single in enumerate(singles):
+            assert np.array_equal(out[r], single.step(k / RATE, cmds[r]))
