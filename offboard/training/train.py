@@ -46,7 +46,10 @@ class TrainOptions:
     algo: str = "sac-ic"
     steps: int = 30_000
     seed: int = 0
-    envs: int | None = None  # None: one per core (default_envs())
+    envs: int | None = None  # None: default_envs()
+    # Envs in their own processes, SAC's updates running while they simulate; False steps them
+    # in the learner (DummyVecEnv).
+    env_processes: bool = True
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
@@ -78,8 +81,14 @@ class TrainResult:
 
 
 def default_envs() -> int:
-    """Env processes by default: one per core this process may run on."""
-    return max(1, len(os.sched_getaffinity(0)))
+    """Env processes by default: one per core besides the learner's.
+
+    The learner's updates (one per transition) are the longest part of a step, so more envs than
+    the other cores can run only wait for it; with the updates overlapping the simulation, one env
+    on 2 cores takes about as long as two, and learns exactly as the single-env protocol that the
+    shipped policies were trained with.
+    """
+    return max(1, len(os.sched_getaffinity(0)) - 1)
 
 
 def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable[[], gym.Env]
@@ -167,7 +176,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     opts = dataclasses.replace(opts, envs=n_envs)
     fns = [_make_env(cfg, opts, r) for r in range(n_envs)]
     # With env processes the updates run while they simulate (offboard/training/overlap.py).
-    venv = OverlappedVecEnv(SubprocVecEnv(fns)) if n_envs > 1 else DummyVecEnv(fns)
+    venv = OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
     h = opts.hyper
     state: dict = {}
     ckpt = out / "checkpoint.zip"

@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--envs",
         type=int,
         default=None,
-        help="env processes (SubprocVecEnv when > 1, SAC updates run while they simulate); "
-        "default: one per core",
+        help="env processes (SubprocVecEnv; SAC's updates run while they simulate); "
+        "default: one per core besides the learner's (1 on 2 cores)",
     )
     parser.add_argument("--out", required=True, help="run directory (checkpoints, logs, ONNX)")
     parser.add_argument(
