@@ -27,7 +27,7 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
 
 
-def controller_tick(ticks: int, rate: float, kernel: str = "auto") -> dict:
+def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bool = True) -> dict:
     robot = load_robot()
     ctrl = LocomotionController(robot, kernel=kernel)
     clamp = JointClamp(robot.joint_names, robot.lower, robot.upper, robot.max_speed)
@@ -37,7 +37,8 @@ def controller_tick(ticks: int, rate: float, kernel: str = "auto") -> dict:
     for k in range(1, ticks + 1):
         t0 = time.perf_counter_ns()
         q = ctrl.step(k / rate, cmd)
-        prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
+        if clamp_too:
+            prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
         samples.append(time.perf_counter_ns() - t0)
     return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
@@ -85,6 +86,75 @@ def walking_physics(seconds: float, rate: float = 200.0) -> dict:
     return {"rtf": round(seconds / wall, 1), "note": "the walk's actuator commands replayed"}
 
 
+def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> dict:
+    """`salamander walk`'s loop (tick + record, margins at the end), bare mj_step of the home
+    keyframe and the walk's physics replayed, alternating in short chunks in one process, so a
+    load change on a shared machine hits all three alike. Real-time factors and ratios."""
+    import numpy as np
+
+    from onboard.lockstep import LockstepRobot, WalkRecorder
+
+    ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
+    cmd = LocomotionCommand(0.06, 0.06, 0.0)
+    wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
+    with LockstepRobot(rate_hz=rate) as sim, LockstepRobot(rate_hz=rate) as replay:
+        sim.reset()
+        replay.reset()
+        rec = WalkRecorder(sim, ticks)
+        m = sim.driver.model
+        bare = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, bare, 0)
+        rm, rd = replay.driver.model, replay.driver.data
+        n = round(1.0 / rate / m.opt.timestep)
+        for start in range(0, ticks, per_chunk):
+            k_end = min(start + per_chunk, ticks)
+            t0 = time.perf_counter()
+            for _ in range(start, k_end):
+                sim.tick(cmd)
+                rec.record()
+            t1 = time.perf_counter()
+            wall["walk"] += t1 - t0
+            for _ in range(start, k_end):
+                mujoco.mj_step(m, bare, n)
+            t2 = time.perf_counter()
+            wall["bare"] += t2 - t1
+        t0 = time.perf_counter()
+        rec.stance_margins()
+        rec.contact_margins()
+        rec.quaternions()
+        wall["walk"] += time.perf_counter() - t0
+        # Replay: record every tick's command first (not timed), then step bare physics on it.
+        replay_cmds = np.empty((ticks, m.nu))
+        for k in range(ticks):
+            replay.tick(cmd)
+            replay_cmds[k] = rd.ctrl
+        replay.reset()
+        for start in range(0, ticks, per_chunk):
+            t0 = time.perf_counter()
+            for k in range(start, min(start + per_chunk, ticks)):
+                rd.ctrl[:] = replay_cmds[k]
+                mujoco.mj_step(rm, rd, n)
+            wall["walking_physics"] += time.perf_counter() - t0
+            t1 = time.perf_counter()
+            for _ in range(start, min(start + per_chunk, ticks)):
+                mujoco.mj_step(m, bare, n)
+            wall["bare"] += time.perf_counter() - t1
+    bare_rtf = 2 * seconds / wall["bare"]  # bare ran alongside both
+    rtf = {k: seconds / v for k, v in wall.items() if k != "bare"}
+    return {
+        "seconds": seconds,
+        "walk_loop_rtf": round(rtf["walk"], 1),
+        "bare_mj_step_rtf": round(bare_rtf, 1),
+        "walking_physics_rtf": round(rtf["walking_physics"], 1),
+        "ratio_to_bare_mj_step": round(rtf["walk"] / bare_rtf, 3),
+        "ratio_to_walking_physics": round(rtf["walk"] / rtf["walking_physics"], 3),
+        "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
+        "walk_tick_us": round(wall["walk"] / round(seconds * rate) * 1e6, 1),
+        "what": "salamander walk's loop (tick + record + margins) vs bare mj_step, interleaved "
+        "in 0.25 s chunks; walking_physics: the walk's actuator commands replayed on bare mj_step",
+    }
+
+
 def walk_rtf(seconds: float) -> dict:
     import contextlib
     import io
@@ -112,11 +182,15 @@ def main() -> None:
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
 
-    def least_disturbed(kernel: str) -> dict:
-        runs = (controller_tick(a.ticks, 200.0, kernel) for _ in range(a.repeats))
+    def least_disturbed(kernel: str, clamp_too: bool = True) -> dict:
+        runs = (controller_tick(a.ticks, 200.0, kernel, clamp_too) for _ in range(a.repeats))
         return min(runs, key=lambda s: s["p99_us"])
 
     compiled, python = least_disturbed("compiled"), least_disturbed("python")
+    alone = {
+        "compiled": least_disturbed("compiled", False),
+        "python": least_disturbed("python", False),
+    }
     # Interleaved, so that a load change on the shared machine hits both sides alike.
     bare, walk, walking = [], [], []
     for _ in range(a.repeats):
@@ -133,20 +207,23 @@ def main() -> None:
         }
         for w, b, p in zip(walk, bare, walking, strict=True)
     ]
-    best = max(runs, key=lambda r: r["ratio_to_bare_mj_step"])
+    mixed = interleaved(a.seconds)
     result = {
         "controller_tick": {
             **compiled,
             "python_reference": python,
+            "controller_only": alone,
             "target_p99_us": 30,
             "what": "gait + spine + IK (1 DLS iteration) + HAL clamp; compiled kernel (numba), "
-            "python_reference: the same tick in pure Python",
+            "python_reference: the same tick in pure Python; controller_only: without the clamp",
         },
         "walk": {
-            **best,
+            # The interleaved figures are the headline: the separate runs below each met their own
+            # share of the load on the shared machine.
+            **mixed,
             "target_ratio_to_bare_mj_step": 0.5,
-            "bare_mj_step": bare[runs.index(best)],
-            "runs": runs,
+            "cli_runs": runs,
+            "command": "salamander walk --json (cli_runs); its loop in-process (interleaved)",
         },
     }
     print(json.dumps(result, indent=2))
