@@ -150,6 +150,7 @@ class LocomotionController:
 
     def _warm_up(self) -> None:
         # Compile (or load the cached machine code) now, not on the first real-time tick.
+        kernel.load()
         state, q = self._state.copy(), self._q_arr.copy()
         kernel.tick(
             np.zeros(1),

@@ -12,17 +12,13 @@ Rows of ``state``: see the ``S_*`` indices. ``params`` packs the configuration (
 
 from __future__ import annotations
 
+import importlib.util
 import math
 
 import numpy as np
 
-try:
-    import numba
-except ImportError:  # the pure-Python controller is the fallback
-    numba = None
-
-#: Whether the compiled path can be used in this environment.
-AVAILABLE = numba is not None
+#: Whether the compiled path can be used in this environment (numba is imported only by load()).
+AVAILABLE = importlib.util.find_spec("numba") is not None
 
 # state[r, :] of one robot
 S_LEFT, S_RIGHT, S_SPINE, S_ACTIVITY, S_T_LAST, S_HAS_T, S_PHASE = range(7)
@@ -49,18 +45,33 @@ PARAM_SIZE = 13
 CHAIN_BODY = 0
 
 
-def _njit(fn):
-    if numba is None:
-        return fn
-    return numba.njit(cache=True, nogil=True)(fn)
+#: The functions load() compiles; until then they are plain Python.
+_COMPILED = ("_toward", "_sym3_min_eig", "_leg_fk", "_dls_leg", "tick")
+_loaded = False
 
 
-@_njit
+def load() -> None:
+    """Compile the kernel, or load its machine code from numba's on-disk cache (first call only).
+
+    numba is imported here, not at module import: it costs ~0.4 s, which processes that use the
+    pure-Python tick should not pay.
+    """
+    global _loaded
+    if _loaded:
+        return
+    import numba
+
+    g = globals()
+    for name in _COMPILED:
+        # Replaced by name, so compiled callers resolve the compiled callees.
+        g[name] = numba.njit(cache=True, nogil=True)(g[name])
+    _loaded = True
+
+
 def _toward(current, target, max_delta):
     return current + min(max(target - current, -max_delta), max_delta)
 
 
-@_njit
 def _sym3_min_eig(a, b, c, d, e, f):
     p1 = d * d + e * e + f * f
     q = (a + b + c) / 3.0
@@ -75,7 +86,6 @@ def _sym3_min_eig(a, b, c, d, e, f):
     return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
-@_njit
 def _leg_fk(k, q, kind, joint, vec, mat, axis, count, qpos0, site, feet, cols, anchors, axes):
     """Foot (girdle frame) and Jacobian columns of leg k at joint angles q (4, 4)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
@@ -144,7 +154,6 @@ def _leg_fk(k, q, kind, joint, vec, mat, axis, count, qpos0, site, feet, cols, a
         cols[j, 2] = ax * ry - ay * rx
 
 
-@_njit
 def _dls_leg(cols, px, py, pz, perr, lam0, sigma_threshold, posture_gain, dq):
     """dls.dls_step on the columns (4, 3); writes the step into dq (4,), returns damped."""
     x0, y0, z0 = cols[0, 0], cols[0, 1], cols[0, 2]
@@ -198,7 +207,6 @@ def _dls_leg(cols, px, py, pz, perr, lam0, sigma_threshold, posture_gain, dq):
     return damped
 
 
-@_njit
 def tick(
     t,
     cmd,
