@@ -8,6 +8,9 @@ order, each tagged with what the learner recorded when it sent the snapshot.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
@@ -16,9 +19,17 @@ from typing import Any
 _evaluate: Callable[[Path], dict[str, dict]] | None = None
 
 
-def _init(build: Callable[[], Callable[[Path], dict[str, dict]]]) -> None:
+def _init(build: Callable[[], Callable[[Path], dict[str, dict]]], learner: int) -> None:
     global _evaluate
+    # A learner killed outright never shuts the pool down: leave with it instead of lingering.
+    threading.Thread(target=_exit_with, args=(learner,), daemon=True).start()
     _evaluate = build()
+
+
+def _exit_with(learner: int) -> None:
+    while os.getppid() == learner:
+        time.sleep(1.0)
+    os._exit(0)
 
 
 def _run(onnx_path: Path) -> dict[str, dict]:
@@ -33,7 +44,9 @@ class EvalWorker:
     def __init__(self, build: Callable[[], Callable[[Path], dict[str, dict]]]) -> None:
         # spawn, not fork: the learner holds torch threads that a forked child would inherit.
         ctx = multiprocessing.get_context("spawn")
-        self._pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_init, initargs=(build,))
+        self._pool = ProcessPoolExecutor(
+            1, mp_context=ctx, initializer=_init, initargs=(build, os.getpid())
+        )
         self._pending: list[tuple[Any, Future]] = []
 
     def submit(self, onnx_path: Path, tag: Any) -> None:
