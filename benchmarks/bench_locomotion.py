@@ -2,8 +2,10 @@
 
     python benchmarks/bench_locomotion.py [--ticks 6000] [--seconds 30] [--no-save]
 
-Writes ``controller_tick`` and ``walk`` into benchmarks/results.json. Targets (issue 2): tick p99
-<= 250 µs; `salamander walk` lockstep real-time factor >= 20x at the default 200 Hz.
+Writes ``controller_tick`` (compiled kernel and pure-Python reference) and ``walk`` into
+benchmarks/results.json. ``walk`` compares `salamander walk --json` with bare ``mj_step`` of the
+same scene measured in the same run: the home keyframe standing, and the walk's own joint
+commands replayed (the physics of walking costs more than that of standing).
 """
 
 from __future__ import annotations
@@ -25,9 +27,9 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
 
 
-def controller_tick(ticks: int, rate: float) -> dict:
+def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bool = True) -> dict:
     robot = load_robot()
-    ctrl = LocomotionController(robot)
+    ctrl = LocomotionController(robot, kernel=kernel)
     clamp = JointClamp(robot.joint_names, robot.lower, robot.upper, robot.max_speed)
     cmd = LocomotionCommand(0.06, 0.05, 0.05)
     prev = ctrl.step(0.0, cmd)
@@ -35,7 +37,8 @@ def controller_tick(ticks: int, rate: float) -> dict:
     for k in range(1, ticks + 1):
         t0 = time.perf_counter_ns()
         q = ctrl.step(k / rate, cmd)
-        prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
+        if clamp_too:
+            prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
         samples.append(time.perf_counter_ns() - t0)
     return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
@@ -55,6 +58,100 @@ def bare_mj_step(seconds: float) -> dict:
         "rtf": round(n * m.opt.timestep / wall, 1),
         "timestep_s": m.opt.timestep,
         "note": "standing robot, home keyframe held",
+    }
+
+
+def walking_physics(seconds: float, rate: float = 200.0) -> dict:
+    """Bare mj_step of the scene driven by the walk's recorded actuator commands."""
+    import numpy as np
+
+    from onboard.lockstep import LockstepRobot
+
+    with LockstepRobot(rate_hz=rate) as sim:
+        sim.reset()
+        cmd = LocomotionCommand(0.06, 0.06, 0.0)
+        ticks = round(seconds * rate)
+        ctrls = np.empty((ticks, sim.driver.model.nu))
+        for k in range(ticks):
+            sim.tick(cmd)
+            ctrls[k] = sim.driver.data.ctrl
+        sim.reset()
+        m, d = sim.driver.model, sim.driver.data
+        n = round(1.0 / rate / m.opt.timestep)
+        t0 = time.perf_counter()
+        for k in range(ticks):
+            d.ctrl[:] = ctrls[k]
+            mujoco.mj_step(m, d, n)
+        wall = time.perf_counter() - t0
+    return {"rtf": round(seconds / wall, 1), "note": "the walk's actuator commands replayed"}
+
+
+def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> dict:
+    """`salamander walk`'s loop (tick + record, margins at the end), bare mj_step of the home
+    keyframe and the walk's physics replayed, alternating in short chunks in one process, so a
+    load change on a shared machine hits all three alike. Real-time factors and ratios."""
+    import numpy as np
+
+    from onboard.lockstep import LockstepRobot, WalkRecorder
+
+    ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
+    cmd = LocomotionCommand(0.06, 0.06, 0.0)
+    wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
+    with LockstepRobot(rate_hz=rate) as sim, LockstepRobot(rate_hz=rate) as replay:
+        sim.reset()
+        replay.reset()
+        rec = WalkRecorder(sim, ticks)
+        m = sim.driver.model
+        bare = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, bare, 0)
+        rm, rd = replay.driver.model, replay.driver.data
+        n = round(1.0 / rate / m.opt.timestep)
+        for start in range(0, ticks, per_chunk):
+            k_end = min(start + per_chunk, ticks)
+            t0 = time.perf_counter()
+            for _ in range(start, k_end):
+                sim.tick(cmd)
+                rec.record()
+            t1 = time.perf_counter()
+            wall["walk"] += t1 - t0
+            for _ in range(start, k_end):
+                mujoco.mj_step(m, bare, n)
+            t2 = time.perf_counter()
+            wall["bare"] += t2 - t1
+        t0 = time.perf_counter()
+        rec.stance_margins()
+        rec.contact_margins()
+        rec.quaternions()
+        wall["walk"] += time.perf_counter() - t0
+        # Replay: record every tick's command first (not timed), then step bare physics on it.
+        replay_cmds = np.empty((ticks, m.nu))
+        for k in range(ticks):
+            replay.tick(cmd)
+            replay_cmds[k] = rd.ctrl
+        replay.reset()
+        for start in range(0, ticks, per_chunk):
+            t0 = time.perf_counter()
+            for k in range(start, min(start + per_chunk, ticks)):
+                rd.ctrl[:] = replay_cmds[k]
+                mujoco.mj_step(rm, rd, n)
+            wall["walking_physics"] += time.perf_counter() - t0
+            t1 = time.perf_counter()
+            for _ in range(start, min(start + per_chunk, ticks)):
+                mujoco.mj_step(m, bare, n)
+            wall["bare"] += time.perf_counter() - t1
+    bare_rtf = 2 * seconds / wall["bare"]  # bare ran alongside both
+    rtf = {k: seconds / v for k, v in wall.items() if k != "bare"}
+    return {
+        "seconds": seconds,
+        "walk_loop_rtf": round(rtf["walk"], 1),
+        "bare_mj_step_rtf": round(bare_rtf, 1),
+        "walking_physics_rtf": round(rtf["walking_physics"], 1),
+        "ratio_to_bare_mj_step": round(rtf["walk"] / bare_rtf, 3),
+        "ratio_to_walking_physics": round(rtf["walk"] / rtf["walking_physics"], 3),
+        "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
+        "walk_tick_us": round(wall["walk"] / round(seconds * rate) * 1e6, 1),
+        "what": "salamander walk's loop (tick + record + margins) vs bare mj_step, interleaved "
+        "in 0.25 s chunks; walking_physics: the walk's actuator commands replayed on bare mj_step",
     }
 
 
@@ -84,20 +181,50 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="keep the least disturbed run")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
-    tick = min(
-        (controller_tick(a.ticks, 200.0) for _ in range(a.repeats)), key=lambda s: s["p99_us"]
-    )
-    bare = max((bare_mj_step(10.0) for _ in range(a.repeats)), key=lambda s: s["rtf"])
-    walk = max((walk_rtf(a.seconds) for _ in range(a.repeats)), key=lambda s: s["rtf"])
-    walk["bare_mj_step_rtf"] = bare["rtf"]
-    walk["ratio_to_bare_mj_step"] = round(walk["rtf"] / bare["rtf"], 3)
+
+    def least_disturbed(kernel: str, clamp_too: bool = True) -> dict:
+        runs = (controller_tick(a.ticks, 200.0, kernel, clamp_too) for _ in range(a.repeats))
+        return min(runs, key=lambda s: s["p99_us"])
+
+    compiled, python = least_disturbed("compiled"), least_disturbed("python")
+    alone = {
+        "compiled": least_disturbed("compiled", False),
+        "python": least_disturbed("python", False),
+    }
+    # Interleaved, so that a load change on the shared machine hits both sides alike.
+    bare, walk, walking = [], [], []
+    for _ in range(a.repeats):
+        bare.append(bare_mj_step(10.0))
+        walk.append(walk_rtf(a.seconds))
+        walking.append(walking_physics(10.0))
+    runs = [
+        {
+            **w,
+            "bare_mj_step_rtf": b["rtf"],
+            "ratio_to_bare_mj_step": round(w["rtf"] / b["rtf"], 3),
+            "walking_physics_rtf": p["rtf"],
+            "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
+        }
+        for w, b, p in zip(walk, bare, walking, strict=True)
+    ]
+    mixed = interleaved(a.seconds)
     result = {
         "controller_tick": {
-            **tick,
-            "target_p99_us": 250,
-            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp",
+            **compiled,
+            "python_reference": python,
+            "controller_only": alone,
+            "target_p99_us": 30,
+            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp; compiled kernel (numba), "
+            "python_reference: the same tick in pure Python; controller_only: without the clamp",
         },
-        "walk": {**walk, "target_rtf": 20, "bare_mj_step": bare},
+        "walk": {
+            # The interleaved figures are the headline: the separate runs below each met their own
+            # share of the load on the shared machine.
+            **mixed,
+            "target_ratio_to_bare_mj_step": 0.5,
+            "cli_runs": runs,
+            "command": "salamander walk --json (cli_runs); its loop in-process (interleaved)",
+        },
     }
     print(json.dumps(result, indent=2))
     if not a.no_save:
