@@ -101,20 +101,14 @@ def test_a_documented_peer_gets_its_clock_estimated_within_2_s_of_its_first_hear
     assert abs(((t2 - t1) + (t3 - t4)) / 2e9 + 3600.0) < 0.02
 
 
-@pytest.mark.parametrize("shift_s", [-5.0, -0.15, 0.06, 5.0])
-def test_estop_reset_from_a_host_with_a_skewed_clock_is_accepted(rig: Rig, shift_s: float) -> None:
-    rig.start_onboard()
-    since = time.monotonic()
-    rig.send_estop(EStopAction.ESTOP)
-    rig.wait_mode(Mode.ESTOP, since, timeout=5.0)
-    t_reset = time.monotonic()
-    r = subprocess.run(
+def _operator_tool(rig: Rig, shift_s: float, *argv: str) -> subprocess.CompletedProcess:
+    """``salamander <argv>`` against the rig's onboard from a host whose wall clock is shifted."""
+    return subprocess.run(
         [
             sys.executable,
             "-m",
             "salamander",
-            "estop",
-            "--reset",
+            *argv,
             "--robot-id",
             ROBOT_ID,
             "--zenoh-connect",
@@ -127,13 +121,31 @@ def test_estop_reset_from_a_host_with_a_skewed_clock_is_accepted(rig: Rig, shift
         timeout=60,
         env=host_env(wall_shift_s=shift_s),
     )
-    _, after = rig.wait_state(lambda s: s.mode is not Mode.ESTOP, t_reset, timeout=5.0)
 
-    assert r.returncode == 0, r.stderr
-    assert "reset confirmed" in r.stdout
-    offset = re.search(r"robot clock ([+-][0-9.]+) s", r.stdout)
+
+@pytest.mark.parametrize("shift_s", [-5.0, -0.15, 0.06, 5.0])
+def test_estop_reset_and_arm_from_a_host_with_a_skewed_clock_are_accepted(
+    rig: Rig, shift_s: float
+) -> None:
+    rig.start_onboard()
+    since = time.monotonic()
+    rig.send_estop(EStopAction.ESTOP)
+    rig.wait_mode(Mode.ESTOP, since, timeout=5.0)
+    t_reset = time.monotonic()
+    reset = _operator_tool(rig, shift_s, "estop", "--reset")
+    _, after = rig.wait_state(lambda s: s.mode is not Mode.ESTOP, t_reset, timeout=5.0)
+    t_arm = time.monotonic()
+    arm = _operator_tool(rig, shift_s, "arm")
+    _, armed = rig.wait_state(lambda s: s.armed, t_arm, timeout=5.0)
+
+    assert reset.returncode == 0, reset.stderr
+    assert "reset confirmed" in reset.stdout
+    offset = re.search(r"robot clock ([+-][0-9.]+) s", reset.stdout)
     assert offset is not None and abs(float(offset.group(1)) + shift_s) < 0.02
-    assert after.mode is Mode.STAND
+    assert after.mode is Mode.STAND and not after.armed
+    assert arm.returncode == 0, arm.stderr
+    assert "arm confirmed" in arm.stdout
+    assert armed.mode is Mode.STAND
 
 
 def test_a_step_of_the_offboard_clock_while_walking_is_a_reported_clock_jump(
