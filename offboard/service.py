@@ -158,6 +158,8 @@ class OffboardService:
         self._cmd: Command | None = None  # the current walking decision (None: decide next tick)
         self._step: TrackingStep | None = None
         self._cross_track: float | None = None
+        self._ct_sum2 = 0.0  # cross-track squared, summed over the walking control periods
+        self._ct_n = 0
         self._ticks = 0
         self._xy: list[tuple[float, float]] = []
         self._recording = False
@@ -434,6 +436,9 @@ class OffboardService:
             self._cross_track = self.path.project(
                 (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
             ).cross_track
+            if self._recording:
+                self._ct_sum2 += self._cross_track * self._cross_track
+                self._ct_n += 1
             if self._step.completed and not self._completed:
                 self._completed = True
                 self._end_walk(now)
@@ -569,6 +574,26 @@ class OffboardService:
         self._publish_hb(self.sender.seal(hb, time.time_ns() if wall is None else wall))
 
     # results -------------------------------------------------------------------------------
+    def progress(self) -> dict[str, Any]:
+        """A snapshot for people watching (read from another thread; values may be one tick
+        apart): path fraction done, walking seconds, cross-track now and RMS so far (m, per
+        control period), the onboard's mode and the supervisor's last reason."""
+        step, started = self._step, self._walk_started
+        n = len(self.path.points)
+        with self._inbox.lock:
+            state = self._inbox.state
+        verdict = self.last_verdict
+        end = self._walk_ended if self._walk_ended is not None else self._mono()
+        return {
+            "fraction": 0.0 if step is None else min(step.index / max(n - 1, 1), 1.0),
+            "completed": self._completed,
+            "elapsed_s": 0.0 if started is None else max(end - started, 0.0),
+            "cross_track_m": self._cross_track,
+            "rms_cross_track_m": (self._ct_sum2 / self._ct_n) ** 0.5 if self._ct_n else None,
+            "mode": None if state is None else state.mode.name,
+            "reason": None if verdict is None else verdict.reason,
+        }
+
     def _result(self, reason: str, wall0: float) -> OffboardResult:
         xy = np.array(self._xy) if self._xy else np.zeros((0, 2))
         started, ended = self._walk_started, self._walk_ended

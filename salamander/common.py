@@ -95,6 +95,19 @@ def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_endpoint(where: str, ep: str) -> str:
+    """``ep`` if it is ``<proto>/<host>:<port>``; else ConfigError naming ``where``."""
+    from hal.errors import ConfigError
+
+    proto, _, rest = ep.partition("/")
+    host, _, port = rest.rpartition(":")
+    if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(
+            where, "", f"{ep!r} is not an endpoint; use e.g. tcp/127.0.0.1:7447 (port 1..65535)"
+        )
+    return ep
+
+
 def link_config_from_args(
     args: argparse.Namespace, base: LinkConfig | None = None, default_connect: tuple[str, ...] = ()
 ) -> LinkConfig:
@@ -105,7 +118,6 @@ def link_config_from_args(
     """
     import dataclasses
 
-    from hal.errors import ConfigError
     from onboard.link import LinkConfig
 
     cfg = base if base is not None else LinkConfig(connect=list(default_connect))
@@ -115,14 +127,7 @@ def link_config_from_args(
         if eps is None:
             continue
         for ep in eps:
-            proto, _, rest = ep.partition("/")
-            host, _, port = rest.rpartition(":")
-            if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ConfigError(
-                    flag,
-                    "",
-                    f"{ep!r} is not an endpoint; use e.g. tcp/127.0.0.1:7447 (port 1..65535)",
-                )
+            check_endpoint(flag, ep)
         changes[attr.removeprefix("zenoh_")] = list(eps)
     mode = getattr(args, "zenoh_mode", None)
     if mode is not None:
@@ -159,6 +164,19 @@ def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujo
 
 
 DEFAULT_ONBOARD_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_ENV = "SALAMANDER_ENDPOINT"
+
+
+def default_endpoint() -> str:
+    """Where the local robot listens: ``$SALAMANDER_ENDPOINT`` if set, else tcp/127.0.0.1:7447.
+
+    `salamander demo` listens there when it is free; monitor, estop, teleop and arm connect
+    there when no --zenoh-connect is given.
+    """
+    import os
+
+    ep = os.environ.get(ENDPOINT_ENV)
+    return DEFAULT_ONBOARD_ENDPOINT if not ep else check_endpoint(f"${ENDPOINT_ENV}", ep)
 
 
 def robot_id_from_args(args: argparse.Namespace) -> str:
@@ -184,8 +202,8 @@ def add_client_args(parser: argparse.ArgumentParser) -> None:
 
 
 def client_link_config(args: argparse.Namespace) -> LinkConfig:
-    """A session that connects to the onboard (default tcp/127.0.0.1:7447) and listens nowhere."""
-    return link_config_from_args(args, default_connect=(DEFAULT_ONBOARD_ENDPOINT,))
+    """A session that connects to the onboard (default: :func:`default_endpoint`), listens nowhere."""
+    return link_config_from_args(args, default_connect=(default_endpoint(),))
 
 
 PATH_HELP = "straight, sine, circle, figure-8, or a waypoint CSV file (x,y)"

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from salamander.common import add_path_controller_args, add_robot_args, bounded_float
+from salamander.progress import Progress, table, tracking_rows
 
 READY_LINE = "onboard ready"
 PR_SET_PDEATHSIG = 1
@@ -123,6 +124,14 @@ class Child:
                     return False
                 self._cond.wait(min(left, 0.1))
 
+    def last_line_starting(self, prefix: str) -> str | None:
+        """The newest stdout line that starts with ``prefix`` (None before one)."""
+        with self._cond:
+            for line in reversed(self.lines):
+                if line.startswith(prefix):
+                    return line
+        return None
+
     def stdout_text(self) -> str:
         """Everything printed so far (after the child exits: all of it)."""
         if self.proc.poll() is not None:
@@ -163,6 +172,46 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def demo_endpoint() -> tuple[str, bool]:
+    """The documented default endpoint when it is free, else a free port; (endpoint, default?)."""
+    from salamander.common import default_endpoint
+
+    default = default_endpoint()
+    host, _, port = default.partition("/")[2].rpartition(":")
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind((host, int(port)))
+        return default, True
+    except OSError:
+        return f"tcp/127.0.0.1:{free_port()}", False
+
+
+def watch_lines(endpoint: str, is_default: bool, robot_id: str) -> list[str]:
+    """How to reach the running robot from another terminal (no flags needed at the default)."""
+    flags = "" if is_default else f" --zenoh-connect {endpoint}"
+    return [
+        f"robot {robot_id!r} listening on {endpoint}",
+        f"watch: salamander monitor{flags}",
+        f"stop:  salamander estop{flags}",
+        f"drive: salamander teleop{flags}",
+    ]
+
+
+def progress_text(p: dict[str, Any]) -> str:
+    """One line from an offboard ``progress`` record: path %, time, cross-track now/RMS, mode."""
+    from salamander.progress import bar_text, clock_text
+
+    def cm(v: float | None) -> str:
+        return "-" if v is None else f"{100.0 * v:.1f} cm"
+
+    frac = float(p.get("fraction") or 0.0)
+    return (
+        f"{bar_text(frac)} {100.0 * frac:3.0f}%  {clock_text(float(p.get('elapsed_s') or 0.0))}"
+        f"  cross-track {cm(p.get('cross_track_m'))} (RMS {cm(p.get('rms_cross_track_m'))})"
+        f"  mode {p.get('mode') or '-'}"
+    )
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -230,9 +279,14 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             check_log_dir(args.log)
         except LogError as exc:
             raise ConfigError("--log", "", str(exc)) from None
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    started_wall = time.time() - 1.0
+    endpoint, is_default = demo_endpoint()
     robot_id = robot.robot_id
+    say = (
+        (lambda _line: None)
+        if args.json
+        else (lambda line: print(line, file=sys.stderr, flush=True))
+    )
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     children: list[Child] = []
@@ -265,6 +319,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             children.append(onboard)
             if not onboard.wait_for_line(READY_LINE, args.ready_timeout):
                 raise _fail(onboard, f"did not print {READY_LINE!r} within {args.ready_timeout} s")
+            for line in watch_lines(endpoint, is_default, robot_id):
+                say(line)
             off_argv = [
                 "offboard",
                 "--path",
@@ -278,6 +334,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 "--zenoh-connect",
                 endpoint,
                 "--json",
+                "--progress",
+                "0.2",
                 "--arm",  # the demo is the operator: it arms the robot, once, at start
                 "--trajectory",
                 str(trajectory),
@@ -292,12 +350,20 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             children.append(offboard)
             cpu0["offboard"] = (cpu_seconds(offboard.pid), time.monotonic())
             cpu1: dict[str, tuple[float | None, float]] = {}
-            while offboard.proc.poll() is None:
-                if onboard.proc.poll() is not None:
-                    raise _fail(onboard, "exited while the offboard was running")
-                for c in children:  # the last reading before the offboard exits
-                    cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
-                time.sleep(0.2)
+            progress = None if args.json else Progress()
+            try:
+                while offboard.proc.poll() is None:
+                    if onboard.proc.poll() is not None:
+                        raise _fail(onboard, "exited while the offboard was running")
+                    for c in children:  # the last reading before the offboard exits
+                        cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
+                    latest = offboard.last_line_starting("progress ")
+                    if progress is not None and latest is not None:
+                        progress.update(progress_text(json.loads(latest[len("progress ") :])))
+                    time.sleep(0.2)
+            finally:
+                if progress is not None:
+                    progress.close()
             status = offboard.proc.returncode
             lines = [ln for ln in offboard.stdout_text().splitlines() if ln.startswith("{")]
             if status not in (0, 1) or not lines:
@@ -316,6 +382,11 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     result.update(
         {"path": args.path, "controller": args.controller, "seed": args.seed, "endpoint": endpoint}
     )
+    if args.log:
+        logs = sorted(Path(args.log).glob("*.mcap"), key=lambda p: p.stat().st_mtime)
+        result_logs = [str(p) for p in logs if p.stat().st_mtime >= started_wall]
+        if not args.json:
+            result["logs"] = result_logs
     return result
 
 
@@ -358,6 +429,28 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        for k, v in out.items():
-            print(f"{k:22s} {v}")
+        print(summary_table(out, args))
     return 0 if out.get("completed") else 1
+
+
+def summary_table(out: dict[str, Any], args: argparse.Namespace) -> str:
+    """The demo's result for people: tracking figures with units, counters, files written."""
+    onboard = out.get("onboard") or {}
+    p99 = onboard.get("period_p99_s")
+    rows = [
+        *tracking_rows(out),
+        ("onboard mode", onboard.get("mode"), ""),
+        ("onboard loop p99", None if p99 is None else 1000.0 * p99, "ms"),
+        ("clamped targets", out.get("clamped"), ""),
+        ("refused messages", sum((out.get("rejections") or {}).values()), ""),
+        (
+            "stops by cause",
+            ", ".join(f"{k} {n}" for k, n in (out.get("stops_by_cause") or {}).items()) or "-",
+            "",
+        ),
+    ]
+    if args.plot:
+        rows.append(("plot", args.plot, ""))
+    for i, path in enumerate(out.get("logs") or []):
+        rows.append(("log" if i == 0 else "", path, ""))
+    return table(rows, f"demo: {out.get('path')} with {out.get('controller')}")

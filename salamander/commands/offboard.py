@@ -10,6 +10,8 @@ import argparse
 import json
 import signal
 import sys
+import threading
+from typing import Any
 
 from salamander.common import (
     add_path_controller_args,
@@ -56,11 +58,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--json", action="store_true", help="print the metrics as one JSON object on stdout"
     )
     parser.add_argument(
+        "--progress",
+        type=bounded_float("--progress", 0.05, 3600.0),
+        default=None,
+        metavar="S",
+        help="every S seconds print a line 'progress {json}' on stdout: fraction (of the path), "
+        "elapsed_s, cross_track_m, rms_cross_track_m (so far), mode (onboard), reason (supervisor)",
+    )
+    parser.add_argument(
         "--trajectory",
         default=None,
         metavar="FILE.csv",
         help="write the trunk positions the metrics used (x,y per mocap sample)",
     )
+
+
+def _progress_thread(service: Any, every_s: float) -> threading.Event:
+    """Print ``progress {json}`` every ``every_s`` until the returned event is set."""
+    done = threading.Event()
+
+    def tick() -> None:
+        while not done.wait(every_s):
+            print("progress " + json.dumps(service.progress()), flush=True)
+
+    threading.Thread(target=tick, name="progress", daemon=True).start()
+    return done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,9 +140,12 @@ def run(args: argparse.Namespace) -> int:
             service.request_stop()
 
         previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        ticker = _progress_thread(service, args.progress) if args.progress else None
         try:
             result = service.run()
         finally:
+            if ticker is not None:
+                ticker.set()
             for s, handler in previous.items():
                 signal.signal(s, handler)
     finally:
