@@ -669,6 +669,8 @@ def _state_record(msg: State, clock: OffsetEstimate | None = None) -> dict[str, 
         "sim_time_s": msg.sim_time_s,
         "period_p99_s": msg.period_p99_s,
         "stamp_ns": msg.header.stamp_ns,
+        "measured": list(msg.measured),  # joint order of robot.yaml, rad
+        "applied": list(msg.applied),
     }
 
 

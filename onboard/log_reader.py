@@ -32,14 +32,16 @@ def _records(path: Path) -> Iterator[Any]:
 
 
 def read_log(path: str | Path) -> Iterator[tuple[str, int, dict[str, Any]]]:
-    """Yield (channel, log_time_ns, message) from an MCAP log, including one cut short by a kill."""
+    """Yield (channel, log_time_ns, message) of the JSON channels of an MCAP log, including one
+    cut short by a kill (the Foxglove channels beside them are protobuf: see :func:`log_info`)."""
     from mcap.records import Channel, Message
 
     channels: dict[int, str] = {}
     for record in _records(Path(path)):
         if isinstance(record, Channel):
-            channels[record.id] = record.topic
-        elif isinstance(record, Message):
+            if record.message_encoding == "json":
+                channels[record.id] = record.topic
+        elif isinstance(record, Message) and record.channel_id in channels:
             yield channels[record.channel_id], record.log_time, json.loads(record.data)
 
 

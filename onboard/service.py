@@ -92,7 +92,9 @@ class OnboardService:
         clock: LoopClock,
         link: Link,
         recorder: Recorder | None = None,
+        live: Any | None = None,
     ) -> None:
+        """``live``: a :class:`onboard.foxglove_live.LiveServer` fed by the recorder's thread."""
         self.cfg = cfg
         self.driver = driver
         self.robot = robot
@@ -113,12 +115,19 @@ class OnboardService:
             Heartbeat, cfg.validator, check_age=False
         )
         self.sender = Sender()
-        if recorder is None and cfg.telemetry.log_dir is not None:
+        if recorder is None and (cfg.telemetry.log_dir is not None or live is not None):
+            from onboard.foxglove_view import make_view
+
             stamp = time.strftime("%Y%m%d-%H%M%S")
+            log_dir = cfg.telemetry.log_dir
             recorder = Recorder(
-                Path(cfg.telemetry.log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap",
+                None
+                if log_dir is None
+                else Path(log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap",
                 queue_size=cfg.telemetry.queue_size,
                 flush_s=cfg.telemetry.flush_s,
+                view=make_view(robot, required=live is not None),
+                live=live,
             )
         self.recorder = recorder
         self._mocap: MocapMock | None = None

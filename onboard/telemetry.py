@@ -1,6 +1,10 @@
 """Telemetry: every service records its inputs and outputs to an MCAP file (Foxglove opens it).
 
 Messages are JSON, one channel per kind (``/cmd``, ``/state``, ``/mode``, ``/pose``, ...).
+With a :class:`onboard.foxglove_view.FoxgloveView` the same records are also written as
+Foxglove's well-known messages (protobuf, schemas registered in the file: frames, the path and
+the trajectory as scene entities, joint states, a log of modes and stops), and with a
+:class:`onboard.foxglove_live.LiveServer` every channel is served live as well.
 Recording can never stop control: :meth:`Recorder.write` only puts the message on a bounded
 queue (a full queue drops it and counts the drop) and a thread of its own encodes and writes.
 The first write error (disk full, file-size limit, I/O error, permission) turns recording off
@@ -34,6 +38,7 @@ log = logging.getLogger(__name__)
 
 FLUSH_EVERY_S = 0.2
 QUEUE_SIZE = 4096
+JSON_SCHEMA = ("json", "jsonschema", b'{"type":"object"}')
 _CLOSE = object()
 
 
@@ -93,33 +98,44 @@ class Recorder:
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None,
         profile: str = "salamander",
         *,
         queue_size: int = QUEUE_SIZE,
         flush_s: float = FLUSH_EVERY_S,
         on_fault: Callable[[str], None] | None = None,
+        view: Any | None = None,
+        live: Any | None = None,
     ) -> None:
+        """``path`` None records no file (``live`` only); ``view`` adds the Foxglove messages."""
         from mcap.writer import CompressionType, Writer
 
-        self.path = Path(path)
+        self.path = None if path is None else Path(path)
         self.flush_s = flush_s
         self._on_fault = on_fault
+        self.view = view
+        self.live = live
         if threading.current_thread() is threading.main_thread():
             # A file-size limit must surface as an EFBIG write error, not kill the controller.
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = self.path.open("wb")
-            self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE)
-            self._writer.start(profile=profile, library="salamander-stack")
-            self._schema = self._writer.register_schema("json", "jsonschema", b'{"type":"object"}')
-        except OSError as exc:
-            raise LogError(
-                f"cannot create the log file {self.path} ({exc.strerror or exc}); "
-                "pick another --log directory"
-            ) from None
+        self._file: Any = None
+        self._writer: Any = None
+        if self.path is not None:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = self.path.open("wb")
+                self._writer = Writer(
+                    self._file, use_chunking=False, compression=CompressionType.NONE
+                )
+                self._writer.start(profile=profile, library="salamander-stack")
+                self._schema = self._writer.register_schema(*JSON_SCHEMA)
+            except OSError as exc:
+                raise LogError(
+                    f"cannot create the log file {self.path} ({exc.strerror or exc}); "
+                    "pick another --log directory"
+                ) from None
         self._channels: dict[str, int] = {}
+        self._schemas: dict[str, tuple[int, tuple[str, str, bytes]]] = {}  # by message type
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
         self._state = LogState.RECORDING
         self._records = 0
@@ -174,13 +190,16 @@ class Recorder:
                 item = None
             try:
                 if item is _CLOSE:
-                    self._writer.finish()
-                    self._file.close()
+                    if self._writer is not None:
+                        self._writer.finish()
+                        self._file.close()
+                    if self.live is not None:
+                        self.live.close()
                     return
                 if item is not None:
                     self._add_one(*item)
                 now = time.monotonic()
-                if now - last_flush >= self.flush_s:
+                if now - last_flush >= self.flush_s and self._file is not None:
                     self._file.flush()
                     last_flush = now
             except OSError as exc:
@@ -196,8 +215,15 @@ class Recorder:
             log.error("telemetry: dropped a %s record that is not JSON: %s", channel, exc)
             return
         self._add(channel, stamp, data)
+        if self.view is not None:
+            self._add_foxglove(channel, stamp, message)
 
     def _add(self, channel: str, stamp: int, data: bytes) -> None:
+        if self.live is not None:
+            self.live.publish(channel, JSON_SCHEMA, "json", data, stamp)
+        if self._writer is None:
+            self._records += 1
+            return
         cid = self._channels.get(channel)
         if cid is None:
             cid = self._writer.register_channel(channel, "json", self._schema)
@@ -205,6 +231,34 @@ class Recorder:
         self._seq += 1
         self._writer.add_message(cid, stamp, data, stamp, self._seq)
         self._records += 1
+
+    def _add_foxglove(self, channel: str, stamp: int, message: dict[str, Any]) -> None:
+        try:
+            out = self.view.convert(channel, stamp, message)  # type: ignore[union-attr]
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            self._dropped += 1
+            log.error("telemetry: no Foxglove message from a %s record: %s", channel, exc)
+            return
+        for topic, msg in out:
+            kind = type(msg).__name__
+            known = self._schemas.get(kind)
+            if known is None:
+                sch = msg.get_schema()
+                spec = (sch.name, sch.encoding, bytes(sch.data))
+                sid = self._writer.register_schema(*spec) if self._writer is not None else 0
+                known = self._schemas[kind] = (sid, spec)
+            sid, spec = known
+            data = msg.encode()
+            if self.live is not None:
+                self.live.publish(topic, spec, spec[1], data, stamp)
+            if self._writer is None:
+                continue
+            cid = self._channels.get(topic)
+            if cid is None:
+                cid = self._writer.register_channel(topic, spec[1], sid)
+                self._channels[topic] = cid
+            self._seq += 1
+            self._writer.add_message(cid, stamp, data, stamp, self._seq)
 
     def _fail(self, exc: OSError) -> None:
         text = _error_text(self.path, exc)
@@ -214,8 +268,10 @@ class Recorder:
         print(f"salamander: {text}", file=sys.stderr, flush=True)
         log.error("%s", text)
         # The buffered tail cannot be written either: the file ends at the last flush.
-        with contextlib.suppress(OSError):
+        with contextlib.suppress(OSError, AttributeError):
             self._file.close()
+        if self.live is not None:
+            self.live.close()
         if self._on_fault is not None:
             self._on_fault(text)
 

@@ -318,3 +318,47 @@ def bus_driver_from_args(
         if args.baudrate is not None:
             kwargs["baudrate"] = args.baudrate
     return create_driver(args.driver, robot=robot, period=period, **kwargs)
+
+
+FOXGLOVE_PORT = 8765
+
+
+def add_foxglove_args(parser: argparse.ArgumentParser) -> None:
+    """--foxglove [PORT] and --foxglove-host: serve the telemetry channels live (read-only)."""
+    group = parser.add_argument_group("live view (Foxglove WebSocket, read-only; extra: foxglove)")
+    group.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=FOXGLOVE_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve the logged channels and the Foxglove views (frames, path, trajectory, "
+        f"joints, modes) on ws://HOST:PORT (default port {FOXGLOVE_PORT}; 0: any free one); "
+        "clients cannot publish: there is no command channel",
+    )
+    group.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the Foxglove server binds to (default 127.0.0.1, loopback only)",
+    )
+
+
+def start_foxglove(args: argparse.Namespace, name: str) -> object | None:
+    """The LiveServer that ``--foxglove`` asks for (None without the flag); UsageError (exit 2)
+    when the foxglove-sdk package is missing or the port cannot be used."""
+    port = getattr(args, "foxglove", None)
+    if port is None:
+        return None
+    if not 0 <= port < 65536:
+        raise UsageError(f"--foxglove port {port} is out of range; allowed 0..65535")
+    from onboard.foxglove_live import LiveServer, LiveServerError
+    from onboard.foxglove_view import FoxgloveMissingError
+
+    try:
+        server = LiveServer(port, args.foxglove_host, name)
+    except (FoxgloveMissingError, LiveServerError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"foxglove: {server.url} (read-only)", file=__import__("sys").stderr, flush=True)
+    return server

@@ -14,12 +14,14 @@ import threading
 from typing import Any
 
 from salamander.common import (
+    add_foxglove_args,
     add_path_controller_args,
     add_robot_args,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
     link_config_from_args,
+    start_foxglove,
 )
 
 
@@ -42,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="record poses, observations, commands, state and mode changes "
         "to DIR/offboard-<time>-<pid>.mcap",
     )
+    add_foxglove_args(parser)
     parser.add_argument(
         "--seconds-max",
         type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
@@ -115,14 +118,24 @@ def run(args: argparse.Namespace) -> int:
     link_cfg = link_config_from_args(args, cfg.offboard.link)
 
     recorder = None
-    if args.log:
+    live = start_foxglove(args, f"salamander offboard {robot_id}")
+    if args.log or live is not None:
+        from onboard.foxglove_view import make_view
         from onboard.telemetry import LogError, Recorder, check_log_dir
 
         try:
-            check_log_dir(args.log)
-            recorder = Recorder(log_path(args.log, "offboard"))
+            if args.log:
+                check_log_dir(args.log)
+            recorder = Recorder(
+                log_path(args.log, "offboard") if args.log else None,
+                view=make_view(robot, required=live is not None),
+                live=live,
+            )
         except LogError as exc:
+            if live is not None:
+                live.close()
             raise ConfigError("--log", "", str(exc)) from None
+        recorder.write("/path", {"name": path.name, "points": path.points})
     link = Link(link_cfg)
     try:
         service = OffboardService(
@@ -165,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         )
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "robot_id": robot_id})
-    if recorder is not None:
+    if recorder is not None and recorder.path is not None:
         st = recorder.status()
         out["log"] = str(recorder.path)
         out["log_status"] = {

@@ -16,11 +16,14 @@ import sys
 from types import FrameType
 
 from salamander.common import (
+    UsageError,
     add_driver_args,
+    add_foxglove_args,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
     link_config_from_args,
+    start_foxglove,
 )
 
 EXIT_OK = 0
@@ -49,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
     )
+    add_foxglove_args(parser)
     parser.add_argument(
         "--calibration",
         default=None,
@@ -132,12 +136,19 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"--log: {exc}")
 
     try:
-        session = Link(cfg.link)
-    except HalError as exc:
+        live = start_foxglove(args, f"salamander onboard {robot.robot_id}")
+    except UsageError as exc:
         driver.close()
         return _error(str(exc))
     try:
-        service = OnboardService(cfg, driver, robot, clock, session)
+        session = Link(cfg.link)
+    except HalError as exc:
+        driver.close()
+        if live is not None:
+            live.close()
+        return _error(str(exc))
+    try:
+        service = OnboardService(cfg, driver, robot, clock, session, live=live)
     except LogError as exc:
         session.close()
         driver.close()
