@@ -24,7 +24,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from salamander.common import add_path_controller_args, add_robot_args, bounded_float
+from salamander.common import (
+    FOXGLOVE_PORT,
+    add_path_controller_args,
+    add_robot_args,
+    bounded_float,
+)
 from salamander.progress import Progress, table, tracking_rows
 
 READY_LINE = "onboard ready"
@@ -64,6 +69,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw the target path and the trajectory"
+    )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=FOXGLOVE_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"the offboard serves its channels live (Foxglove WebSocket on 127.0.0.1:PORT, "
+        f"default {FOXGLOVE_PORT}, read-only): frames, path, trajectory, joints, modes",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
@@ -343,6 +358,9 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             ]
             if args.config:
                 off_argv += ["--config", args.config]
+            if args.foxglove is not None:
+                off_argv += ["--foxglove", str(args.foxglove)]
+                say(f"foxglove: ws://127.0.0.1:{args.foxglove} (layout: docs/foxglove/salamander.json)")
             if args.seconds_max is not None:
                 off_argv += ["--seconds-max", str(args.seconds_max)]
             cpu0 = {c.name: (cpu_seconds(c.pid), time.monotonic()) for c in (onboard,)}
