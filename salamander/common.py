@@ -362,3 +362,70 @@ def start_foxglove(args: argparse.Namespace, name: str) -> object | None:
         raise UsageError(str(exc)) from None
     print(f"foxglove: {server.url} (read-only)", file=__import__("sys").stderr, flush=True)
     return server
+
+
+def _video_size(text: str) -> tuple[int, int]:
+    w, _, h = text.lower().partition("x")
+    if not (w.isdigit() and h.isdigit()) or not (16 <= int(w) <= 3840 and 16 <= int(h) <= 2160):
+        raise argparse.ArgumentTypeError(
+            f"--video-size must be WIDTHxHEIGHT within 16x16..3840x2160, got {text!r}"
+        )
+    if int(w) % 8 or int(h) % 8:
+        raise argparse.ArgumentTypeError(
+            f"--video-size: width and height must be multiples of 8, got {text!r}"
+        )
+    return int(w), int(h)
+
+
+def add_view_args(parser: argparse.ArgumentParser) -> None:
+    """--viewer, --video FILE.mp4, --video-size WxH, --video-fps: watch or film the simulation."""
+    group = parser.add_argument_group("watch or film the simulated robot")
+    group.add_argument(
+        "--viewer",
+        action="store_true",
+        help="open MuJoCo's viewer on the walking robot, path and trajectory drawn on the floor, "
+        "paced to real time (needs a display; exit 2 without one)",
+    )
+    group.add_argument(
+        "--video",
+        default=None,
+        metavar="FILE.mp4",
+        help="render offscreen (EGL or OSMesa when there is no display, chosen automatically; "
+        "MUJOCO_GL overrides) to an H.264 mp4 with the path and trajectory drawn (extra: video)",
+    )
+    group.add_argument(
+        "--video-size",
+        type=_video_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size in pixels (default 640x480)",
+    )
+    group.add_argument(
+        "--video-fps",
+        type=bounded_float("--video-fps", 1.0, 120.0),
+        default=30.0,
+        help="video frames per second of simulated time (default 30)",
+    )
+
+
+def view_hooks(args: argparse.Namespace, path_xy: object) -> object | None:
+    """The driver step hook that --viewer/--video ask for (None without them); UsageError
+    (exit 2) when there is no display for --viewer, or no encoder or OpenGL for --video.
+
+    Call before MuJoCo is first imported, so that the OpenGL back end can still be chosen.
+    """
+    if not getattr(args, "viewer", False) and not getattr(args, "video", None):
+        return None
+    from onboard.sim_video import Hooks, RenderError, VideoWriter, Viewer, choose_gl_backend
+
+    choose_gl_backend()
+    hooks: list[object] = []
+    try:
+        if args.viewer:
+            hooks.append(Viewer(path_xy))  # type: ignore[arg-type]
+        if args.video:
+            w, h = args.video_size
+            hooks.append(VideoWriter(args.video, path_xy, width=w, height=h, fps=args.video_fps))  # type: ignore[arg-type]
+    except RenderError as exc:
+        raise UsageError(str(exc)) from None
+    return Hooks(hooks)

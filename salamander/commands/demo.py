@@ -360,7 +360,9 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 off_argv += ["--config", args.config]
             if args.foxglove is not None:
                 off_argv += ["--foxglove", str(args.foxglove)]
-                say(f"foxglove: ws://127.0.0.1:{args.foxglove} (layout: docs/foxglove/salamander.json)")
+                say(
+                    f"foxglove: ws://127.0.0.1:{args.foxglove} (layout: docs/foxglove/salamander.json)"
+                )
             if args.seconds_max is not None:
                 off_argv += ["--seconds-max", str(args.seconds_max)]
             cpu0 = {c.name: (cpu_seconds(c.pid), time.monotonic()) for c in (onboard,)}

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 
-from salamander.common import add_path_controller_args, add_robot_args, bounded_float
+from salamander.common import (
+    add_path_controller_args,
+    add_robot_args,
+    add_view_args,
+    bounded_float,
+    view_hooks,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,34 +56,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw target path and trajectory"
     )
+    add_view_args(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run one episode and print the metrics."""
     from dataclasses import replace
 
-    from offboard.evaluation import evaluate, plot_runs
+    from offboard.paths import make_path
     from offboard.planner_config import load_planner_config
 
     cfg = load_planner_config(args.config)
+    hl = cfg.highlevel
+    hook = view_hooks(args, make_path(args.path, hl.path.spacing, hl.path).points)
+    from offboard.evaluation import evaluate, plot_runs  # after the OpenGL back end is chosen
+
     mocap = cfg.sim_mocap
     if args.mocap_noise is not None:
         mocap = replace(mocap, noise_m=args.mocap_noise)
     if args.mocap_latency is not None:
         mocap = replace(mocap, latency_s=args.mocap_latency)
     cfg = replace(cfg, sim_mocap=mocap)
-    result = evaluate(
-        args.path,
-        args.controller,
-        cfg,
-        args.seed,
-        args.seconds_max,
-        args.start_offset,
-        args.start_yaw,
-        args.robot,
-    )
+    try:
+        result = evaluate(
+            args.path,
+            args.controller,
+            cfg,
+            args.seed,
+            args.seconds_max,
+            args.start_offset,
+            args.start_yaw,
+            args.robot,
+            None if hook is None else {"step_hook": hook},
+        )
+    finally:
+        if hook is not None:
+            hook.close()  # type: ignore[attr-defined]
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "seed": args.seed})
+    for h in getattr(hook, "hooks", ()):
+        if hasattr(h, "summary"):
+            out["video"] = h.summary()
     if args.plot:
         plot_runs([(args.controller, result)], args.plot, f"{args.controller} on {args.path}")
     if args.json:
