@@ -5,6 +5,13 @@ g arm (the robot walks only once armed), x e-stop, r reset (leaves the robot dis
 Ctrl-C quit. Commands go out at ``--rate`` (10 Hz) from this process's
 own session, so the lease and the watchdog apply as to any offboard; a heartbeat goes with each.
 ``--script "g,w*3,a,.*20,space"`` replays keys, one token per command period, without a terminal.
+
+``--gamepad [DEVICE]`` drives from a Linux gamepad instead (evdev, default: the first
+/dev/input/by-id/*-event-joystick): the left stick sets stride and turn, the right stick the
+spine, a deadman button must be held to walk (released: STOP), and dedicated buttons e-stop,
+arm and reset; the mapping is a YAML file (``--gamepad-map``, default
+offboard/gamepad/default.yaml). DEVICE may also be a capture of input events (a file of
+``struct input_event`` records), replayed at its recorded pace.
 """
 
 from __future__ import annotations
@@ -19,8 +26,18 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from salamander.common import add_client_args, bounded_float, client_link_config, robot_id_from_args
+from salamander.common import (
+    UsageError,
+    add_client_args,
+    bounded_float,
+    client_link_config,
+    robot_id_from_args,
+)
+
+if TYPE_CHECKING:
+    from offboard.gamepad.mapping import GamepadTeleop
 
 STRIDE_STEP_M = 0.01
 TURN_STEP_M = 0.005
@@ -128,6 +145,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="stop after this many seconds (with --script: keep the last command until then)",
     )
+    parser.add_argument(
+        "--gamepad",
+        nargs="?",
+        const="auto",
+        default=None,
+        metavar="DEVICE",
+        help="drive from a gamepad (/dev/input/eventN; default: the first "
+        "/dev/input/by-id/*-event-joystick; a file of recorded events is replayed): "
+        "hold the deadman button to walk",
+    )
+    parser.add_argument(
+        "--gamepad-map",
+        default=None,
+        metavar="FILE",
+        help="gamepad mapping YAML: axes stride/turn/spine, buttons deadman/estop/arm/reset "
+        "(default: offboard/gamepad/default.yaml)",
+    )
     parser.add_argument("--robot", default="salamander", help="robot description (for limits)")
     add_client_args(parser)
 
@@ -157,6 +191,39 @@ def _keys_until(fd: int, deadline: float) -> list[str]:
             keys.extend(data)
 
 
+@dataclass
+class _Pad:
+    """The opened gamepad: its mapping and device; ``teleop`` binds them to the robot's limits."""
+
+    gmap: object
+    source: object
+
+    def teleop(self, stride_min: float, stride_max: float, spine_max: float) -> GamepadTeleop:
+        """The pure mapper, with the axis ranges the device reports where it does."""
+        from offboard.gamepad.mapping import GamepadTeleop
+
+        pad = GamepadTeleop(self.gmap, stride_min, stride_max, spine_max)  # type: ignore[arg-type]
+        for role, code in pad.map.axis_codes().items():
+            reported = self.source.abs_range(code)  # type: ignore[attr-defined]
+            if reported is not None:
+                pad.set_range(role, *reported)
+        return pad
+
+
+def _open_gamepad(args: argparse.Namespace) -> tuple[_Pad, object]:
+    """The mapping and the event source of --gamepad; UsageError (exit 2) naming the problem."""
+    from offboard.gamepad.evdev import EventSource, GamepadError, default_device
+    from offboard.gamepad.mapping import load_gamepad_map
+
+    gmap = load_gamepad_map(args.gamepad_map)  # ConfigError (exit 2) names the file and key
+    try:
+        device = default_device() if args.gamepad == "auto" else args.gamepad
+        source = EventSource(device)
+    except GamepadError as exc:
+        raise UsageError(str(exc)) from None
+    return _Pad(gmap, source), source
+
+
 def run(args: argparse.Namespace) -> int:
     """Send commands from keys (or a script) until quit, the end of the script or --seconds."""
     from hal.robot import load_robot
@@ -184,7 +251,16 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"salamander teleop: error: {exc}", file=sys.stderr)
         return 2
-    interactive = script is None
+    pad, source = None, None
+    if args.gamepad is not None:
+        if script is not None:
+            print(
+                "salamander teleop: error: --gamepad and --script exclude each other",
+                file=sys.stderr,
+            )
+            return 2
+        pad, source = _open_gamepad(args)
+    interactive = script is None and pad is None
     if interactive and not sys.stdin.isatty():
         print("salamander teleop: error: stdin is not a terminal; use --script", file=sys.stderr)
         return 2
@@ -192,6 +268,9 @@ def run(args: argparse.Namespace) -> int:
     limits = load_locomotion_config(robot).limits
     robot_id = robot_id_from_args(args)
     keys = TeleopState(limits.stride_max, limits.stride_min, limits.spine_max)
+    controls: TeleopState | GamepadTeleop = keys
+    if pad is not None:
+        controls = pad.teleop(limits.stride_min, limits.stride_max, limits.spine_max)
     sender = Sender()
     modes_seen: list[str] = []
     last: dict[str, str] = {}
@@ -229,7 +308,13 @@ def run(args: argparse.Namespace) -> int:
                 deadline = t0 + (k + 1) * period
                 if args.seconds is not None and deadline - t0 > args.seconds:
                     break
-                if interactive:
+                if source is not None:
+                    for request in controls.feed(source.read_until(deadline)):  # type: ignore[union-attr]
+                        action = EStopAction[request.upper()]  # estop, arm, reset
+                        pub_estop(sender.seal(EStop(action), time.time_ns()))
+                    pressed = []
+                    quit_ = source.ended and args.seconds is None
+                elif interactive:
                     pressed = _keys_until(fd, deadline)
                 else:
                     if k >= len(script) and args.seconds is None:  # type: ignore[arg-type]
@@ -243,8 +328,8 @@ def run(args: argparse.Namespace) -> int:
                     elif request is not None:
                         action = EStopAction[request.upper()]  # arm, estop, reset
                         pub_estop(sender.seal(EStop(action), time.time_ns()))
-                flags = FLAG_STOP if keys.stopped else 0
-                cmd = Command(keys.left, keys.right, keys.spine, flags)
+                flags = FLAG_STOP if controls.stopped else 0
+                cmd = Command(controls.left, controls.right, controls.spine, flags)
                 pub_cmd(sender.seal(cmd, time.time_ns()))
                 clock.send_heartbeat()
                 sent += 1
@@ -263,6 +348,9 @@ def run(args: argparse.Namespace) -> int:
                     )
         except KeyboardInterrupt:
             pass
+        finally:
+            if source is not None:
+                source.close()
         # Leave the robot standing rather than waiting for the watchdog.
         pub_cmd(sender.seal(Command(0.0, 0.0, 0.0, FLAG_STOP), time.time_ns()))
         time.sleep(0.05)

@@ -1,0 +1,1 @@
+"""Gamepad teleoperation: Linux evdev events (no evdev package needed) mapped to commands."""

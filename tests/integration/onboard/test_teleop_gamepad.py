@@ -1,0 +1,92 @@
+"""`salamander teleop --gamepad CAPTURE` against a running onboard: a recorded event sequence
+arms the robot, walks while the deadman is held, stops when it is released, and e-stops."""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.integration.onboard.conftest import free_port
+from tests.integration.onboard.test_onboard_cli import START_TIMEOUT_S, Onboard, salamander
+
+pytestmark = pytest.mark.hil
+
+EV_SYN, EV_KEY, EV_ABS = 0, 1, 3  # linux/input-event-codes.h
+ABS_Y, BTN_EAST, BTN_TL, BTN_START = 1, 0x131, 0x136, 0x13B
+
+
+def capture(*events: tuple[float, int, int, int]) -> bytes:
+    out = b""
+    for t, typ, code, value in events:
+        sec, usec = int(t), round((t - int(t)) * 1e6)
+        out += struct.pack("@llHHi", sec, usec, typ, code, value)
+        out += struct.pack("@llHHi", sec, usec, EV_SYN, 0, 0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def onboard() -> Iterator[str]:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    ob = Onboard(["--driver", "mujoco", "--robot-id", "padtest", "--zenoh-listen", ep])
+    if not ob.ready.wait(START_TIMEOUT_S):
+        ob.stop()
+        pytest.fail(f"onboard did not get ready:\n{''.join(ob.stderr)}")
+    yield ep
+    assert ob.stop() == 0, "".join(ob.stderr)
+
+
+def test_deadman_walks_release_stops_and_the_estop_button_latches(onboard, tmp_path: Path) -> None:
+    f = tmp_path / "pad.events"
+    f.write_bytes(
+        capture(
+            (50.0, EV_KEY, BTN_START, 1),  # arm
+            (50.1, EV_KEY, BTN_START, 0),
+            (51.0, EV_ABS, ABS_Y, -32768),  # stick fully forward
+            (51.0, EV_KEY, BTN_TL, 1),  # deadman held
+            (53.5, EV_KEY, BTN_TL, 0),  # released -> STOP
+            (55.0, EV_KEY, BTN_EAST, 1),  # e-stop
+            (55.1, EV_KEY, BTN_EAST, 0),
+            (56.0, EV_SYN, 0, 0),
+        )
+    )
+    out = salamander(
+        "teleop", "--gamepad", str(f), "--robot-id", "padtest", "--zenoh-connect", onboard,
+        timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout.strip().splitlines()[-1])
+    modes = summary["modes_seen"]
+    assert "WALK" in modes
+    walk = modes.index("WALK")
+    assert "SAFE_STOP" in modes[walk:]
+    assert modes[-1] == "ESTOP"
+    assert (
+        salamander(
+            "estop", "--reset", "--robot-id", "padtest", "--zenoh-connect", onboard
+        ).returncode
+        == 0
+    )
+
+
+def test_a_missing_device_is_a_clear_error(onboard, tmp_path: Path) -> None:
+    out = salamander("teleop", "--gamepad", str(tmp_path / "nope"), "--zenoh-connect", onboard)
+    assert out.returncode == 2
+    assert "cannot open the gamepad" in out.stderr and "nope" in out.stderr
+
+
+def test_a_bad_mapping_names_its_file_and_key(onboard, tmp_path: Path) -> None:
+    bad = tmp_path / "pad.yaml"
+    bad.write_text(
+        "axes: {}\nbuttons: {deadman: BTN_TL, estop: BTN_EAST, arm: BTN_START, reset: BTN_SELECT}\n"
+    )
+    f = tmp_path / "pad.events"
+    f.write_bytes(capture((1.0, EV_SYN, 0, 0)))
+    out = salamander(
+        "teleop", "--gamepad", str(f), "--gamepad-map", str(bad), "--zenoh-connect", onboard
+    )
+    assert out.returncode == 2
+    assert "pad.yaml" in out.stderr and "axes.stride" in out.stderr
