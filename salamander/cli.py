@@ -24,6 +24,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("salamander.commands.demo", "onboard + offboard as processes over zenoh on loopback"),
     "monitor": ("salamander.commands.monitor", "print the robot's state stream"),
     "log": ("salamander.commands.log", "inspect an MCAP log (also one cut off by a crash)"),
+    "replay": (
+        "salamander.commands.replay",
+        "replay a log's commands on the simulated robot and compare the paths",
+    ),
     "teleop": ("salamander.commands.teleop", "drive the robot from the keyboard"),
     "estop": ("salamander.commands.estop", "send an emergency stop, or reset one"),
     "arm": (

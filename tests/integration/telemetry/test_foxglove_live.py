@@ -66,7 +66,9 @@ def _session(port: int, topics: set[str], n: int) -> tuple[dict, dict, dict[str,
             json.dumps(
                 {
                     "op": "subscribe",
-                    "subscriptions": [{"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()],
+                    "subscriptions": [
+                        {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()
+                    ],
                 }
             )
         )
@@ -86,7 +88,9 @@ def test_a_client_receives_the_advertised_channels_and_their_messages(onboard) -
     assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
     assert channels["/tf"]["encoding"] == "protobuf"
     decode = decoder("foxglove.FrameTransforms", base64.b64decode(channels["/tf"]["schema"]))
-    frames = {(t.parent_frame_id, t.child_frame_id) for m in got["/tf"] for t in decode(m).transforms}
+    frames = {
+        (t.parent_frame_id, t.child_frame_id) for m in got["/tf"] for t in decode(m).transforms
+    }
     assert frames
     assert all(p and c for p, c in frames)
     states = [json.loads(m) for m in got["/state"]]

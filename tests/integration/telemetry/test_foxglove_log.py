@@ -5,8 +5,6 @@ and a log of modes and stops; read with the `mcap` reader and decoded from the f
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -41,19 +39,8 @@ def _messages(path: Path) -> tuple[dict[str, str], dict[str, list]]:
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict]]:
-    tmp = tmp_path_factory.mktemp("foxglove")
-    csv = tmp / "short.csv"
-    csv.write_text("x,y\n0,0\n0.3,0\n")
-    log_dir = tmp / "logs"
-    proc = subprocess.run(
-        [sys.executable, "-m", "salamander", "demo", "--path", str(csv), "--controller", "pi",
-         "--json", "--log", str(log_dir)],
-        capture_output=True, text=True, timeout=300, check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    files = {p.name.split("-")[0]: p for p in log_dir.glob("*.mcap")}
-    return {name: _messages(p) for name, p in files.items()}
+def logs(demo_logs: dict[str, Path]) -> dict[str, tuple[dict, dict]]:
+    return {name: _messages(p) for name, p in demo_logs.items()}
 
 
 def test_both_logs_register_the_foxglove_schemas_of_their_views(logs) -> None:
