@@ -99,3 +99,54 @@ def log_info(path: str | Path) -> LogInfo:
         elif isinstance(record, Footer):
             info.complete = True
     return info
+
+
+def flatten(record: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested JSON record as one level: ``a.b`` for mappings, ``a.0`` for lists (pure)."""
+    out: dict[str, Any] = {}
+    if isinstance(record, dict):
+        for k, v in record.items():
+            out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(record, list | tuple):
+        for i, v in enumerate(record):
+            out.update(flatten(v, f"{prefix}.{i}" if prefix else str(i)))
+    else:
+        out[prefix or "value"] = record
+    return out
+
+
+def export_csv(
+    path: str | Path, out_dir: str | Path, channels: list[str] | None = None
+) -> dict[str, int]:
+    """One CSV per JSON channel of the log in ``out_dir``; {file: rows}. Columns are the union
+    of the fields seen on that channel, in order of first appearance."""
+    import csv
+
+    rows: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    for channel, t_ns, msg in read_log(path):
+        if channels is None or channel in channels:
+            rows.setdefault(channel, []).append((t_ns, flatten(msg)))
+    d = Path(out_dir)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogReadError(
+            f"cannot create {d}: {exc.strerror or exc}; pick another --csv directory"
+        ) from None
+    written: dict[str, int] = {}
+    for channel, items in rows.items():
+        columns: dict[str, None] = {}
+        for _, flat in items:
+            columns.update(dict.fromkeys(flat))
+        name = channel.strip("/").replace("/", "_") or "root"
+        target = d / f"{name}.csv"
+        try:
+            with target.open("w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["log_time_ns", *columns])
+                for t_ns, flat in items:
+                    w.writerow([t_ns, *(flat.get(c, "") for c in columns)])
+        except OSError as exc:
+            raise LogReadError(f"cannot write {target}: {exc.strerror or exc}") from None
+        written[str(target)] = len(items)
+    return written

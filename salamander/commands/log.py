@@ -1,8 +1,10 @@
-"""`salamander log info FILE`: channels, message counts and time span of an MCAP log.
+"""`salamander log info FILE`: channels, message counts and time span of an MCAP log;
+`salamander log export FILE --csv DIR`: one CSV per JSON channel, nested fields flattened.
 
 Reads with the project's own reader (``onboard.log_reader``), so a file cut off by a crash or a
 full disk reads up to its last flush; ``complete`` says whether the file was closed properly.
-Exit 0 when the file reads, 2 when it is missing or not an MCAP log.
+Exit 0 when the file reads, 2 when it is missing or not an MCAP log (or the CSV directory
+cannot be written).
 """
 
 from __future__ import annotations
@@ -31,6 +33,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "last_ns, span_s",
     )
 
+    export = sub.add_parser(
+        "export",
+        help="write the JSON channels of a log as CSV files",
+        description="Write one CSV file per JSON channel of an MCAP log into DIR "
+        "(/state -> DIR/state.csv): a log_time_ns column, then every field; nested fields are "
+        "flattened with dots (onboard_clock.offset_s) and lists get an index (measured.0 .. "
+        "measured.18). The Foxglove channels (protobuf) are left out. Exit 2 if FILE is missing "
+        "or not an MCAP log, or DIR cannot be written.",
+    )
+    export.add_argument(
+        "file", metavar="FILE", help="an .mcap file written by a salamander service"
+    )
+    export.add_argument("--csv", required=True, metavar="DIR", help="directory for the CSV files")
+    export.add_argument(
+        "--channel",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="export only this channel (repeatable, e.g. --channel /cmd --channel /mocap)",
+    )
+
 
 def _utc(ns: int | None) -> str:
     if ns is None:
@@ -39,8 +62,20 @@ def _utc(ns: int | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Summarise the log."""
+    """Summarise or export the log."""
     from onboard.log_reader import LogReadError, log_info
+
+    if args.log_command == "export":
+        from onboard.log_reader import export_csv
+
+        try:
+            written = export_csv(args.file, args.csv, args.channel)
+        except LogReadError as exc:
+            print(f"salamander log: error: {exc}", file=sys.stderr)
+            return 2
+        for path, rows in written.items():
+            print(f"{path}  {rows} rows")
+        return 0
 
     try:
         info = log_info(args.file)
