@@ -59,6 +59,10 @@ class Progress:
         self._drawn = False
         self.lines = 0
 
+    def due(self) -> bool:
+        """True when the next ``update`` would be shown (so callers can skip building text)."""
+        return self._last is None or self._now() - self._last >= self.every_s
+
     def update(self, text: str, force: bool = False) -> bool:
         """Show ``text`` if due (or ``force``); True when it was written."""
         t = self._now()
@@ -92,9 +96,17 @@ def fmt_value(value: Any, unit: str) -> str:
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
-        digits = {"cm": 1, "s": 1, "m/s": 3, "m": 2, "%": 0, "rad/s": 3, "cm/m": 2, "ms": 2}.get(
-            unit, 3
-        )
+        digits = {
+            "cm": 1,
+            "s": 1,
+            "m/s": 3,
+            "m": 2,
+            "%": 0,
+            "rad/s": 3,
+            "cm/m": 2,
+            "ms": 2,
+            "x": 1,
+        }.get(unit, 3)
         text = f"{value:.{digits}f}"
     else:
         text = str(value)
@@ -134,3 +146,44 @@ def tracking_rows(summary: dict[str, Any]) -> list[Row]:
         ("mean speed", speed, "m/s"),
         ("wall time", summary.get("wall_s"), "s"),
     ]
+
+
+class SimPathProgress:
+    """A driver step hook showing a simulated run's progress along a path: fraction of the path,
+    simulated time, cross-track now and RMS so far (checked against the wall clock, so it costs
+    a clock read per control period between updates)."""
+
+    def __init__(self, path: Any, progress: Progress, label: str = "sim") -> None:
+        self.path = path
+        self.progress = progress
+        self.label = label
+        self._trunk: int | None = None
+        self._sum2 = 0.0
+        self._n = 0
+        self._wall0 = time.monotonic()
+
+    def __call__(self, model: Any, data: Any) -> None:
+        """Update the line when it is due."""
+        p = self.progress
+        if not p.due():
+            return
+        now = time.monotonic()
+        if self._trunk is None:
+            import mujoco
+
+            self._trunk = max(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk"), 1)
+        xy = data.xpos[self._trunk][:2]
+        proj = self.path.project(xy)
+        self._sum2 += proj.cross_track**2
+        self._n += 1
+        frac = min(max(proj.s / self.path.length, 0.0), 1.0)
+        p.update(
+            f"{bar_text(frac)} {100.0 * frac:3.0f}%  sim {clock_text(float(data.time))}"
+            f"  cross-track {100.0 * proj.cross_track:.1f} cm"
+            f" (RMS {100.0 * (self._sum2 / self._n) ** 0.5:.1f} cm)"
+            f"  ETA {eta_text(frac, 1.0, now - self._wall0)}  {self.label}"
+        )
+
+    def close(self) -> None:
+        """End the line."""
+        self.progress.close()

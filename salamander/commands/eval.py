@@ -12,6 +12,7 @@ from salamander.common import (
     bounded_float,
     view_hooks,
 )
+from salamander.progress import table, tracking_rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,7 +69,14 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = load_planner_config(args.config)
     hl = cfg.highlevel
-    hook = view_hooks(args, make_path(args.path, hl.path.spacing, hl.path).points)
+    path = make_path(args.path, hl.path.spacing, hl.path)
+    hook = view_hooks(args, path.points)
+    if not args.json:
+        from onboard.sim_video import Hooks
+        from salamander.progress import Progress, SimPathProgress
+
+        shown = SimPathProgress(path, Progress(), f"{args.controller} on {args.path}")
+        hook = Hooks([*getattr(hook, "hooks", ()), shown])
     from offboard.evaluation import evaluate, plot_runs  # after the OpenGL back end is chosen
 
     mocap = cfg.sim_mocap
@@ -102,6 +110,15 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        for k, v in out.items():
-            print(f"{k:22s} {v}")
+        rows = [*tracking_rows(out), ("clamped targets", out.get("clamped"), "")]
+        rows.append(("simulated / wall time", out.get("sim_per_wall"), "x"))
+        if args.plot:
+            rows.append(("plot", args.plot, ""))
+        if "video" in out:
+            v = out["video"]
+            rows.append(
+                ("video", f"{v['file']} ({v['frames']} frames, {v['size'][0]}x{v['size'][1]})", "")
+            )
+            rows.append(("rendering", v["render_s"], "s"))
+        print(table(rows, f"eval: {args.path} with {args.controller} (seed {args.seed})"))
     return 0 if result.metrics.completed else 1

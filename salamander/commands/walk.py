@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from salamander.common import UsageError, add_rate_arg, add_robot_args, bounded_float
+from salamander.progress import Progress, bar_text, clock_text, eta_text, table
 
 CONTACT_EVERY = 4
 
@@ -79,8 +80,15 @@ def run(args: argparse.Namespace) -> int:
     contact_margin = np.empty((ticks + CONTACT_EVERY - 1) // CONTACT_EVERY)
     with LockstepRobot(robot, args.rate, cfg, viewer=args.viewer) as sim:
         sim.reset()
+        shown = None if args.json else Progress()
         wall0 = time.perf_counter()
         for k in range(ticks):
+            if shown is not None and shown.due():
+                el = time.perf_counter() - wall0
+                shown.update(
+                    f"{bar_text(k / ticks)} {100 * k / ticks:3.0f}%  sim {clock_text(sim.t)} of "
+                    f"{clock_text(args.seconds)}  ETA {eta_text(k, ticks, el)}"
+                )
             sim.tick(cmd)
             pose = sim.trunk_pose()
             t[k], xy[k], quat[k] = pose.t, pose.position[:2], pose.quaternion
@@ -88,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
             if k % CONTACT_EVERY == 0:  # physical contacts are costlier to read: sample at 50 Hz
                 contact_margin[k // CONTACT_EVERY] = sim.contact_margin()
         wall = time.perf_counter() - wall0
+        if shown is not None:
+            shown.close()
         clamped = sim.driver.counters.total
     m = walk_metrics(t, xy, quat, stance_margin, clamped, wall, 1.0 / cfg.gait.frequency_hz)
     out = {
@@ -110,6 +120,26 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        for k, v in out.items():
-            print(f"{k:24s} {v}")
+        c = out["command"]
+        rows = [
+            ("distance", out["distance_m"], "m"),
+            ("lateral drift", 100.0 * out["lateral_m"], "cm"),
+            ("yaw", out["yaw_rad"], "rad"),
+            ("speed", out["speed_mps"], "m/s"),
+            ("fell", out["fell"], ""),
+            ("sway RMS", 100.0 * out["sway_rms_m"], "cm"),
+            ("CoM in support", 100.0 * out["com_in_support"], "%"),
+            ("CoM in contact support", 100.0 * out["com_in_contact_support"], "%"),
+            ("min support margin", 100.0 * out["min_support_margin_m"], "cm"),
+            ("turn radius", out["turn_radius_m"], "m"),
+            ("clamped targets", out["clamped"], ""),
+            ("simulated / wall time", out["rtf"], "x"),
+        ]
+        print(
+            table(
+                rows,
+                f"walk: {args.seconds:g} s at {args.rate:g} Hz, left {c['left_m']:+.3f} m, "
+                f"right {c['right_m']:+.3f} m, spine {c['spine_rad']:+.2f} rad",
+            )
+        )
     return 0
