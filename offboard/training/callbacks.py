@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -17,6 +18,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 #: The straight-path bar of the issue: completed, rms <= 0.05 m, |mean| <= 0.015 m.
 BAR_RMS_M = 0.05
 BAR_MEAN_M = 0.015
+PLAIN_EVERY_S = 30.0  # without a terminal: one progress line this often
 
 CURVE_FIELDS = ("timesteps", "episode", "reward", "length", "reason", "wall_s")
 EVAL_FIELDS = (
@@ -115,6 +117,8 @@ class TrainingMonitor(BaseCallback):
             )
             self._bar.start()
             self._task = self._bar.add_task("train", total=self.total, completed=n, info="")
+            self._plain_t = -PLAIN_EVERY_S
+            self._start_steps = n
 
     def _on_step(self) -> bool:
         if self.average is not None and self.num_timesteps > self.model.learning_starts:
@@ -139,6 +143,7 @@ class TrainingMonitor(BaseCallback):
         if self._bar is not None:
             mean = f"reward(20) {np.mean(self._recent):.1f}" if self._recent else ""
             self._bar.update(self._task, completed=self.num_timesteps, info=mean)
+            self._plain_line(mean)
         if self.eval_every and self.num_timesteps >= self._next_eval:
             self._next_eval += self.eval_every
             self._run_eval()
@@ -146,6 +151,24 @@ class TrainingMonitor(BaseCallback):
             self._next_ckpt += self.checkpoint_every
             self.save_checkpoint()
         return True
+
+    def _plain_line(self, info: str) -> None:
+        """Without a terminal the bar is not drawn: a plain line every PLAIN_EVERY_S instead."""
+        if self._bar is None or self._bar.console.is_terminal:
+            return
+        now = time.perf_counter()
+        if now - self._plain_t < PLAIN_EVERY_S:
+            return
+        self._plain_t = now
+        done = self.num_timesteps - self._start_steps
+        left = self.total - self.num_timesteps
+        el = now - self._t0
+        eta = f"{left * el / done / 60:.1f} min" if done > 0 else "?"
+        print(
+            f"train: {self.num_timesteps}/{self.total} steps, {el / 60:.1f} min, ETA {eta} {info}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def _run_eval(self) -> None:
         if self.evaluate is None:

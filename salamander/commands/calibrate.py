@@ -203,8 +203,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"salamander calibrate {args.procedure}: refused: {exc}", file=sys.stderr)
         print(f"{out} was not changed", file=sys.stderr)
         return 1
-    for key, value in summary.items():
-        print(f"{key:28s} {value}")
+    from salamander.progress import table
+
+    print(table([(k, v, "") for k, v in summary.items()], f"calibrate {args.procedure} (sim)"))
     if args.json:
         print(json.dumps(summary))
     new = with_section(existing, robot.robot_id, args.procedure, section)

@@ -89,15 +89,39 @@ def _episode_task(task: tuple):
 
 
 def _run_all(tasks: dict[tuple, tuple], jobs: int) -> dict:
-    """Every episode of ``tasks`` (key -> _episode arguments), in ``jobs`` processes."""
-    keys = list(tasks)
-    if jobs == 1:
-        return {k: _episode_task(tasks[k]) for k in keys}
-    from concurrent.futures import ProcessPoolExecutor
+    """Every episode of ``tasks`` (key -> _episode arguments), in ``jobs`` processes, with a
+    progress line (episodes done, elapsed, ETA) on stderr."""
+    from salamander.progress import Progress, bar_text, clock_text, eta_text
 
-    with ProcessPoolExecutor(jobs) as pool:
-        done = pool.map(_episode_task, [tasks[k] for k in keys], chunksize=2)
-        return dict(zip(keys, done, strict=True))
+    keys = list(tasks)
+    shown = Progress()
+    t0 = time.perf_counter()
+    out: dict = {}
+
+    def note(k: tuple) -> None:
+        n, el = len(out), time.perf_counter() - t0
+        shown.update(
+            f"{bar_text(n / len(keys))} {n}/{len(keys)} episodes  {clock_text(el)}"
+            f"  ETA {eta_text(n, len(keys), el)}  last: {' '.join(map(str, k))}",
+            force=n == len(keys),
+        )
+
+    try:
+        if jobs == 1:
+            for k in keys:
+                out[k] = _episode_task(tasks[k])
+                note(k)
+            return out
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs) as pool:
+            done = pool.map(_episode_task, [tasks[k] for k in keys], chunksize=2)
+            for k, r in zip(keys, done, strict=True):
+                out[k] = r
+                note(k)
+        return out
+    finally:
+        shown.close()
 
 
 def _agg(results) -> dict:
