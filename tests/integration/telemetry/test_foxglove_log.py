@@ -98,3 +98,31 @@ def test_mode_changes_and_stop_causes_are_log_messages(logs) -> None:
     texts = [m.message for m in msgs["/log"]]
     assert any("-> WALK" in t for t in texts)
     assert any(t.startswith("stop (complete)") for t in texts)
+
+
+def test_the_shipped_layout_shows_channels_and_fields_the_offboard_log_holds(logs) -> None:
+    layout = json.loads(
+        (Path(__file__).resolve().parents[3] / "docs/foxglove/salamander.json").read_text()
+    )
+    panels: list[dict] = []
+
+    def walk(node: dict) -> None:
+        if node.get("type") == "panel":
+            panels.append(node)
+        for item in node.get("items", []):
+            walk(item["content"])
+
+    walk(layout["content"])
+    schemas, msgs = logs["offboard"]
+    kinds = {p["panelType"] for p in panels}
+    assert {"ThreeDee", "Plot", "StateTransitions", "Log"} <= kinds
+    for p in panels:
+        for series in p["config"].get("paths", []):
+            topic, _, fld = series["value"].partition(".")
+            assert topic in schemas, series["value"]
+            assert any(m.get(fld) is not None for m in msgs[topic]), series["value"]
+        if p["panelType"] == "Log":
+            assert schemas[p["config"]["topicToRender"]] == "foxglove.Log"
+    three_d = next(p for p in panels if p["panelType"] == "ThreeDee")["config"]
+    edges = {(t.child_frame_id) for m in msgs["/tf"] for t in m.transforms}
+    assert three_d["followTf"] in edges and three_d["fixedFrame"] == "world"
