@@ -383,15 +383,16 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--viewer",
         action="store_true",
-        help="open MuJoCo's viewer on the walking robot, path and trajectory drawn on the floor, "
-        "paced to real time (needs a display; exit 2 without one)",
+        help="open MuJoCo's viewer on the walking robot, paced to real time (eval and replay "
+        "draw the path and the trajectory on the floor); needs a display: exit 2 without one",
     )
     group.add_argument(
         "--video",
         default=None,
         metavar="FILE.mp4",
         help="render offscreen (EGL or OSMesa when there is no display, chosen automatically; "
-        "MUJOCO_GL overrides) to an H.264 mp4 with the path and trajectory drawn (extra: video)",
+        "MUJOCO_GL overrides) to an H.264 mp4 with the path and trajectory drawn (extra: video); "
+        "the demo films its run re-simulated from the offboard's log after it ends",
     )
     group.add_argument(
         "--video-size",

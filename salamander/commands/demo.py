@@ -28,6 +28,7 @@ from salamander.common import (
     FOXGLOVE_PORT,
     add_path_controller_args,
     add_robot_args,
+    add_view_args,
     bounded_float,
 )
 from salamander.progress import Progress, table, tracking_rows
@@ -80,6 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"the offboard serves its channels live (Foxglove WebSocket on 127.0.0.1:PORT, "
         f"default {FOXGLOVE_PORT}, read-only): frames, path, trajectory, joints, modes",
     )
+    add_view_args(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -239,8 +241,11 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: Path) -> Path:
-    """An onboard config: ``base`` (default onboard.yaml) with the planner's sim_mocap and seed."""
+def onboard_config_file(
+    base: str | None, sim_mocap: Any, seed: int, directory: Path, viewer: bool = False
+) -> Path:
+    """An onboard config: ``base`` (default onboard.yaml) with the planner's sim_mocap and seed
+    (and, with ``viewer``, the mujoco driver's own viewer window)."""
     import dataclasses
 
     import yaml
@@ -253,6 +258,10 @@ def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: 
     mock.update(dataclasses.asdict(sim_mocap))
     mock["seed"] = seed
     data["sim_mocap"] = mock
+    if viewer:
+        driver = dict(data.get("driver") or {})
+        driver["kwargs"] = {**(driver.get("kwargs") or {}), "viewer": True}
+        data["driver"] = driver
     out = directory / "onboard.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     load_onboard_config(out)  # a bad base file fails here, naming the key, not in the child
@@ -279,10 +288,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     from offboard.service_config import load_service_config
 
     # Bad config, path or controller: exit 2 here, before any child starts.
+    film = _start_film(args)  # before MuJoCo is imported: it picks the OpenGL back end
     cfg = load_service_config(args.config)
     robot = load_robot(args.robot)
     hl = cfg.planner.highlevel
-    make_path(args.path, hl.path.spacing, hl.path)
+    target = make_path(args.path, hl.path.spacing, hl.path)
+    if film is not None:
+        film = film(target.points)
     try:
         controller_class(args.controller)
     except UnknownControllerError as exc:
@@ -308,10 +320,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="salamander-demo-") as tmp:
         tmpdir = Path(tmp)
         onboard_cfg = onboard_config_file(
-            args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir
+            args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir, args.viewer
         )
         trajectory = tmpdir / "trajectory.csv"
-        log = ["--log", args.log] if args.log else []
+        # The video is the run re-simulated from the offboard's log (`salamander replay`), so
+        # filming never competes with the real-time loop for the CPU.
+        log_dir = args.log or (str(tmpdir / "logs") if film is not None else None)
+        log = ["--log", log_dir] if log_dir else []
         try:
             onboard = Child(
                 "onboard",
@@ -399,6 +414,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         }
         if args.plot:
             _plot(cfg, args.path, trajectory, result, args.plot)
+        if film is not None:
+            result["video"] = _film_from_log(film, Path(log_dir), started_wall, onboard_cfg, args)  # type: ignore[arg-type]
     result.update(
         {"path": args.path, "controller": args.controller, "seed": args.seed, "endpoint": endpoint}
     )
@@ -408,6 +425,52 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         if not args.json:
             result["logs"] = result_logs
     return result
+
+
+def _start_film(args: argparse.Namespace) -> Any:
+    """Check --viewer/--video before anything starts; for --video a function path -> writer."""
+    from salamander.common import UsageError
+
+    if args.viewer:
+        from onboard.sim_video import RenderError, check_viewer_possible
+
+        try:
+            check_viewer_possible()
+        except RenderError as exc:
+            raise UsageError(str(exc)) from None
+    if not args.video:
+        return None
+    from onboard.sim_video import RenderError, VideoWriter, choose_gl_backend
+
+    choose_gl_backend()
+
+    def make(points: Any) -> VideoWriter:
+        w, h = args.video_size
+        try:
+            return VideoWriter(args.video, points, width=w, height=h, fps=args.video_fps)
+        except RenderError as exc:
+            raise UsageError(str(exc)) from None
+
+    return make
+
+
+def _film_from_log(
+    film: Any, log_dir: Path, since: float, onboard_cfg: Path, args: argparse.Namespace
+) -> dict[str, Any]:
+    """Replay the offboard log of this run in lockstep simulation through the video writer."""
+    from offboard.replay import load_run, replay
+    from onboard.config import load_onboard_config
+
+    logs = [p for p in log_dir.glob("offboard-*.mcap") if p.stat().st_mtime >= since]
+    try:
+        if not logs:
+            raise DemoError(f"no offboard log in {log_dir} to film from")
+        cfg = load_onboard_config(onboard_cfg)
+        run = load_run(max(logs, key=lambda p: p.stat().st_mtime))
+        replay(run, args.robot, cfg.loop.rate_hz, cfg.modes, film, cfg.stand.ramp_s)
+    finally:
+        film.close()
+    return film.summary()
 
 
 def _share(
@@ -471,6 +534,9 @@ def summary_table(out: dict[str, Any], args: argparse.Namespace) -> str:
     ]
     if args.plot:
         rows.append(("plot", args.plot, ""))
+    if "video" in out:
+        v = out["video"]
+        rows.append(("video", f"{v['file']} ({v['frames']} frames, replayed from the log)", ""))
     for i, path in enumerate(out.get("logs") or []):
         rows.append(("log" if i == 0 else "", path, ""))
     return table(rows, f"demo: {out.get('path')} with {out.get('controller')}")

@@ -69,3 +69,34 @@ def test_viewer_without_a_display_exits_2_with_a_clear_message() -> None:
     assert "--viewer needs a display" in proc.stderr
     assert "--video" in proc.stderr  # what to do instead
     assert proc.stdout == ""
+
+
+def _demo(*flags: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "salamander", "demo", *flags],
+        capture_output=True, text=True, timeout=600, check=False, env=env,
+    )  # fmt: skip
+
+
+def test_demo_viewer_without_a_display_exits_2_before_any_child_starts() -> None:
+    proc = _demo("--viewer", env=_headless_env())
+    assert proc.returncode == 2
+    assert "--viewer needs a display" in proc.stderr
+    assert "listening on" not in proc.stderr  # refused before the onboard started
+
+
+@pytest.mark.hil
+def test_demo_films_its_run_from_the_log(tmp_path: Path) -> None:
+    csv = tmp_path / "short.csv"
+    csv.write_text("x,y\n0,0\n0.3,0\n")
+    video = tmp_path / "demo.mp4"
+    proc = _demo(
+        "--path", str(csv), "--controller", "pi", "--json", "--video", str(video),
+        "--video-size", "160x120", "--video-fps", "5", env=_headless_env(),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    frames = imageio_ffmpeg.read_frames(str(video))
+    meta = next(frames)
+    assert tuple(meta["size"]) == (160, 120)
+    assert sum(1 for _ in frames) == out["video"]["frames"] > 5
