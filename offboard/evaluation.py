@@ -147,23 +147,17 @@ def evaluate(
         sim.close()
 
 
-def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") -> None:
-    """Target path and trajectories in the style of the paper's Fig. 5-9."""
+def plot_xy(lines: list[tuple[np.ndarray, str, dict]], out: str, title: str = "") -> None:
+    """Trunk paths in the world frame, x-y in metres, in the style of the paper's Fig. 5-9:
+    each line is (points (N, 2), label, matplotlib keyword arguments)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    path = runs[0][1].path
-    ax.plot(path.points[:, 0], path.points[:, 1], "g--", lw=2, label="target path")
-    for label, res in runs:
-        ax.plot(
-            res.xy[:, 0],
-            res.xy[:, 1],
-            lw=1.4,
-            label=f"{label} (rms {res.metrics.rms_cross_track_m * 100:.1f} cm)",
-        )
+    for xy, label, style in lines:
+        ax.plot(xy[:, 0], xy[:, 1], label=label, **style)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -174,3 +168,15 @@ def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") 
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
+
+
+def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") -> None:
+    """Target path and trajectories in the style of the paper's Fig. 5-9."""
+    path = runs[0][1].path
+    lines: list[tuple[np.ndarray, str, dict]] = [
+        (path.points, "target path", {"color": "g", "linestyle": "--", "lw": 2})
+    ]
+    for label, res in runs:
+        rms = res.metrics.rms_cross_track_m * 100
+        lines.append((res.xy, f"{label} (rms {rms:.1f} cm)", {"lw": 1.4}))
+    plot_xy(lines, out, title)

@@ -265,29 +265,18 @@ def replay(
 
 def plot_replay(result: ReplayResult, out: str, title: str = "") -> None:
     """Logged and simulated trunk paths, in the style of the evaluation plots."""
-    import matplotlib
+    from offboard.evaluation import plot_xy
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    lg, sm = result.logged, result.simulated
-    m = result.metrics
-    ax.plot(lg[:, 1], lg[:, 2], lw=1.6, label="logged (mocap)")
-    ax.plot(
-        sm[:, 1],
-        sm[:, 2],
-        "--",
-        lw=1.4,
-        label=f"replayed in simulation (RMS diff {m.rms_difference_m * 100:.1f} cm)",
+    rms = result.metrics.rms_difference_m * 100
+    plot_xy(
+        [
+            (result.logged[:, 1:3], "logged (mocap)", {"lw": 1.6}),
+            (
+                result.simulated[:, 1:3],
+                f"replayed in simulation (RMS diff {rms:.1f} cm)",
+                {"linestyle": "--", "lw": 1.4},
+            ),
+        ],
+        out,
+        title,
     )
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)

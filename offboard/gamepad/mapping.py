@@ -125,7 +125,27 @@ def normalise(raw: int, lo: int, hi: int, deadzone: float, invert: bool = False)
     return (abs(x) - deadzone) / (1.0 - deadzone) * (1.0 if x > 0 else -1.0)
 
 
-class GamepadTeleop:
+class StrideSplit:
+    """Left and right strides from a mean ``stride`` and a ``turn`` (half their difference,
+    positive turns right), each clipped to [``stride_min``, ``stride_max``] (m)."""
+
+    stride: float
+    turn: float
+    stride_min: float
+    stride_max: float
+
+    @property
+    def left(self) -> float:
+        """Left stride (m), within the robot's limits."""
+        return min(max(self.stride + self.turn, self.stride_min), self.stride_max)
+
+    @property
+    def right(self) -> float:
+        """Right stride (m), within the robot's limits."""
+        return min(max(self.stride - self.turn, self.stride_min), self.stride_max)
+
+
+class GamepadTeleop(StrideSplit):
     """Events in; the command to send (left, right, spine, stopped) and requests out (pure)."""
 
     def __init__(
@@ -182,16 +202,6 @@ class GamepadTeleop:
         return (
             0.0 if self.stopped else self.axes["turn"] * (self.stride_max - self.stride_min) / 2.0
         )
-
-    @property
-    def left(self) -> float:
-        """Left stride (m), within the robot's limits."""
-        return min(max(self.stride + self.turn, self.stride_min), self.stride_max)
-
-    @property
-    def right(self) -> float:
-        """Right stride (m), within the robot's limits."""
-        return min(max(self.stride - self.turn, self.stride_min), self.stride_max)
 
     @property
     def spine(self) -> float:

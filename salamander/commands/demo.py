@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from salamander.common import (
-    FOXGLOVE_PORT,
+    add_foxglove_args,
     add_path_controller_args,
     add_robot_args,
     add_view_args,
@@ -71,16 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw the target path and the trajectory"
     )
-    parser.add_argument(
-        "--foxglove",
-        nargs="?",
-        type=int,
-        const=FOXGLOVE_PORT,
-        default=None,
-        metavar="PORT",
-        help=f"the offboard serves its channels live (Foxglove WebSocket on 127.0.0.1:PORT, "
-        f"default {FOXGLOVE_PORT}, read-only): frames, path, trajectory, joints, modes",
-    )
+    add_foxglove_args(parser)  # the offboard child serves
     add_view_args(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 

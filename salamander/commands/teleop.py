@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from offboard.gamepad.mapping import StrideSplit
 from salamander.common import (
     UsageError,
     add_client_args,
@@ -47,7 +48,7 @@ _NAMED = {"space": " ", "stop": " ", "wait": ".", "": "."}
 
 
 @dataclass
-class TeleopState:
+class TeleopState(StrideSplit):
     """What the keys have set: mean stride and turn (m), spine offset (rad), stopped flag."""
 
     stride_max: float
@@ -99,16 +100,6 @@ class TeleopState:
         self.stride, self.turn, self.spine = (
             round(v, 6) for v in (self.stride, self.turn, self.spine)
         )
-
-    @property
-    def left(self) -> float:
-        """Left stride (m)."""
-        return min(max(self.stride + self.turn, self.stride_min), self.stride_max)
-
-    @property
-    def right(self) -> float:
-        """Right stride (m)."""
-        return min(max(self.stride - self.turn, self.stride_min), self.stride_max)
 
 
 def parse_script(text: str) -> list[str]:

@@ -4,7 +4,6 @@ arms the robot, walks while the deadman is held, stops when it is released, and 
 from __future__ import annotations
 
 import json
-import struct
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,20 +11,18 @@ import pytest
 
 from tests.integration.onboard.conftest import free_port
 from tests.integration.onboard.test_onboard_cli import START_TIMEOUT_S, Onboard, salamander
+from tests.unit.gamepad.capture import (
+    ABS_Y,
+    BTN_EAST,
+    BTN_START,
+    BTN_TL,
+    EV_ABS,
+    EV_KEY,
+    EV_SYN,
+    record,
+)
 
 pytestmark = pytest.mark.hil
-
-EV_SYN, EV_KEY, EV_ABS = 0, 1, 3  # linux/input-event-codes.h
-ABS_Y, BTN_EAST, BTN_TL, BTN_START = 1, 0x131, 0x136, 0x13B
-
-
-def capture(*events: tuple[float, int, int, int]) -> bytes:
-    out = b""
-    for t, typ, code, value in events:
-        sec, usec = int(t), round((t - int(t)) * 1e6)
-        out += struct.pack("@llHHi", sec, usec, typ, code, value)
-        out += struct.pack("@llHHi", sec, usec, EV_SYN, 0, 0)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +39,7 @@ def onboard() -> Iterator[str]:
 def test_deadman_walks_release_stops_and_the_estop_button_latches(onboard, tmp_path: Path) -> None:
     f = tmp_path / "pad.events"
     f.write_bytes(
-        capture(
+        record(
             (50.0, EV_KEY, BTN_START, 1),  # arm
             (50.1, EV_KEY, BTN_START, 0),
             (51.0, EV_ABS, ABS_Y, -32768),  # stick fully forward
@@ -84,7 +81,7 @@ def test_a_bad_mapping_names_its_file_and_key(onboard, tmp_path: Path) -> None:
         "axes: {}\nbuttons: {deadman: BTN_TL, estop: BTN_EAST, arm: BTN_START, reset: BTN_SELECT}\n"
     )
     f = tmp_path / "pad.events"
-    f.write_bytes(capture((1.0, EV_SYN, 0, 0)))
+    f.write_bytes(record((1.0, EV_SYN, 0, 0)))
     out = salamander(
         "teleop", "--gamepad", str(f), "--gamepad-map", str(bad), "--zenoh-connect", onboard
     )

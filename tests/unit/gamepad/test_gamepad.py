@@ -13,23 +13,20 @@ from hypothesis import strategies as st
 from hal.errors import ConfigError
 from offboard.gamepad.evdev import EventSource, unpack_all
 from offboard.gamepad.mapping import GamepadTeleop, load_gamepad_map, normalise
+from tests.unit.gamepad.capture import (
+    ABS_RX,
+    ABS_X,
+    ABS_Y,
+    BTN_EAST,
+    BTN_SELECT,
+    BTN_START,
+    BTN_TL,
+    EV_ABS,
+    EV_KEY,
+    record,
+)
 
-# Codes from linux/input-event-codes.h, written out here on purpose (not from the module).
-EV_SYN, EV_KEY, EV_ABS = 0, 1, 3
-ABS_X, ABS_Y, ABS_RX = 0, 1, 3
-BTN_EAST, BTN_TL, BTN_SELECT, BTN_START = 0x131, 0x136, 0x13A, 0x13B
 STRIDE_MIN, STRIDE_MAX, SPINE_MAX = -0.08, 0.08, 0.3
-
-
-def record(*events: tuple[float, int, int, int]) -> bytes:
-    """A capture as the kernel writes it: struct input_event {timeval; u16 type, code; s32 value},
-    each followed by a SYN_REPORT."""
-    out = b""
-    for t, typ, code, value in events:
-        sec, usec = int(t), round((t - int(t)) * 1e6)
-        out += struct.pack("@llHHi", sec, usec, typ, code, value)
-        out += struct.pack("@llHHi", sec, usec, EV_SYN, 0, 0)
-    return out
 
 
 def pad() -> GamepadTeleop:
