@@ -589,7 +589,7 @@ class OnboardService:
         sim_time = getattr(self.driver, "sim_time", None)
         faults = [_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]]
         log_state, log_counts = LogState.OFF, (0, 0, 0)
-        if self.recorder is not None:
+        if self.recorder is not None and self.recorder.path is not None:  # None: live view only
             st = self.recorder.status()
             log_state, log_counts = st.state, (st.records, st.dropped, st.faults)
             if st.error is not None:
