@@ -1,9 +1,13 @@
 """`salamander demo`: the onboard and the offboard as two child processes over zenoh on loopback.
 
-Starts `salamander onboard --driver mujoco` (real time) listening on a free 127.0.0.1 port, waits
-for its "onboard ready" line, starts `salamander offboard --arm` connected to it (the demo is the
-operator, so it arms the robot once at start), waits for the path to complete, stops both (SIGINT, then SIGKILL after a timeout) and prints the metrics of `salamander
-eval` plus the onboard's rejection and clamp counters and each process's CPU share.
+Starts `salamander onboard --driver mujoco` (real time) listening on the documented endpoint
+tcp/127.0.0.1:7447 when it is free (else a free 127.0.0.1 port; $SALAMANDER_ENDPOINT moves the
+default for the demo and the client tools), waits for its "onboard ready" line, says how to
+reach the robot (monitor, estop, teleop), starts `salamander offboard --arm` connected to it
+(the demo is the operator, so it arms the robot once at start), shows the offboard's progress
+(a redrawn line on a terminal, plain lines otherwise), waits for the path to complete, stops both
+(SIGINT, then SIGKILL after a timeout) and prints a table of the metrics of `salamander eval`
+with the onboard's counters, or with --json one JSON object (cpu share of each process included).
 """
 
 from __future__ import annotations
