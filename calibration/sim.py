@@ -140,8 +140,10 @@ def run_turning_sim(
     commands: list[tuple[float, float, float]],
     seconds: float = 25.0,
     transient_s: float = 5.0,
+    step_hook: Any | None = None,
 ) -> list[Any]:
-    """Walk each (left, right, spine) command from the home pose and measure its turn."""
+    """Walk each (left, right, spine) command from the home pose and measure its turn
+    (``step_hook``: the simulated driver's, e.g. a progress display)."""
     from calibration.procedures.turning import measure_turn, walk_turn
     from onboard.lockstep import LockstepRobot
     from onboard.locomotion.command import LocomotionCommand
@@ -149,7 +151,8 @@ def run_turning_sim(
 
     cfg = load_locomotion_config(robot)
     rows = []
-    with LockstepRobot(robot, 200.0, cfg) as sim:
+    hook = {} if step_hook is None else {"step_hook": step_hook}
+    with LockstepRobot(robot, 200.0, cfg, **hook) as sim:
 
         def pose() -> tuple[float, np.ndarray, float]:
             p = sim.trunk_pose()

@@ -14,8 +14,9 @@ TTY_EVERY_S = 0.2
 
 
 def eta_text(done: float, total: float, elapsed_s: float) -> str:
-    """Remaining time from the rate so far, as ``m:ss`` (``?`` before any progress)."""
-    if done <= 0.0 or total <= 0.0 or elapsed_s <= 0.0:
+    """Remaining time from the rate so far, as ``m:ss`` (``?`` before 1 % is done: too early
+    to extrapolate)."""
+    if total <= 0.0 or elapsed_s <= 0.0 or done < 0.01 * total:
         return "?"
     left = max(total - done, 0.0) * elapsed_s / done
     return clock_text(left)
@@ -182,6 +183,37 @@ class SimPathProgress:
             f"  cross-track {100.0 * proj.cross_track:.1f} cm"
             f" (RMS {100.0 * (self._sum2 / self._n) ** 0.5:.1f} cm)"
             f"  ETA {eta_text(frac, 1.0, now - self._wall0)}  {self.label}"
+        )
+
+    def close(self) -> None:
+        """End the line."""
+        self.progress.close()
+
+
+class SimClockProgress:
+    """A driver step hook showing simulated seconds done of ``total_s`` (summed over resets of
+    the simulation clock) with an ETA."""
+
+    def __init__(self, total_s: float, progress: Progress, label: str = "sim") -> None:
+        self.total_s = total_s
+        self.progress = progress
+        self.label = label
+        self._done = 0.0
+        self._last_t = 0.0
+        self._wall0 = time.monotonic()
+
+    def __call__(self, _model: Any, data: Any) -> None:
+        """Count simulated time; update the line when it is due."""
+        t = float(data.time)
+        self._done += t - self._last_t if t >= self._last_t else t
+        self._last_t = t
+        if not self.progress.due():
+            return
+        frac = min(self._done / self.total_s, 1.0) if self.total_s > 0 else 0.0
+        self.progress.update(
+            f"{bar_text(frac)} {100.0 * frac:3.0f}%  sim {clock_text(self._done)} of "
+            f"{clock_text(self.total_s)}  ETA {eta_text(frac, 1.0, time.monotonic() - self._wall0)}"
+            f"  {self.label}"
         )
 
     def close(self) -> None:

@@ -274,8 +274,14 @@ def _run_mocap(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, di
 def _run_turning(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, dict[str, Any]]:
     from calibration.procedures.turning import fit_turning_model, turning_section
     from calibration.sim import run_turning_sim
+    from salamander.progress import Progress, SimClockProgress
 
-    rows = run_turning_sim(robot, _parse_turns(args.commands), args.seconds, args.transient)
+    commands = _parse_turns(args.commands)
+    shown = SimClockProgress(len(commands) * args.seconds, Progress(), "turning circles")
+    try:
+        rows = run_turning_sim(robot, commands, args.seconds, args.transient, shown)
+    finally:
+        shown.close()
     summary: dict[str, Any] = {
         f"({r.left_m:g}, {r.right_m:g}, {r.spine_rad:g})": f"radius {r.radius_m:9.3f} m  "
         f"curvature {r.curvature_per_m:+.4f}/m  speed {r.speed_mps:.3f} m/s"

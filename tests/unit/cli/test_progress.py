@@ -93,3 +93,8 @@ def test_tracking_rows_convert_metres_to_centimetres_and_give_the_mean_speed() -
     assert rows["mean speed"] == (0.1, "m/s")
     text = table([("cross-track RMS", 2.6308, "cm")], "title")
     assert text == "title\n  cross-track RMS  2.6 cm"
+
+
+def test_eta_waits_for_one_percent_before_extrapolating() -> None:
+    assert eta_text(0.5, 100, 1.0) == "?"
+    assert eta_text(1, 100, 1.0) == "1:39"
