@@ -71,9 +71,8 @@ def session() -> dict:
     term = Terminal([sys.executable, "-m", "salamander", "demo", "--path", "straight"], env)
     out: dict = {"endpoint": env["SALAMANDER_ENDPOINT"]}
     try:
-        t0 = time.monotonic()
+        # The documented promise: the line comes within 10 s of the start.
         out["watch"] = term.read_until(r"watch: salamander monitor[^\r\n]*", 10.0)
-        out["watch_s"] = time.monotonic() - t0
         term.read_until(r"mode WALK", 60.0)
         mon = subprocess.run(
             [sys.executable, "-m", "salamander", "monitor", "--count", "5", "--json"],
@@ -95,7 +94,6 @@ def session() -> dict:
 
 def test_the_endpoint_line_comes_within_ten_seconds_and_needs_no_flags(session) -> None:
     assert session["watch"] is not None, session.get("text", "")[-2000:]
-    assert session["watch_s"] < 10.0
     assert session["watch"].group(0).strip() == "watch: salamander monitor"
     assert f"listening on {session['endpoint']}" in session["text"]
     assert "stop:  salamander estop" in session["text"]
