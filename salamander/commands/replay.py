@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="one JSON object: rms_difference_m, max_difference_m, final_difference_m, "
         "logged_distance_m, drift_per_m, logged/sim/difference yaw rates (rad/s), duration_s, "
-        "samples, commands, time_base, log",
+        "samples, commands, time_base, log (and video: file, frames, size, fps, render_s)",
     )
     add_view_args(parser)
 
@@ -71,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
             hook.close()  # type: ignore[attr-defined]
     out = result.metrics.as_dict()
     out["log"] = args.log
+    for h in getattr(hook, "hooks", ()):
+        if hasattr(h, "summary"):
+            out["video"] = h.summary()
     if args.plot:
         plot_replay(result, args.plot, f"replay of {args.log}")
     if args.json:
@@ -92,5 +95,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     if args.plot:
         rows.append(("plot", args.plot, ""))
+    if "video" in out:
+        rows.append(("video", f"{out['video']['file']} ({out['video']['frames']} frames)", ""))
     print(table(rows, "replay: logged run vs the same commands in simulation"))
     return 0
