@@ -261,10 +261,12 @@ class VideoWriter:
 
 
 class Viewer:
-    """A step hook that shows the run in MuJoCo's passive viewer, paced to real time."""
+    """A step hook that shows the run in MuJoCo's passive viewer; ``pace`` holds a lockstep
+    simulation to real time (a real-time driver keeps its own pace)."""
 
-    def __init__(self, path_xy: Sequence[Sequence[float]] | None) -> None:
+    def __init__(self, path_xy: Sequence[Sequence[float]] | None, pace: bool = True) -> None:
         check_viewer_possible()
+        self.pace = pace
         self.lines = FloorLines(path_xy)
         self._viewer: Any = None
         self._wall0: float | None = None
@@ -288,7 +290,7 @@ class Viewer:
         if self._wall0 is None:
             self._wall0 = now - data.time
         ahead = data.time - (now - self._wall0)
-        if ahead > 0:
+        if self.pace and ahead > 0:
             time.sleep(ahead)
         if now - self._last_sync < VIEWER_SYNC_S or not self._viewer.is_running():
             return
@@ -303,6 +305,21 @@ class Viewer:
         if self._viewer is not None:
             viewer, self._viewer = self._viewer, None
             viewer.close()
+
+
+def load_path_csv(path: str | Path) -> list[tuple[float, float]]:
+    """Points (x, y) of a path CSV (header ``x,y``); RenderError naming the file when unreadable."""
+    import numpy as np
+
+    try:
+        pts = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise RenderError(
+            f"cannot read the path {path} ({exc}); give a CSV with a header x,y"
+        ) from None
+    if pts.shape[1] < 2:
+        raise RenderError(f"the path {path} needs two columns x,y")
+    return [(float(x), float(y)) for x, y in pts[:, :2]]
 
 
 class Hooks:

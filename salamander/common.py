@@ -383,8 +383,8 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--viewer",
         action="store_true",
-        help="open MuJoCo's viewer on the walking robot, paced to real time (eval and replay "
-        "draw the path and the trajectory on the floor); needs a display: exit 2 without one",
+        help="open MuJoCo's viewer on the walking robot, in real time, with the path and the "
+        "trajectory drawn on the floor; needs a display: exit 2 without one",
     )
     group.add_argument(
         "--video",

@@ -236,11 +236,8 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def onboard_config_file(
-    base: str | None, sim_mocap: Any, seed: int, directory: Path, viewer: bool = False
-) -> Path:
-    """An onboard config: ``base`` (default onboard.yaml) with the planner's sim_mocap and seed
-    (and, with ``viewer``, the mujoco driver's own viewer window)."""
+def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: Path) -> Path:
+    """An onboard config: ``base`` (default onboard.yaml) with the planner's sim_mocap and seed."""
     import dataclasses
 
     import yaml
@@ -253,10 +250,6 @@ def onboard_config_file(
     mock.update(dataclasses.asdict(sim_mocap))
     mock["seed"] = seed
     data["sim_mocap"] = mock
-    if viewer:
-        driver = dict(data.get("driver") or {})
-        driver["kwargs"] = {**(driver.get("kwargs") or {}), "viewer": True}
-        data["driver"] = driver
     out = directory / "onboard.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     load_onboard_config(out)  # a bad base file fails here, naming the key, not in the child
@@ -315,8 +308,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="salamander-demo-") as tmp:
         tmpdir = Path(tmp)
         onboard_cfg = onboard_config_file(
-            args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir, args.viewer
+            args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir
         )
+        viewer: list[str] = []
+        if args.viewer:  # the onboard child draws the target path on the floor
+            path_csv = tmpdir / "path.csv"
+            path_csv.write_text("x,y\n" + "".join(f"{x},{y}\n" for x, y in target.points))
+            viewer = ["--viewer", "--viewer-path", str(path_csv)]
         trajectory = tmpdir / "trajectory.csv"
         # The video is the run re-simulated from the offboard's log (`salamander replay`), so
         # filming never competes with the real-time loop for the CPU.
@@ -338,6 +336,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                     "--zenoh-listen",
                     endpoint,
                     *log,
+                    *viewer,
                 ],
                 env,
             )

@@ -54,6 +54,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_foxglove_args(parser)
     parser.add_argument(
+        "--viewer",
+        action="store_true",
+        help="mujoco driver: open MuJoCo's viewer on the robot (needs a display: exit 2 "
+        "without one)",
+    )
+    parser.add_argument(
+        "--viewer-path",
+        default=None,
+        metavar="FILE.csv",
+        help="with --viewer: draw this path (CSV with header x,y) and the trunk's trajectory on "
+        "the floor",
+    )
+    parser.add_argument(
         "--calibration",
         default=None,
         metavar="FILE",
@@ -93,6 +106,24 @@ def _with_calibration(cfg, robot, path: str | None):
     return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
 
+def _with_viewer(cfg, path_csv: str | None):
+    """The mujoco driver with MuJoCo's viewer as its step hook (path and trajectory drawn)."""
+    from hal.errors import ConfigError
+    from onboard.sim_video import RenderError, Viewer, choose_gl_backend, load_path_csv
+
+    if cfg.driver.name != "mujoco":
+        raise ConfigError(
+            "--viewer", "", f"the viewer shows the simulated robot; the driver is {cfg.driver.name}"
+        )
+    choose_gl_backend()
+    try:
+        hook = Viewer(load_path_csv(path_csv) if path_csv else None, pace=False)
+    except RenderError as exc:
+        raise ConfigError("--viewer", "", str(exc)) from None
+    kwargs = {**cfg.driver.kwargs, "step_hook": hook}
+    return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
+
+
 def run(args: argparse.Namespace) -> int:
     """Load the config, build the driver and the link, run the loop."""
     from hal.errors import ConfigError, HalError
@@ -127,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
             check_log_dir(cfg.telemetry.log_dir)
         robot = load_robot(cfg.robot)
         cfg = _with_calibration(cfg, robot, args.calibration)
+        if args.viewer:
+            cfg = _with_viewer(cfg, args.viewer_path)
         driver, clock = build_driver(cfg, robot, args.clock_mode)
     except ConfigError as exc:
         return _error(str(exc))
@@ -178,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
         service.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
+        hook = cfg.driver.kwargs.get("step_hook")
+        if hook is not None and hasattr(hook, "close"):
+            hook.close()
     # close() turns torque off before it disconnects; say so for whoever supervises the process.
     print(f"{STOPPED_LINE}: torque off, {driver.name} driver {driver.state.value}", file=sys.stderr)
     for name, b in driver.bus_stats().items():

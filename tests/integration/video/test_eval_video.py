@@ -100,3 +100,12 @@ def test_demo_films_its_run_from_the_log(tmp_path: Path) -> None:
     meta = next(frames)
     assert tuple(meta["size"]) == (160, 120)
     assert sum(1 for _ in frames) == out["video"]["frames"] > 5
+
+
+def test_onboard_viewer_without_a_display_exits_2_naming_the_flag() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "salamander", "onboard", "--driver", "mujoco", "--viewer", "--seconds", "1"],
+        capture_output=True, text=True, timeout=120, check=False, env=_headless_env(),
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "--viewer" in proc.stderr and "needs a display" in proc.stderr
