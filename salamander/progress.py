@@ -109,6 +109,8 @@ def fmt_value(value: Any, unit: str) -> str:
             "x": 1,
         }.get(unit, 3)
         text = f"{value:.{digits}f}"
+        if float(text) == 0.0:
+            text = text.lstrip("-")  # -0.000 reads as a sign that is not there
     else:
         text = str(value)
     return f"{text} {unit}" if unit else text

@@ -98,3 +98,7 @@ def test_tracking_rows_convert_metres_to_centimetres_and_give_the_mean_speed() -
 def test_eta_waits_for_one_percent_before_extrapolating() -> None:
     assert eta_text(0.5, 100, 1.0) == "?"
     assert eta_text(1, 100, 1.0) == "1:39"
+
+
+def test_a_value_that_rounds_to_zero_has_no_sign() -> None:
+    assert fmt_value(-0.0001, "rad/s") == "0.000 rad/s"
