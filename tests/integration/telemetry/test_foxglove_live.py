@@ -51,13 +51,16 @@ def onboard():
         proc.wait(30)
 
 
-def _session(port: int, topics: set[str], n: int) -> tuple[dict, dict, dict[str, list[bytes]]]:
-    """serverInfo, the advertised channels by topic, and ``n`` messages per subscribed topic."""
+def _session(
+    port: int, topics: set[str], n: int, also: frozenset[str] = frozenset()
+) -> tuple[dict, dict, dict[str, list[bytes]]]:
+    """serverInfo, the channels advertised by the time ``topics`` and ``also`` all were, and
+    ``n`` messages per topic of ``topics`` (subscribed)."""
     with connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=10) as ws:
         info = json.loads(ws.recv(timeout=10))
         channels: dict[str, dict] = {}
         deadline = time.monotonic() + 20
-        while not topics <= set(channels) and time.monotonic() < deadline:
+        while not topics | also <= set(channels) and time.monotonic() < deadline:
             msg = ws.recv(timeout=10)
             if isinstance(msg, str) and json.loads(msg)["op"] == "advertise":
                 channels.update({c["topic"]: c for c in json.loads(msg)["channels"]})
@@ -82,7 +85,9 @@ def _session(port: int, topics: set[str], n: int) -> tuple[dict, dict, dict[str,
 
 
 def test_a_client_receives_the_advertised_channels_and_their_messages(onboard) -> None:
-    info, channels, got = _session(onboard, {"/tf", "/state"}, 3)
+    info, channels, got = _session(
+        onboard, {"/tf", "/state"}, 3, frozenset({"/mocap_pose", "/joints/measured"})
+    )
     assert info["op"] == "serverInfo"
     assert {"/tf", "/state", "/mocap_pose", "/joints/measured"} <= set(channels)
     assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
