@@ -325,14 +325,16 @@ def run(args: argparse.Namespace) -> int:
                 clock.send_heartbeat()
                 sent += 1
                 k += 1
-                if interactive:
+                if interactive or (source is not None and sys.stderr.isatty()):
                     with lock:
                         mode = last.get("mode", "?")
                         if reason_is_disarmed(last.get("reason", "")):
-                            mode += " disarmed (g arms)"
+                            mode += (
+                                " disarmed (g arms)" if interactive else " disarmed (start arms)"
+                            )
                     print(
-                        f"\rleft {keys.left:+.3f} m  right {keys.right:+.3f} m  spine "
-                        f"{keys.spine:+.2f} rad  {'STOP ' if keys.stopped else ''}mode {mode}   ",
+                        f"\rleft {controls.left:+.3f} m  right {controls.right:+.3f} m  spine "
+                        f"{controls.spine:+.2f} rad  {'STOP ' if controls.stopped else ''}mode {mode}   ",
                         end="",
                         file=sys.stderr,
                         flush=True,
