@@ -329,9 +329,8 @@ def run(args: argparse.Namespace) -> int:
                     with lock:
                         mode = last.get("mode", "?")
                         if reason_is_disarmed(last.get("reason", "")):
-                            mode += (
-                                " disarmed (g arms)" if interactive else " disarmed (start arms)"
-                            )
+                            arm = "g" if interactive else controls.map.buttons.arm  # type: ignore[union-attr]
+                            mode += f" disarmed ({arm} arms)"
                     print(
                         f"\rleft {controls.left:+.3f} m  right {controls.right:+.3f} m  spine "
                         f"{controls.spine:+.2f} rad  {'STOP ' if controls.stopped else ''}mode {mode}   ",
