@@ -104,7 +104,9 @@ class OnboardService:
         clock: LoopClock,
         link: Link,
         recorder: Recorder | None = None,
+        live: Any | None = None,
     ) -> None:
+        """``live``: a :class:`onboard.foxglove_live.LiveServer` fed by the recorder's thread."""
         self.cfg = cfg
         self.driver = driver
         self.robot = robot
@@ -125,12 +127,19 @@ class OnboardService:
             Heartbeat, cfg.validator, check_age=False
         )
         self.sender = Sender()
-        if recorder is None and cfg.telemetry.log_dir is not None:
+        if recorder is None and (cfg.telemetry.log_dir is not None or live is not None):
+            from onboard.foxglove_view import make_view
+
             stamp = time.strftime("%Y%m%d-%H%M%S")
+            log_dir = cfg.telemetry.log_dir
             recorder = Recorder(
-                Path(cfg.telemetry.log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap",
+                None
+                if log_dir is None
+                else Path(log_dir) / f"onboard-{self.robot_id}-{stamp}.mcap",
                 queue_size=cfg.telemetry.queue_size,
                 flush_s=cfg.telemetry.flush_s,
+                view=make_view(robot, required=live is not None),
+                live=live,
             )
         self.recorder = recorder
         self._mocap: MocapMock | None = None
@@ -595,7 +604,7 @@ class OnboardService:
         sim_time = getattr(self.driver, "sim_time", None)
         faults = [_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]]
         log_state, log_counts = LogState.OFF, (0, 0, 0)
-        if self.recorder is not None:
+        if self.recorder is not None and self.recorder.path is not None:  # None: live view only
             st = self.recorder.status()
             log_state, log_counts = st.state, (st.records, st.dropped, st.faults)
             if st.error is not None:

@@ -95,6 +95,19 @@ def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_endpoint(where: str, ep: str) -> str:
+    """``ep`` if it is ``<proto>/<host>:<port>``; else ConfigError naming ``where``."""
+    from hal.errors import ConfigError
+
+    proto, _, rest = ep.partition("/")
+    host, _, port = rest.rpartition(":")
+    if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(
+            where, "", f"{ep!r} is not an endpoint; use e.g. tcp/127.0.0.1:7447 (port 1..65535)"
+        )
+    return ep
+
+
 def link_config_from_args(
     args: argparse.Namespace, base: LinkConfig | None = None, default_connect: tuple[str, ...] = ()
 ) -> LinkConfig:
@@ -105,7 +118,6 @@ def link_config_from_args(
     """
     import dataclasses
 
-    from hal.errors import ConfigError
     from onboard.link import LinkConfig
 
     cfg = base if base is not None else LinkConfig(connect=list(default_connect))
@@ -115,14 +127,7 @@ def link_config_from_args(
         if eps is None:
             continue
         for ep in eps:
-            proto, _, rest = ep.partition("/")
-            host, _, port = rest.rpartition(":")
-            if not proto or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ConfigError(
-                    flag,
-                    "",
-                    f"{ep!r} is not an endpoint; use e.g. tcp/127.0.0.1:7447 (port 1..65535)",
-                )
+            check_endpoint(flag, ep)
         changes[attr.removeprefix("zenoh_")] = list(eps)
     mode = getattr(args, "zenoh_mode", None)
     if mode is not None:
@@ -159,6 +164,19 @@ def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujo
 
 
 DEFAULT_ONBOARD_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_ENV = "SALAMANDER_ENDPOINT"
+
+
+def default_endpoint() -> str:
+    """Where the local robot listens: ``$SALAMANDER_ENDPOINT`` if set, else tcp/127.0.0.1:7447.
+
+    `salamander demo` listens there when it is free; monitor, estop, teleop and arm connect
+    there when no --zenoh-connect is given.
+    """
+    import os
+
+    ep = os.environ.get(ENDPOINT_ENV)
+    return DEFAULT_ONBOARD_ENDPOINT if not ep else check_endpoint(f"${ENDPOINT_ENV}", ep)
 
 
 def robot_id_from_args(args: argparse.Namespace) -> str:
@@ -184,8 +202,8 @@ def add_client_args(parser: argparse.ArgumentParser) -> None:
 
 
 def client_link_config(args: argparse.Namespace) -> LinkConfig:
-    """A session that connects to the onboard (default tcp/127.0.0.1:7447) and listens nowhere."""
-    return link_config_from_args(args, default_connect=(DEFAULT_ONBOARD_ENDPOINT,))
+    """A session that connects to the onboard (default: :func:`default_endpoint`), listens nowhere."""
+    return link_config_from_args(args, default_connect=(default_endpoint(),))
 
 
 PATH_HELP = "straight, sine, circle, figure-8, or a waypoint CSV file (x,y)"
@@ -300,3 +318,115 @@ def bus_driver_from_args(
         if args.baudrate is not None:
             kwargs["baudrate"] = args.baudrate
     return create_driver(args.driver, robot=robot, period=period, **kwargs)
+
+
+FOXGLOVE_PORT = 8765
+
+
+def add_foxglove_args(parser: argparse.ArgumentParser) -> None:
+    """--foxglove [PORT] and --foxglove-host: serve the telemetry channels live (read-only)."""
+    group = parser.add_argument_group("live view (Foxglove WebSocket, read-only; extra: foxglove)")
+    group.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=FOXGLOVE_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve the logged channels and the Foxglove views (frames, path, trajectory, "
+        f"joints, modes) on ws://HOST:PORT (default port {FOXGLOVE_PORT}; 0: any free one); "
+        "clients cannot publish: there is no command channel",
+    )
+    group.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the Foxglove server binds to (default 127.0.0.1, loopback only)",
+    )
+
+
+def start_foxglove(args: argparse.Namespace, name: str) -> object | None:
+    """The LiveServer that ``--foxglove`` asks for (None without the flag); UsageError (exit 2)
+    when the foxglove-sdk package is missing or the port cannot be used."""
+    port = getattr(args, "foxglove", None)
+    if port is None:
+        return None
+    if not 0 <= port < 65536:
+        raise UsageError(f"--foxglove port {port} is out of range; allowed 0..65535")
+    from onboard.foxglove_live import LiveServer, LiveServerError
+    from onboard.foxglove_view import FoxgloveMissingError
+
+    try:
+        server = LiveServer(port, args.foxglove_host, name)
+    except (FoxgloveMissingError, LiveServerError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"foxglove: {server.url} (read-only)", file=__import__("sys").stderr, flush=True)
+    return server
+
+
+def _video_size(text: str) -> tuple[int, int]:
+    w, _, h = text.lower().partition("x")
+    if not (w.isdigit() and h.isdigit()) or not (16 <= int(w) <= 3840 and 16 <= int(h) <= 2160):
+        raise argparse.ArgumentTypeError(
+            f"--video-size must be WIDTHxHEIGHT within 16x16..3840x2160, got {text!r}"
+        )
+    if int(w) % 8 or int(h) % 8:
+        raise argparse.ArgumentTypeError(
+            f"--video-size: width and height must be multiples of 8, got {text!r}"
+        )
+    return int(w), int(h)
+
+
+def add_view_args(parser: argparse.ArgumentParser) -> None:
+    """--viewer, --video FILE.mp4, --video-size WxH, --video-fps: watch or film the simulation."""
+    group = parser.add_argument_group("watch or film the simulated robot")
+    group.add_argument(
+        "--viewer",
+        action="store_true",
+        help="open MuJoCo's viewer on the walking robot, in real time, with the path and the "
+        "trajectory drawn on the floor; needs a display: exit 2 without one",
+    )
+    group.add_argument(
+        "--video",
+        default=None,
+        metavar="FILE.mp4",
+        help="render offscreen (EGL or OSMesa when there is no display, chosen automatically; "
+        "MUJOCO_GL overrides) to an H.264 mp4 with the path and trajectory drawn (extra: video); "
+        "the demo films its run re-simulated from the offboard's log after it ends",
+    )
+    group.add_argument(
+        "--video-size",
+        type=_video_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size in pixels (default 640x480)",
+    )
+    group.add_argument(
+        "--video-fps",
+        type=bounded_float("--video-fps", 1.0, 120.0),
+        default=30.0,
+        help="video frames per second of simulated time (default 30)",
+    )
+
+
+def view_hooks(args: argparse.Namespace, path_xy: object) -> object | None:
+    """The driver step hook that --viewer/--video ask for (None without them); UsageError
+    (exit 2) when there is no display for --viewer, or no encoder or OpenGL for --video.
+
+    Call before MuJoCo is first imported, so that the OpenGL back end can still be chosen.
+    """
+    if not getattr(args, "viewer", False) and not getattr(args, "video", None):
+        return None
+    from onboard.sim_video import Hooks, RenderError, VideoWriter, Viewer, choose_gl_backend
+
+    choose_gl_backend()
+    hooks: list[object] = []
+    try:
+        if args.viewer:
+            hooks.append(Viewer(path_xy))  # type: ignore[arg-type]
+        if args.video:
+            w, h = args.video_size
+            hooks.append(VideoWriter(args.video, path_xy, width=w, height=h, fps=args.video_fps))  # type: ignore[arg-type]
+    except RenderError as exc:
+        raise UsageError(str(exc)) from None
+    return Hooks(hooks)

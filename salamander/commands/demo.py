@@ -1,9 +1,13 @@
 """`salamander demo`: the onboard and the offboard as two child processes over zenoh on loopback.
 
-Starts `salamander onboard --driver mujoco` (real time) listening on a free 127.0.0.1 port, waits
-for its "onboard ready" line, starts `salamander offboard --arm` connected to it (the demo is the
-operator, so it arms the robot once at start), waits for the path to complete, stops both (SIGINT, then SIGKILL after a timeout) and prints the metrics of `salamander
-eval` plus the onboard's rejection and clamp counters and each process's CPU share.
+Starts `salamander onboard --driver mujoco` (real time) listening on the documented endpoint
+tcp/127.0.0.1:7447 when it is free (else a free 127.0.0.1 port; $SALAMANDER_ENDPOINT moves the
+default for the demo and the client tools), waits for its "onboard ready" line, says how to
+reach the robot (monitor, estop, teleop), starts `salamander offboard --arm` connected to it
+(the demo is the operator, so it arms the robot once at start), shows the offboard's progress
+(a redrawn line on a terminal, plain lines otherwise), waits for the path to complete, stops both
+(SIGINT, then SIGKILL after a timeout) and prints a table of the metrics of `salamander eval`
+with the onboard's counters, or with --json one JSON object (cpu share of each process included).
 """
 
 from __future__ import annotations
@@ -24,7 +28,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from salamander.common import add_path_controller_args, add_robot_args, bounded_float
+from salamander.common import (
+    add_foxglove_args,
+    add_path_controller_args,
+    add_robot_args,
+    add_view_args,
+    bounded_float,
+)
+from salamander.progress import Progress, table, tracking_rows
 
 READY_LINE = "onboard ready"
 PR_SET_PDEATHSIG = 1
@@ -64,6 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw the target path and the trajectory"
     )
+    add_foxglove_args(parser)  # the offboard child serves
+    add_view_args(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -123,6 +136,14 @@ class Child:
                     return False
                 self._cond.wait(min(left, 0.1))
 
+    def last_line_starting(self, prefix: str) -> str | None:
+        """The newest stdout line that starts with ``prefix`` (None before one)."""
+        with self._cond:
+            for line in reversed(self.lines):
+                if line.startswith(prefix):
+                    return line
+        return None
+
     def stdout_text(self) -> str:
         """Everything printed so far (after the child exits: all of it)."""
         if self.proc.poll() is not None:
@@ -163,6 +184,46 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def demo_endpoint() -> tuple[str, bool]:
+    """The documented default endpoint when it is free, else a free port; (endpoint, default?)."""
+    from salamander.common import default_endpoint
+
+    default = default_endpoint()
+    host, _, port = default.partition("/")[2].rpartition(":")
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind((host, int(port)))
+        return default, True
+    except OSError:
+        return f"tcp/127.0.0.1:{free_port()}", False
+
+
+def watch_lines(endpoint: str, is_default: bool, robot_id: str) -> list[str]:
+    """How to reach the running robot from another terminal (no flags needed at the default)."""
+    flags = "" if is_default else f" --zenoh-connect {endpoint}"
+    return [
+        f"robot {robot_id!r} listening on {endpoint}",
+        f"watch: salamander monitor{flags}",
+        f"stop:  salamander estop{flags}",
+        f"drive: salamander teleop{flags}",
+    ]
+
+
+def progress_text(p: dict[str, Any]) -> str:
+    """One line from an offboard ``progress`` record: path %, time, cross-track now/RMS, mode."""
+    from salamander.progress import bar_text, clock_text
+
+    def cm(v: float | None) -> str:
+        return "-" if v is None else f"{100.0 * v:.1f} cm"
+
+    frac = float(p.get("fraction") or 0.0)
+    return (
+        f"{bar_text(frac)} {100.0 * frac:3.0f}%  {clock_text(float(p.get('elapsed_s') or 0.0))}"
+        f"  cross-track {cm(p.get('cross_track_m'))} (RMS {cm(p.get('rms_cross_track_m'))})"
+        f"  mode {p.get('mode') or '-'}"
+    )
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -215,10 +276,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     from offboard.service_config import load_service_config
 
     # Bad config, path or controller: exit 2 here, before any child starts.
+    film = _start_film(args)  # before MuJoCo is imported: it picks the OpenGL back end
     cfg = load_service_config(args.config)
     robot = load_robot(args.robot)
     hl = cfg.planner.highlevel
-    make_path(args.path, hl.path.spacing, hl.path)
+    target = make_path(args.path, hl.path.spacing, hl.path)
+    if film is not None:
+        film = film(target.points)
     try:
         controller_class(args.controller)
     except UnknownControllerError as exc:
@@ -230,9 +294,14 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             check_log_dir(args.log)
         except LogError as exc:
             raise ConfigError("--log", "", str(exc)) from None
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    started_wall = time.time() - 1.0
+    endpoint, is_default = demo_endpoint()
     robot_id = robot.robot_id
+    say = (
+        (lambda _line: None)
+        if args.json
+        else (lambda line: print(line, file=sys.stderr, flush=True))
+    )
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     children: list[Child] = []
@@ -241,8 +310,16 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         onboard_cfg = onboard_config_file(
             args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir
         )
+        viewer: list[str] = []
+        if args.viewer:  # the onboard child draws the target path on the floor
+            path_csv = tmpdir / "path.csv"
+            path_csv.write_text("x,y\n" + "".join(f"{x},{y}\n" for x, y in target.points))
+            viewer = ["--viewer", "--viewer-path", str(path_csv)]
         trajectory = tmpdir / "trajectory.csv"
-        log = ["--log", args.log] if args.log else []
+        # The video is the run re-simulated from the offboard's log (`salamander replay`), so
+        # filming never competes with the real-time loop for the CPU.
+        log_dir = args.log or (str(tmpdir / "logs") if film is not None else None)
+        log = ["--log", log_dir] if log_dir else []
         try:
             onboard = Child(
                 "onboard",
@@ -259,12 +336,15 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                     "--zenoh-listen",
                     endpoint,
                     *log,
+                    *viewer,
                 ],
                 env,
             )
             children.append(onboard)
             if not onboard.wait_for_line(READY_LINE, args.ready_timeout):
                 raise _fail(onboard, f"did not print {READY_LINE!r} within {args.ready_timeout} s")
+            for line in watch_lines(endpoint, is_default, robot_id):
+                say(line)
             off_argv = [
                 "offboard",
                 "--path",
@@ -278,6 +358,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 "--zenoh-connect",
                 endpoint,
                 "--json",
+                "--progress",
+                "0.2",
                 "--arm",  # the demo is the operator: it arms the robot, once, at start
                 "--trajectory",
                 str(trajectory),
@@ -285,6 +367,11 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             ]
             if args.config:
                 off_argv += ["--config", args.config]
+            if args.foxglove is not None:
+                off_argv += ["--foxglove", str(args.foxglove)]
+                say(
+                    f"foxglove: ws://127.0.0.1:{args.foxglove} (layout: docs/foxglove/salamander.json)"
+                )
             if args.seconds_max is not None:
                 off_argv += ["--seconds-max", str(args.seconds_max)]
             cpu0 = {c.name: (cpu_seconds(c.pid), time.monotonic()) for c in (onboard,)}
@@ -292,12 +379,20 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             children.append(offboard)
             cpu0["offboard"] = (cpu_seconds(offboard.pid), time.monotonic())
             cpu1: dict[str, tuple[float | None, float]] = {}
-            while offboard.proc.poll() is None:
-                if onboard.proc.poll() is not None:
-                    raise _fail(onboard, "exited while the offboard was running")
-                for c in children:  # the last reading before the offboard exits
-                    cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
-                time.sleep(0.2)
+            progress = None if args.json else Progress()
+            try:
+                while offboard.proc.poll() is None:
+                    if onboard.proc.poll() is not None:
+                        raise _fail(onboard, "exited while the offboard was running")
+                    for c in children:  # the last reading before the offboard exits
+                        cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
+                    latest = offboard.last_line_starting("progress ")
+                    if progress is not None and latest is not None:
+                        progress.update(progress_text(json.loads(latest[len("progress ") :])))
+                    time.sleep(0.2)
+            finally:
+                if progress is not None:
+                    progress.close()
             status = offboard.proc.returncode
             lines = [ln for ln in offboard.stdout_text().splitlines() if ln.startswith("{")]
             if status not in (0, 1) or not lines:
@@ -313,10 +408,63 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         }
         if args.plot:
             _plot(cfg, args.path, trajectory, result, args.plot)
+        if film is not None:
+            result["video"] = _film_from_log(film, Path(log_dir), started_wall, onboard_cfg, args)  # type: ignore[arg-type]
     result.update(
         {"path": args.path, "controller": args.controller, "seed": args.seed, "endpoint": endpoint}
     )
+    if args.log:
+        logs = sorted(Path(args.log).glob("*.mcap"), key=lambda p: p.stat().st_mtime)
+        result_logs = [str(p) for p in logs if p.stat().st_mtime >= started_wall]
+        if not args.json:
+            result["logs"] = result_logs
     return result
+
+
+def _start_film(args: argparse.Namespace) -> Any:
+    """Check --viewer/--video before anything starts; for --video a function path -> writer."""
+    from salamander.common import UsageError
+
+    if args.viewer:
+        from onboard.sim_video import RenderError, check_viewer_possible
+
+        try:
+            check_viewer_possible()
+        except RenderError as exc:
+            raise UsageError(str(exc)) from None
+    if not args.video:
+        return None
+    from onboard.sim_video import RenderError, VideoWriter, choose_gl_backend
+
+    choose_gl_backend()
+
+    def make(points: Any) -> VideoWriter:
+        w, h = args.video_size
+        try:
+            return VideoWriter(args.video, points, width=w, height=h, fps=args.video_fps)
+        except RenderError as exc:
+            raise UsageError(str(exc)) from None
+
+    return make
+
+
+def _film_from_log(
+    film: Any, log_dir: Path, since: float, onboard_cfg: Path, args: argparse.Namespace
+) -> dict[str, Any]:
+    """Replay the offboard log of this run in lockstep simulation through the video writer."""
+    from offboard.replay import load_run, replay
+    from onboard.config import load_onboard_config
+
+    logs = [p for p in log_dir.glob("offboard-*.mcap") if p.stat().st_mtime >= since]
+    try:
+        if not logs:
+            raise DemoError(f"no offboard log in {log_dir} to film from")
+        cfg = load_onboard_config(onboard_cfg)
+        run = load_run(max(logs, key=lambda p: p.stat().st_mtime))
+        replay(run, args.robot, cfg.loop.rate_hz, cfg.modes, film, cfg.stand.ramp_s)
+    finally:
+        film.close()
+    return film.summary()
 
 
 def _share(
@@ -358,6 +506,31 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        for k, v in out.items():
-            print(f"{k:22s} {v}")
+        print(summary_table(out, args))
     return 0 if out.get("completed") else 1
+
+
+def summary_table(out: dict[str, Any], args: argparse.Namespace) -> str:
+    """The demo's result for people: tracking figures with units, counters, files written."""
+    onboard = out.get("onboard") or {}
+    p99 = onboard.get("period_p99_s")
+    rows = [
+        *tracking_rows(out),
+        ("onboard mode", onboard.get("mode"), ""),
+        ("onboard loop p99", None if p99 is None else 1000.0 * p99, "ms"),
+        ("clamped targets", out.get("clamped"), ""),
+        ("refused messages", sum((out.get("rejections") or {}).values()), ""),
+        (
+            "stops by cause",
+            ", ".join(f"{k} {n}" for k, n in (out.get("stops_by_cause") or {}).items()) or "-",
+            "",
+        ),
+    ]
+    if args.plot:
+        rows.append(("plot", args.plot, ""))
+    if "video" in out:
+        v = out["video"]
+        rows.append(("video", f"{v['file']} ({v['frames']} frames, replayed from the log)", ""))
+    for i, path in enumerate(out.get("logs") or []):
+        rows.append(("log" if i == 0 else "", path, ""))
+    return table(rows, f"demo: {out.get('path')} with {out.get('controller')}")

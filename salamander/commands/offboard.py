@@ -10,14 +10,18 @@ import argparse
 import json
 import signal
 import sys
+import threading
+from typing import Any
 
 from salamander.common import (
+    add_foxglove_args,
     add_path_controller_args,
     add_robot_args,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
     link_config_from_args,
+    start_foxglove,
 )
 
 
@@ -40,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="record poses, observations, commands, state and mode changes "
         "to DIR/offboard-<time>-<pid>.mcap",
     )
+    add_foxglove_args(parser)
     parser.add_argument(
         "--seconds-max",
         type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
@@ -56,11 +61,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--json", action="store_true", help="print the metrics as one JSON object on stdout"
     )
     parser.add_argument(
+        "--progress",
+        type=bounded_float("--progress", 0.05, 3600.0),
+        default=None,
+        metavar="S",
+        help="every S seconds print a line 'progress {json}' on stdout: fraction (of the path), "
+        "elapsed_s, cross_track_m, rms_cross_track_m (so far), mode (onboard), reason (supervisor)",
+    )
+    parser.add_argument(
         "--trajectory",
         default=None,
         metavar="FILE.csv",
         help="write the trunk positions the metrics used (x,y per mocap sample)",
     )
+
+
+def _progress_thread(service: Any, every_s: float) -> threading.Event:
+    """Print ``progress {json}`` every ``every_s`` until the returned event is set."""
+    done = threading.Event()
+
+    def tick() -> None:
+        while not done.wait(every_s):
+            print("progress " + json.dumps(service.progress()), flush=True)
+
+    threading.Thread(target=tick, name="progress", daemon=True).start()
+    return done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,14 +118,24 @@ def run(args: argparse.Namespace) -> int:
     link_cfg = link_config_from_args(args, cfg.offboard.link)
 
     recorder = None
-    if args.log:
+    live = start_foxglove(args, f"salamander offboard {robot_id}")
+    if args.log or live is not None:
+        from onboard.foxglove_view import make_view
         from onboard.telemetry import LogError, Recorder, check_log_dir
 
         try:
-            check_log_dir(args.log)
-            recorder = Recorder(log_path(args.log, "offboard"))
+            if args.log:
+                check_log_dir(args.log)
+            recorder = Recorder(
+                log_path(args.log, "offboard") if args.log else None,
+                view=make_view(robot, required=live is not None),
+                live=live,
+            )
         except LogError as exc:
+            if live is not None:
+                live.close()
             raise ConfigError("--log", "", str(exc)) from None
+        recorder.write("/path", {"name": path.name, "points": path.points})
     link = Link(link_cfg)
     try:
         service = OffboardService(
@@ -118,9 +153,12 @@ def run(args: argparse.Namespace) -> int:
             service.request_stop()
 
         previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        ticker = _progress_thread(service, args.progress) if args.progress else None
         try:
             result = service.run()
         finally:
+            if ticker is not None:
+                ticker.set()
             for s, handler in previous.items():
                 signal.signal(s, handler)
     finally:
@@ -140,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         )
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "robot_id": robot_id})
-    if recorder is not None:
+    if recorder is not None and recorder.path is not None:
         st = recorder.status()
         out["log"] = str(recorder.path)
         out["log_status"] = {
