@@ -1,7 +1,13 @@
 """A zenoh session configured for the robot link (used by every process that talks to the robot).
 
-Loopback-only by default: peer mode, multicast scouting off, explicit tcp endpoints, so tests and
-the demo never reach beyond 127.0.0.1. zenoh is imported here only, when a session is opened.
+Loopback-only by default: peer mode, multicast and gossip scouting off, explicit tcp endpoints,
+so tests and the demo never reach beyond 127.0.0.1 and a session only ever uses the endpoints it
+is given. zenoh is imported here only, when a session is opened.
+
+With ``security.dir`` set the session is a secure one (:mod:`onboard.security`): mutual TLS as
+one identity of the keys directory, ``tls/`` endpoints, zenoh's ACL built from the directory's
+roster, and every sample published under the sender's name (``<key>/<identity>``); subscribers
+then receive the protocol key and the authenticated sender separately.
 
 Every session caps what zenoh will reassemble at the protocol's largest message (plus zenoh's own
 framing), so an oversized sample is dropped by the transport before it costs memory or time in
@@ -18,6 +24,16 @@ from typing import Any
 
 from hal.config import bounded, choice
 from onboard.protocol.codec import MAX_MESSAGE_BYTES
+from onboard.security import (
+    SecurityConfig,
+    SecurityError,
+    acl_config,
+    roster,
+    sender_key,
+    split_sender,
+    tls_endpoints,
+    tls_settings,
+)
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 #: zenoh's framing around one protocol message: key expression (at most ~110 bytes for the
@@ -37,47 +53,111 @@ BATCH_BYTES = 65535
 class LinkConfig:
     """zenoh session settings: mode, endpoints to listen on and to connect to."""
 
-    mode: str = choice("peer", ("peer", "client"))
+    mode: str = choice("peer", ("peer", "client", "router"))
     listen: list[str] = field(default_factory=list)
     connect: list[str] = field(default_factory=list)
     multicast_scouting: bool = False
     # zenoh's transport lease; the protocol's payload heartbeat is what the watchdogs use.
     lease_ms: int = bounded(10000, 100, 600000)
+    security: SecurityConfig = field(default_factory=SecurityConfig)
 
 
-def zenoh_config(cfg: LinkConfig) -> Any:
+@dataclass(frozen=True)
+class SessionPlan:
+    """What a LinkConfig resolves to: endpoints, the identity (None: plaintext) and the zenoh
+    config entries (path -> JSON value)."""
+
+    listen: list[str]
+    connect: list[str]
+    identity: str | None
+    entries: dict[str, Any]
+
+
+def session_plan(cfg: LinkConfig, default_identity: str | None = None) -> SessionPlan:
+    """Resolve ``cfg`` (raises SecurityError for a bad keys directory, identity or endpoint)."""
+    sec = cfg.security
+    entries: dict[str, Any] = {
+        "mode": cfg.mode,
+        "scouting/multicast/enabled": cfg.multicast_scouting,
+        # Gossip would connect this session to peers it learns of from others.
+        "scouting/gossip/enabled": False,
+        "transport/link/tx/lease": cfg.lease_ms,
+        # These bound what any peer can make this process buffer, whatever its configuration.
+        "transport/link/tx/batch_size": BATCH_BYTES,
+        "transport/link/rx/buffer_size": BATCH_BYTES,
+        "transport/link/rx/max_message_size": TRANSPORT_MAX_BYTES,
+        "transport/shared_memory/enabled": False,
+    }
+    if sec.dir is None:
+        listen, connect, identity = list(cfg.listen), list(cfg.connect), None
+    else:
+        identity = sec.identity or default_identity
+        if identity is None:
+            raise SecurityError(
+                f"a secure link needs an identity from {sec.dir}: pass --identity NAME "
+                "(or link.security.identity)"
+            )
+        listen = tls_endpoints(list(cfg.listen), "listen")
+        connect = tls_endpoints(list(cfg.connect), "connect")
+        names = roster(sec.dir)
+        if identity not in names:
+            raise SecurityError(
+                f"identity {identity!r} has no certificate in {sec.dir} (there: "
+                f"{', '.join(names) or 'none'}); `salamander keys add` makes one"
+            )
+        entries.update(tls_settings(sec.dir, identity))
+        entries["access_control"] = acl_config(names)
+    entries["listen/endpoints"] = listen
+    entries["connect/endpoints"] = connect
+    return SessionPlan(listen, connect, identity, entries)
+
+
+def zenoh_config(cfg: LinkConfig, default_identity: str | None = None) -> Any:
     """A ``zenoh.Config`` for ``cfg``."""
+    return _config(session_plan(cfg, default_identity))
+
+
+def _config(plan: SessionPlan) -> Any:
     import zenoh
 
     conf = zenoh.Config()
-    conf.insert_json5("mode", json.dumps(cfg.mode))
-    conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
-    conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
-    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
-    conf.insert_json5("transport/link/tx/lease", json.dumps(cfg.lease_ms))
-    # These bound what any peer can make this process buffer, whatever the peer's configuration.
-    conf.insert_json5("transport/link/tx/batch_size", json.dumps(BATCH_BYTES))
-    conf.insert_json5("transport/link/rx/buffer_size", json.dumps(BATCH_BYTES))
-    conf.insert_json5("transport/link/rx/max_message_size", json.dumps(TRANSPORT_MAX_BYTES))
-    conf.insert_json5("transport/shared_memory/enabled", "false")
+    for path, value in plan.entries.items():
+        conf.insert_json5(path, json.dumps(value))
     return conf
 
 
 class Link:
-    """One zenoh session with publishers and subscribers declared by key; close() is idempotent."""
+    """One zenoh session with publishers and subscribers declared by key; close() is idempotent.
 
-    def __init__(self, cfg: LinkConfig) -> None:
+    ``identity`` is the default identity of the process's role for a secure ``cfg`` (robot-<id>,
+    planner-<id>, operator, observer, router); ``cfg.security.identity`` overrides it.
+    """
+
+    def __init__(self, cfg: LinkConfig, identity: str | None = None) -> None:
         import zenoh
+
+        from hal.errors import ConfigError, DriverIOError
 
         self.cfg = cfg
         try:
-            self.session = zenoh.open(zenoh_config(cfg))
+            plan = session_plan(cfg, identity)
+            conf = _config(plan)
+        except SecurityError as exc:
+            raise ConfigError("link.security", "", str(exc)) from None
+        #: the authenticated name this session publishes under (None: a plaintext session)
+        self.identity = plan.identity
+        self.listen, self.connect = plan.listen, plan.connect
+        try:
+            self.session = zenoh.open(conf)
         except Exception as exc:  # zenoh raises its own ZError; say which endpoint failed
-            from hal.errors import DriverIOError
-
+            hint = (
+                "is another process already listening on that port?"
+                if self.identity is None
+                else "is the other side secure too, with a certificate from the same CA?"
+            )
             raise DriverIOError(
-                f"could not open the zenoh session (listen {cfg.listen}, connect {cfg.connect}): "
-                f"{exc}; is another process already listening on that port?"
+                f"could not open the zenoh session (listen {plan.listen}, connect "
+                f"{plan.connect}): {exc}; {hint}"
             ) from exc
         self._publishers: dict[str, Any] = {}
         self._subscribers: list[Any] = []
@@ -103,17 +183,32 @@ class Link:
             if urgent:
                 kwargs["express"] = True
                 kwargs["priority"] = zenoh.Priority.REAL_TIME
-            pub = self.session.declare_publisher(key, **kwargs)
+            wire = key if self.identity is None else sender_key(key, self.identity)
+            pub = self.session.declare_publisher(wire, **kwargs)
             self._publishers[key] = pub
         return pub.put
 
     def subscribe(self, key: str, callback: Callable[[str, bytes], None]) -> None:
-        """Call ``callback(key, payload)`` for every sample on ``key`` (wildcards allowed)."""
+        """Call ``callback(key, payload)`` for every sample on ``key`` (wildcards allowed); in a
+        secure session ``key`` is the protocol key, without the sender's name."""
+        self.subscribe_from(key, lambda k, payload, _sender: callback(k, payload))
 
-        def on_sample(sample: Any) -> None:
-            callback(str(sample.key_expr), sample.payload.to_bytes())
+    def subscribe_from(self, key: str, callback: Callable[[str, bytes, str | None], None]) -> None:
+        """Call ``callback(key, payload, sender)`` for every sample on ``key``: ``sender`` is the
+        authenticated identity that published it (None in a plaintext session)."""
+        if self.identity is None:
 
-        self._subscribers.append(self.session.declare_subscriber(key, on_sample))
+            def on_sample(sample: Any) -> None:
+                callback(str(sample.key_expr), sample.payload.to_bytes(), None)
+
+            self._subscribers.append(self.session.declare_subscriber(key, on_sample))
+            return
+
+        def on_secure(sample: Any) -> None:
+            base, sender = split_sender(str(sample.key_expr))
+            callback(base, sample.payload.to_bytes(), sender)
+
+        self._subscribers.append(self.session.declare_subscriber(f"{key}/*", on_secure))
 
     def close(self) -> None:
         """Undeclare everything and close the session."""
