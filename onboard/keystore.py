@@ -53,7 +53,7 @@ def _key_pem(key: Any) -> bytes:
 
 
 def _now() -> datetime.datetime:
-    return datetime.datetime.now(datetime.timezone.utc)
+    return datetime.datetime.now(datetime.UTC)
 
 
 def init_ca(directory: Path, days: int = DEFAULT_DAYS * 10) -> None:

@@ -55,6 +55,9 @@ from onboard.protocol import (
 )
 from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
 from onboard.protocol.codec import MAX_CLOCKS
+from onboard.protocol.errors import NotPermitted
+from onboard.protocol.validator import SessionOwners
+from onboard.security import is_loopback, is_operator, may_command
 from onboard.sim_mocap import MocapMock
 from onboard.stand_ramp import StandRamp
 from onboard.telemetry import RateLimitedCounts, Recorder
@@ -113,6 +116,20 @@ class OnboardService:
             Heartbeat, cfg.validator, check_age=False
         )
         self.sender = Sender()
+        #: the authenticated identity of this robot's session (None: a plaintext link)
+        self.identity: str | None = getattr(link, "identity", None)
+        # On a secure link a session id belongs to the identity first heard with it.
+        self.session_owners = SessionOwners(cfg.validator.max_sessions)
+        #: listed in State's faults (not latched) while the link is plaintext off loopback
+        self.insecure_notice: str | None = None
+        endpoints = [*getattr(link, "listen", []), *getattr(link, "connect", [])]
+        exposed = [ep for ep in endpoints if not is_loopback(ep)]
+        if self.identity is None and exposed:
+            self.insecure_notice = (
+                f"insecure link: plaintext and unauthenticated on {', '.join(exposed)} "
+                "(--insecure); anyone who reaches it may command the robot, use --secure DIR"
+            )
+            log.warning("onboard: %s", self.insecure_notice)
         if recorder is None and cfg.telemetry.log_dir is not None:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             recorder = Recorder(
@@ -181,9 +198,9 @@ class OnboardService:
         self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"), urgent=True)
         if self._mocap is not None:
             self._publish_mocap = self.link.publisher(mocap_key(rid, self.cfg.sim_mocap.body))
-        self.link.subscribe(cmd_key(rid), self._on_command)
-        self.link.subscribe(estop_key(rid), self._on_estop)
-        self.link.subscribe(heartbeat_key(rid, "offboard"), self._on_heartbeat)
+        self.link.subscribe_from(cmd_key(rid), self._on_command)
+        self.link.subscribe_from(estop_key(rid), self._on_estop)
+        self.link.subscribe_from(heartbeat_key(rid, "offboard"), self._on_heartbeat)
         self.clock.start()
         self._record(
             "/mode", {"t": 0.0, "previous": None, "mode": "STAND", "reason": self.modes.reason}
@@ -266,11 +283,13 @@ class OnboardService:
                 exc.problem,
             )
 
-    def _on_command(self, _key: str, payload: bytes) -> None:
+    def _on_command(self, _key: str, payload: bytes, sender: str | None = None) -> None:
         now_ns = self.clock.wall_ns()
         with self._lock:
             try:
-                cmd = self.command_validator.accept(payload, now_ns)
+                if sender is not None and not may_command(sender, self.robot_id):
+                    raise NotPermitted(f"{sender} may not command robot {self.robot_id}")
+                cmd = self.command_validator.accept(payload, now_ns, sender)
             except ProtocolError as exc:
                 self._reject("cmd", exc)
                 return
@@ -290,11 +309,12 @@ class OnboardService:
             },
         )
 
-    def _on_estop(self, _key: str, payload: bytes) -> None:
+    def _on_estop(self, _key: str, payload: bytes, sender: str | None = None) -> None:
         now_ns = self.clock.wall_ns()
+        operator = sender is None or is_operator(sender)
         with self._lock:
             try:
-                msg = self.estop_validator.accept(payload, now_ns)
+                msg = self.estop_validator.accept(payload, now_ns, sender, may_release=operator)
             except ProtocolError as exc:
                 self._reject("estop", exc)
                 return
@@ -327,11 +347,14 @@ class OnboardService:
                 exc.problem,
             )
 
-    def _on_heartbeat(self, _key: str, payload: bytes) -> None:
+    def _on_heartbeat(self, _key: str, payload: bytes, sender: str | None = None) -> None:
         now_ns = self.clock.wall_ns()
         with self._lock:
             try:
-                hb = self.heartbeat_validator.accept(payload, now_ns)
+                hb = self.heartbeat_validator.accept(payload, now_ns, sender)
+                if sender is not None:
+                    # Clock estimates are per session: only its owner may feed one.
+                    self.session_owners.claim(hb.header.session, sender)
             except ProtocolError as exc:
                 self._reject("heartbeat", exc)
                 return
@@ -579,6 +602,8 @@ class OnboardService:
         stats = self.loop_stats()
         sim_time = getattr(self.driver, "sim_time", None)
         faults = [_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]]
+        if self.insecure_notice is not None:
+            faults = [*faults[-(MAX_FAULTS_REPORTED - 1) :], _clip_text(self.insecure_notice, 255)]
         log_state, log_counts = LogState.OFF, (0, 0, 0)
         if self.recorder is not None:
             st = self.recorder.status()

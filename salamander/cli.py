@@ -30,6 +30,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "salamander.commands.arm",
         "arm the robot so that it may walk (after start-up or a reset)",
     ),
+    "keys": ("salamander.commands.keys", "make the CA and certificates of a secure link"),
+    "router": ("salamander.commands.router", "run a zenoh router that robots and planners join"),
     "train": ("salamander.commands.train", "train SAC or SAC-IC in MuJoCo and export to ONNX"),
     "results": ("salamander.commands.results", "regenerate docs/results.md and its plots"),
     "calibrate": ("salamander.commands.calibrate", "calibration procedures"),

@@ -68,9 +68,22 @@ def add_robot_id_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
-    """--zenoh-listen / --zenoh-connect / --zenoh-mode: the robot link's zenoh session."""
-    group = parser.add_argument_group("zenoh link (loopback by default, multicast scouting off)")
+#: the identity each command's role uses on a secure link ({id}: the robot id)
+ROLE_IDENTITY = {
+    "robot": "robot-{id}",
+    "planner": "planner-{id}",
+    "operator": "operator",
+    "observer": "observer",
+    "router": "router",
+}
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, role: str | None = None) -> None:
+    """--zenoh-listen / --zenoh-connect / --zenoh-mode, and --secure / --identity: the robot
+    link's zenoh session; ``role`` picks the identity --secure uses by default."""
+    group = parser.add_argument_group(
+        "zenoh link (loopback by default, multicast and gossip scouting off)"
+    )
     group.add_argument(
         "--zenoh-listen",
         action="append",
@@ -91,16 +104,39 @@ def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
         "--zenoh-mode",
         choices=("peer", "client"),
         default=None,
-        help="zenoh session mode (default: the config's, else peer)",
+        help="zenoh session mode (default: the config's, else peer; client behind a router)",
+    )
+    if role is None:
+        return
+    parser.set_defaults(link_role=role)
+    default = ROLE_IDENTITY[role].format(id="<robot id>")
+    group.add_argument(
+        "--secure",
+        default=None,
+        metavar="DIR",
+        help="mutual TLS with the keys in DIR (`salamander keys init`) and zenoh's access control "
+        "by role; tcp/ endpoints become tls/ (default: the config's link.security.dir, else "
+        "plaintext). docs/security.md",
+    )
+    group.add_argument(
+        "--identity",
+        default=None,
+        metavar="NAME",
+        help=f"identity (certificate) in DIR to use (default: {default})",
     )
 
 
 def link_config_from_args(
-    args: argparse.Namespace, base: LinkConfig | None = None, default_connect: tuple[str, ...] = ()
+    args: argparse.Namespace,
+    base: LinkConfig | None = None,
+    default_connect: tuple[str, ...] = (),
+    robot_id: str | None = None,
 ) -> LinkConfig:
-    """A LinkConfig from ``base`` (or defaults) with the zenoh flags of ``args`` applied.
+    """A LinkConfig from ``base`` (or defaults) with the zenoh and security flags of ``args``.
 
-    With no ``base``, the session listens nowhere and connects to ``default_connect``.
+    With no ``base``, the session listens nowhere and connects to ``default_connect``. On a
+    secure link without an identity, the command's role picks one (for robot and planner with
+    ``robot_id``, by default --robot-id or robot.yaml's).
     Endpoints are checked to be ``<proto>/<host>:<port>``; a bad one raises ConfigError.
     """
     import dataclasses
@@ -127,7 +163,34 @@ def link_config_from_args(
     mode = getattr(args, "zenoh_mode", None)
     if mode is not None:
         changes["mode"] = mode
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    cfg = dataclasses.replace(cfg, **changes) if changes else cfg
+    return _with_security(args, cfg, robot_id)
+
+
+def _with_security(args: argparse.Namespace, cfg: LinkConfig, robot_id: str | None) -> LinkConfig:
+    """``cfg`` with --secure / --identity / --insecure applied and the role's identity filled in."""
+    import dataclasses
+
+    from hal.errors import ConfigError
+
+    sec = cfg.security
+    changes: dict[str, object] = {}
+    for attr, field_name in (("secure", "dir"), ("identity", "identity"), ("insecure", "insecure")):
+        value = getattr(args, attr, None)
+        if value not in (None, False):
+            changes[field_name] = value
+    sec = dataclasses.replace(sec, **changes) if changes else sec
+    if sec.identity is not None and sec.dir is None:
+        raise ConfigError("--identity", "", "an identity needs a keys directory: add --secure DIR")
+    if sec.dir is not None and sec.insecure:
+        raise ConfigError("--insecure", "", "--insecure and --secure exclude each other")
+    role = getattr(args, "link_role", None)
+    if sec.dir is not None and sec.identity is None and role is not None:
+        template = ROLE_IDENTITY[role]
+        if "{id}" in template:
+            template = template.format(id=robot_id or robot_id_from_args(args))
+        sec = dataclasses.replace(sec, identity=template)
+    return dataclasses.replace(cfg, security=sec) if sec is not cfg.security else cfg
 
 
 def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujoco") -> None:
@@ -177,10 +240,10 @@ def robot_id_from_args(args: argparse.Namespace) -> str:
         raise ConfigError("--robot-id", "", str(exc)) from None
 
 
-def add_client_args(parser: argparse.ArgumentParser) -> None:
+def add_client_args(parser: argparse.ArgumentParser, role: str = "operator") -> None:
     """Flags of the tools that talk to a running onboard: --robot-id and the zenoh flags."""
     add_robot_id_arg(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role)
 
 
 def client_link_config(args: argparse.Namespace) -> LinkConfig:

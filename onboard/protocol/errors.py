@@ -100,6 +100,12 @@ class LeaseHeld(ProtocolError):
     reason = "lease"
 
 
+class NotPermitted(ProtocolError):
+    """The authenticated sender's role may not send this (a secure link only)."""
+
+    reason = "permission"
+
+
 #: Every rejection reason code, in a stable order (for counters and docs).
 REASONS: tuple[str, ...] = tuple(
     cls.reason
@@ -118,5 +124,6 @@ REASONS: tuple[str, ...] = tuple(
         Stale,
         FromFuture,
         LeaseHeld,
+        NotPermitted,
     )
 )

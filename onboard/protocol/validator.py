@@ -6,6 +6,11 @@ that sender's clock, :mod:`onboard.protocol.clock_offset`) ages each message on 
 clock through that estimate. Without an estimate for a session the clocks are taken as equal.
 An e-stop request is the exception: once it decodes it is applied whatever its stamp or sequence
 (``EStopValidator``).
+
+On a secure link every ``accept`` also takes ``sender``, the authenticated identity the sample
+came from (:mod:`onboard.security`): sequence state and the command lease are then kept per
+(identity, session), so a session id copied by another identity is a different sender and never
+holds or takes the lease. ``sender=None`` (a plaintext link) keys by session alone.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from onboard.protocol.codec import decode
 from onboard.protocol.errors import (
     FromFuture,
     LeaseHeld,
+    NotPermitted,
     OutOfOrder,
     OutOfRange,
     ProtocolError,
@@ -35,6 +41,41 @@ T = TypeVar("T")
 
 #: session -> the estimate of that sender's clock (None before its first heartbeat exchange)
 ClockLookup = Callable[[int], OffsetEstimate | None]
+#: (authenticated identity or None, session): who a message is from
+SenderKey = tuple[str | None, int]
+
+
+def _who(session: int, sender: str | None) -> str:
+    return f"session {session:016x}" + ("" if sender is None else f" of {sender}")
+
+
+class SessionOwners:
+    """The identity each session id was first heard from (the ``max_sessions`` most recent).
+
+    A session id is random and belongs to the identity that used it first; the same id from
+    another identity (copied from a State or a capture) is refused, so it cannot feed that
+    session's clock estimate or sequence state.
+    """
+
+    def __init__(self, max_sessions: int = 64) -> None:
+        self._owner: OrderedDict[int, str] = OrderedDict()
+        self._max = max_sessions
+
+    def claim(self, session: int, sender: str) -> None:
+        """Record ``sender`` as the owner of ``session``; NotPermitted if another owns it."""
+        owner = self._owner.get(session)
+        if owner is not None and owner != sender:
+            raise NotPermitted(
+                f"session {session:016x} from {sender} refused: it belongs to {owner}"
+            )
+        self._owner[session] = sender
+        self._owner.move_to_end(session)
+        while len(self._owner) > self._max:
+            self._owner.popitem(last=False)
+
+    def owner(self, session: int) -> str | None:
+        """The identity that owns ``session`` (None if unknown)."""
+        return self._owner.get(session)
 
 
 @dataclass(frozen=True)
@@ -57,39 +98,38 @@ class SequenceTracker:
     """
 
     def __init__(self, max_sessions: int = 64, max_jump: int = 1_000_000) -> None:
-        self._last: OrderedDict[int, int] = OrderedDict()
+        self._last: OrderedDict[SenderKey, int] = OrderedDict()
         self._max = max_sessions
         self._max_jump = max_jump
 
-    def check(self, header: Header) -> None:
+    def check(self, header: Header, sender: str | None = None) -> None:
         """Raise Replayed / OutOfOrder / SeqJump unless ``header.seq`` is within
         (last, last + max_jump] for a known sender."""
-        last = self._last.get(header.session)
+        last = self._last.get((sender, header.session))
         if last is None:
             return
+        who = _who(header.session, sender)
         if header.seq == last:
-            raise Replayed(f"seq {header.seq} from session {header.session:016x} already accepted")
+            raise Replayed(f"seq {header.seq} from {who} already accepted")
         if header.seq < last:
-            raise OutOfOrder(
-                f"seq {header.seq} from session {header.session:016x} is below the last "
-                f"accepted {last}"
-            )
+            raise OutOfOrder(f"seq {header.seq} from {who} is below the last accepted {last}")
         if header.seq - last > self._max_jump:
             raise SeqJump(
-                f"seq {header.seq} from session {header.session:016x} is {header.seq - last} "
+                f"seq {header.seq} from {who} is {header.seq - last} "
                 f"ahead of the last accepted {last}; at most {self._max_jump} (max_seq_jump)"
             )
 
-    def commit(self, header: Header) -> None:
+    def commit(self, header: Header, sender: str | None = None) -> None:
         """Record ``header`` as the sender's newest accepted message."""
-        self._last[header.session] = header.seq
-        self._last.move_to_end(header.session)
+        key = (sender, header.session)
+        self._last[key] = header.seq
+        self._last.move_to_end(key)
         while len(self._last) > self._max:
             self._last.popitem(last=False)
 
-    def last(self, session: int) -> int | None:
+    def last(self, session: int, sender: str | None = None) -> int | None:
         """The last accepted sequence number of ``session`` (None if unknown)."""
-        return self._last.get(session)
+        return self._last.get((sender, session))
 
 
 def check_age(
@@ -160,24 +200,26 @@ class MessageValidator(_Counting, Generic[T]):
         self._check_age = check_age
         self._seq = SequenceTracker(self.cfg.max_sessions, self.cfg.max_seq_jump)
 
-    def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> T:
+    def accept(
+        self, buf: bytes | bytearray | memoryview, now_ns: int, sender: str | None = None
+    ) -> T:
         """The decoded message, or raise (and count) the ProtocolError that refuses it."""
         try:
             msg = decode(buf, self.expected_type)
             header: Header = msg.header  # type: ignore[attr-defined]
-            self._check(header, now_ns)
+            self._check(header, now_ns, sender)
         except ProtocolError as exc:
             self._count(exc)
             raise
-        self._seq.commit(header)
+        self._seq.commit(header, sender)
         self.accepted += 1
         return msg
 
-    def _check(self, header: Header, now_ns: int) -> None:
+    def _check(self, header: Header, now_ns: int, sender: str | None = None) -> None:
         if self._check_age:
             est = None if self._clock is None else self._clock(header.session)
             check_age(header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s, est)
-        self._seq.check(header)
+        self._seq.check(header, sender)
 
 
 class EStopValidator(MessageValidator[EStop]):
@@ -186,7 +228,9 @@ class EStopValidator(MessageValidator[EStop]):
     Stopping must not depend on the sender's clock, sequence or session: an ESTOP whose age or
     sequence check fails is accepted anyway, and the failure is counted in ``overridden`` (by
     reason) and kept in ``last_override`` for the caller to log. Such an ESTOP does not move the
-    session's sequence state. RESET and ARM pass every check like any other message.
+    session's sequence state. RESET and ARM pass every check like any other message, and with
+    ``may_release=False`` (a sender that is not an operator, on a secure link) are refused as
+    ``permission``.
     """
 
     def __init__(
@@ -196,23 +240,34 @@ class EStopValidator(MessageValidator[EStop]):
         self.overridden: dict[str, int] = {}
         self.last_override: ProtocolError | None = None
 
-    def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> EStop:
+    def accept(
+        self,
+        buf: bytes | bytearray | memoryview,
+        now_ns: int,
+        sender: str | None = None,
+        may_release: bool = True,
+    ) -> EStop:
         """The accepted EStop, or raise (and count) the ProtocolError that refuses it."""
         self.last_override = None
         try:
             msg = decode(buf, EStop)
+            if msg.action is not EStopAction.ESTOP and not may_release:
+                raise NotPermitted(
+                    f"{msg.action.name} from {_who(msg.header.session, sender)} refused: only "
+                    "an operator identity may reset or arm"
+                )
         except ProtocolError as exc:
             self._count(exc)
             raise
         if msg.action is not EStopAction.ESTOP:
-            return super().accept(buf, now_ns)
+            return super().accept(buf, now_ns, sender)
         try:
-            self._check(msg.header, now_ns)
+            self._check(msg.header, now_ns, sender)
         except ProtocolError as exc:
             self.overridden[exc.reason] = self.overridden.get(exc.reason, 0) + 1
             self.last_override = exc
         else:
-            self._seq.commit(msg.header)
+            self._seq.commit(msg.header, sender)
         self.accepted += 1
         return msg
 
@@ -238,7 +293,7 @@ class CommandValidator(_Counting):
         self._clock = clock
         self.limits = limits or CommandLimits()
         self._seq = SequenceTracker(self.cfg.max_sessions, self.cfg.max_seq_jump)
-        self._holder: int | None = None
+        self._holder: SenderKey | None = None
         self._holder_ns = 0
         self.last_command: Command | None = None
         self.last_accept_ns: int | None = None
@@ -246,7 +301,12 @@ class CommandValidator(_Counting):
     @property
     def lease_holder(self) -> int | None:
         """Session id of the offboard that last commanded (None before the first command)."""
-        return self._holder
+        return None if self._holder is None else self._holder[1]
+
+    @property
+    def lease_identity(self) -> str | None:
+        """Authenticated identity of the lease holder (None before a command or when plaintext)."""
+        return None if self._holder is None else self._holder[0]
 
     def lease_live(self, now_ns: int) -> bool:
         """True while the holder's last accepted command is younger than the lease timeout."""
@@ -254,7 +314,9 @@ class CommandValidator(_Counting):
             self._holder is not None and now_ns - self._holder_ns < self.cfg.lease_timeout_s * 1e9
         )
 
-    def accept(self, buf: bytes | bytearray | memoryview, now_ns: int) -> Command:
+    def accept(
+        self, buf: bytes | bytearray | memoryview, now_ns: int, sender: str | None = None
+    ) -> Command:
         """The accepted Command, or raise (and count) the ProtocolError that refuses it."""
         try:
             cmd = decode(buf, Command)
@@ -267,18 +329,19 @@ class CommandValidator(_Counting):
             session = cmd.header.session
             est = None if self._clock is None else self._clock(session)
             check_age(cmd.header, now_ns, self.cfg.max_age_s, self.cfg.max_future_s, est)
-            if session != self._holder and self.lease_live(now_ns):
+            key, holder = (sender, session), self._holder
+            if holder is not None and key != holder and self.lease_live(now_ns):
                 left = self.cfg.lease_timeout_s - (now_ns - self._holder_ns) / 1e9
                 raise LeaseHeld(
-                    f"session {session:016x} refused: session {self._holder:016x} holds the "
-                    f"command lease for another {left:.3f} s unless it keeps commanding"
+                    f"{_who(session, sender)} refused: {_who(holder[1], holder[0])} "
+                    f"holds the command lease for another {left:.3f} s unless it keeps commanding"
                 )
-            self._seq.check(cmd.header)
+            self._seq.check(cmd.header, sender)
         except ProtocolError as exc:
             self._count(exc)
             raise
-        self._seq.commit(cmd.header)
-        self._holder = session
+        self._seq.commit(cmd.header, sender)
+        self._holder = key
         self._holder_ns = now_ns
         self.last_command = cmd
         self.last_accept_ns = now_ns

@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_bus_args(parser, required=False)
     add_robot_id_arg(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role="operator")
     parser.add_argument(
         "--timeout",
         type=bounded_float("--timeout", 0.0, 60.0),

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="exit after this many seconds (default: never)",
     )
-    add_client_args(parser)
+    add_client_args(parser, role="observer")
 
 
 def format_line(d: dict) -> str:

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_robot_id_arg(parser)
     add_robot_args(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role="planner")
     parser.add_argument(
         "--log",
         default=None,

@@ -14,6 +14,7 @@ import dataclasses
 import signal
 import sys
 from types import FrameType
+from typing import TYPE_CHECKING
 
 from salamander.common import (
     add_driver_args,
@@ -22,6 +23,9 @@ from salamander.common import (
     bounded_float,
     link_config_from_args,
 )
+
+if TYPE_CHECKING:
+    from onboard.link import LinkConfig
 
 EXIT_OK = 0
 EXIT_CONFIG = 2
@@ -45,7 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="robot description name or path to robot.yaml (default: the config's)",
     )
     add_robot_id_arg(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role="robot")
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow a plaintext, unauthenticated link on a non-loopback endpoint (said in the log "
+        "and in State's faults); without it such an endpoint needs --secure DIR",
+    )
     parser.add_argument(
         "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
     )
@@ -67,6 +77,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _error(text: str) -> int:
     print(f"salamander onboard: error: {text}", file=sys.stderr)
     return EXIT_CONFIG
+
+
+def _security_text(session: object) -> str:
+    identity = getattr(session, "identity", None)
+    return "plaintext" if identity is None else f"mutual TLS as {identity}"
+
+
+def check_exposure(link: LinkConfig) -> None:
+    """ConfigError unless every endpoint is on loopback, the link is secure, or --insecure."""
+    from hal.errors import ConfigError
+    from onboard.security import is_loopback
+
+    if link.security.dir is not None or link.security.insecure:
+        return
+    exposed = [ep for ep in (*link.listen, *link.connect) if not is_loopback(ep)]
+    if exposed:
+        raise ConfigError(
+            "--zenoh-listen/--zenoh-connect",
+            "",
+            f"refusing the plaintext, unauthenticated endpoint(s) {', '.join(exposed)}: anyone "
+            "who reaches them could command the robot. Pass --secure DIR (keys from `salamander "
+            "keys init DIR --robot-id ID`, docs/security.md), or --insecure to accept an open "
+            "link, or use a 127.0.0.1 endpoint",
+        )
 
 
 def _with_calibration(cfg, robot, path: str | None):
@@ -116,8 +150,11 @@ def run(args: argparse.Namespace) -> int:
             changes["driver"] = DriverConfig(name=args.driver)
         if args.log is not None:
             changes["telemetry"] = dataclasses.replace(cfg.telemetry, log_dir=args.log)
-        link = link_config_from_args(args, cfg.link)
-        changes["link"] = OnboardLinkConfig(**dataclasses.asdict(link))
+        link = link_config_from_args(args, cfg.link, robot_id=args.robot_id or cfg.robot_id)
+        check_exposure(link)
+        changes["link"] = OnboardLinkConfig(
+            **{f.name: getattr(link, f.name) for f in dataclasses.fields(link)}
+        )
         cfg = check_config(dataclasses.replace(cfg, **changes), f"{source} with flags")
         if cfg.telemetry.log_dir is not None:
             check_log_dir(cfg.telemetry.log_dir)
@@ -157,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
         print(READY_LINE, flush=True)
         print(
             f"{READY_LINE}: robot {service.robot_id}, driver {driver.name}, "
-            f"listen {list(cfg.link.listen)}, connect {list(cfg.link.connect)}, "
+            f"listen {session.listen}, connect {session.connect}, {_security_text(session)}, "
             f"{cfg.loop.rate_hz:g} Hz; disarmed until an operator arms it (salamander arm)",
             file=sys.stderr,
             flush=True,
