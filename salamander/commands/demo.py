@@ -65,6 +65,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--plot", default=None, metavar="FILE.png", help="draw the target path and the trajectory"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument(
+        "--robots",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run N simulated robots (ids <id>-1 ... <id>-N) and their planners through one "
+        "zenoh router; prints the metrics per robot (default 1: onboard and offboard directly)",
+    )
+    parser.add_argument(
+        "--secure",
+        default=None,
+        metavar="DIR",
+        help="every process over mutual TLS with its role's identity from DIR, through one "
+        "router; a new or empty DIR gets the keys (salamander keys init). docs/security.md",
+    )
 
 
 # child processes -----------------------------------------------------------------------------
@@ -350,6 +365,8 @@ def _plot(cfg: Any, path_spec: str, trajectory: Path, result: dict[str, Any], ou
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the summary."""
+    if args.robots != 1 or args.secure is not None:
+        return _run_fleet(args)
     try:
         out = run_demo(args)
     except DemoError as exc:
@@ -361,3 +378,20 @@ def run(args: argparse.Namespace) -> int:
         for k, v in out.items():
             print(f"{k:22s} {v}")
     return 0 if out.get("completed") else 1
+
+
+def _run_fleet(args: argparse.Namespace) -> int:
+    from salamander.commands.demo_fleet import print_fleet, run_fleet
+    from salamander.common import UsageError
+
+    if not 1 <= args.robots <= 8:
+        raise UsageError(
+            f"--robots {args.robots}: use 1..8 (each simulated robot needs ~0.15 core)"
+        )
+    try:
+        out = run_fleet(args)
+    except DemoError as exc:
+        print(f"salamander demo: error: {exc}", file=sys.stderr)
+        return 1
+    print_fleet(out, args.json)
+    return 0 if out["completed"] else 1

@@ -62,17 +62,21 @@ def run(args: argparse.Namespace) -> int:
     """Subscribe to the state key and print until --count/--seconds or Ctrl-C."""
     from onboard.link import Link
     from onboard.protocol import ProtocolError, State, decode, state_key
+    from onboard.protocol.keys import PREFIX
     from onboard.service import state_dict
 
     if args.count is not None and args.count < 1:
         print("salamander monitor: error: --count must be >= 1", file=sys.stderr)
         return 2
-    robot_id = robot_id_from_args(args)
+    # '*' shows every robot reachable there, each line tagged with its robot id.
+    every = args.robot_id == "*"
+    robot_id = "*" if every else robot_id_from_args(args)
+    key = f"{PREFIX}/*/state" if every else state_key(robot_id)
     cfg = client_link_config(args)
-    inbox: queue.Queue[bytes] = queue.Queue()
+    inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
     received = 0
     with Link(cfg) as link:
-        link.subscribe(state_key(robot_id), lambda _k, payload: inbox.put(payload))
+        link.subscribe(key, lambda k, payload: inbox.put((k, payload)))
         deadline = None if args.seconds is None else time.monotonic() + args.seconds
         try:
             while args.count is None or received < args.count:
@@ -80,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                 if timeout is not None and timeout <= 0.0:
                     break
                 try:
-                    payload = inbox.get(timeout=0.2 if timeout is None else min(timeout, 0.2))
+                    k, payload = inbox.get(timeout=0.2 if timeout is None else min(timeout, 0.2))
                 except queue.Empty:
                     continue
                 try:
@@ -89,13 +93,16 @@ def run(args: argparse.Namespace) -> int:
                     print(f"salamander monitor: invalid state message: {exc}", file=sys.stderr)
                     continue
                 d = state_dict(state, state.header.stamp_ns * 1e-9)
-                print(json.dumps(d) if args.json else format_line(d), flush=True)
+                if every:
+                    d = {"robot_id": k.split("/")[1], **d}
+                line = json.dumps(d) if args.json else format_line(d)
+                print(f"[{d['robot_id']}] {line}" if every and not args.json else line, flush=True)
                 received += 1
         except KeyboardInterrupt:
             return 0
     if received == 0:
         print(
-            f"salamander monitor: no state on {state_key(robot_id)} (connect {cfg.connect}); "
+            f"salamander monitor: no state on {key} (connect {cfg.connect}); "
             "is the onboard running, with the same robot id, reachable there?",
             file=sys.stderr,
         )
