@@ -221,7 +221,7 @@ def run_fleet(args: argparse.Namespace) -> dict[str, Any]:
         try:
             planners = start_planners(args, fleet, ids, tmpdir)
             robots = collect(fleet, onboards, planners)
-            for rid, child in onboards.items():
+            for child in onboards.values():
                 if child.proc.poll() is not None:
                     raise _fail(child, "exited before the end of the run")
         finally:

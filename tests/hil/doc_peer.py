@@ -87,9 +87,11 @@ def state_fields(payload: bytes) -> dict:
     _driver, off = _text(payload, off)
     n_rejections = payload[off]
     off += 1
+    rejections = {}
     for _ in range(n_rejections):
-        _code, off = _text(payload, off)
-        off += 8  # u64 count
+        code, off = _text(payload, off)
+        (rejections[code],) = struct.unpack_from("<Q", payload, off)
+        off += 8
     faults = []
     n_faults = payload[off]
     off += 1
@@ -114,6 +116,8 @@ def state_fields(payload: bytes) -> dict:
         "log_faults": f[16],
         "faults": faults,
         "clocks": clocks,
+        "rejections": rejections,
+        "has_cmd": f[1] == 1,
     }
 
 
@@ -201,18 +205,56 @@ class FreezingRelay:
         self._publish(self.peer.message(MOCAP_POSE, out, now))
 
 
+@dataclass(frozen=True)
+class TlsIdentity:
+    """A certificate and key signed by the robot's CA, as docs/security.md describes them."""
+
+    name: str
+    ca: str
+    cert: str
+    key: str
+
+
+def tls_identity(keys_dir: str, name: str, ca_dir: str | None = None) -> TlsIdentity:
+    """``name``'s files in ``keys_dir`` (``<name>.crt``, ``<name>.key``; ``ca.crt`` of
+    ``ca_dir`` or ``keys_dir``)."""
+    return TlsIdentity(
+        name, f"{ca_dir or keys_dir}/ca.crt", f"{keys_dir}/{name}.crt", f"{keys_dir}/{name}.key"
+    )
+
+
 class DocSession:
     """One sender session on its own zenoh session (zenoh's default configuration, like any
-    third-party client), stamping with this host's wall clock shifted by ``clock_skew_s``."""
+    third-party client), stamping with this host's wall clock shifted by ``clock_skew_s``.
 
-    def __init__(self, endpoint: str, robot_id: str, clock_skew_s: float = 0.0) -> None:
+    With ``tls`` it connects with mutual TLS as that identity (the zenoh settings docs/security.md
+    lists) and publishes under its name, ``<key>/<name>``, as a secure link requires.
+    """
+
+    def __init__(
+        self,
+        endpoint: str,
+        robot_id: str,
+        clock_skew_s: float = 0.0,
+        tls: TlsIdentity | None = None,
+        mode: str = "peer",
+    ) -> None:
         import zenoh
 
         conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
+        conf.insert_json5("mode", f'"{mode}"')
         conf.insert_json5("connect/endpoints", f'["{endpoint}"]')
         conf.insert_json5("scouting/multicast/enabled", "false")
+        self.name_suffix = ""
+        if tls is not None:
+            base = "transport/link/tls"
+            conf.insert_json5(f"{base}/root_ca_certificate", f'"{tls.ca}"')
+            conf.insert_json5(f"{base}/connect_certificate", f'"{tls.cert}"')
+            conf.insert_json5(f"{base}/connect_private_key", f'"{tls.key}"')
+            conf.insert_json5(f"{base}/enable_mtls", "true")
+            self.name_suffix = f"/{tls.name}"
         self.session: Any = zenoh.open(conf)
+        self._subs: list[Any] = []
         self.root = f"salamander/{robot_id}"
         self.skew_ns = round(clock_skew_s * 1e9)
         self.sid = secrets.randbits(63) | 1
@@ -234,7 +276,7 @@ class DocSession:
         pub = self._pubs.get(suffix)
         if pub is None:
             pub = self.session.declare_publisher(
-                f"{self.root}/{suffix}", congestion_control=self._block
+                f"{self.root}/{suffix}{self.name_suffix}", congestion_control=self._block
             )
             self._pubs[suffix] = pub
         pub.put(data)
@@ -253,8 +295,25 @@ class DocSession:
             "heartbeat/offboard", message(HEARTBEAT, hb, self.sid, self.next_seq(), self.stamp())
         )
 
+    def heartbeat(self, role: int = ROLE_OFFBOARD) -> None:
+        """A Heartbeat without echoes."""
+        hb = HEARTBEAT_FIXED.pack(role, 1.0, 0)
+        self.put(
+            "heartbeat/offboard", message(HEARTBEAT, hb, self.sid, self.next_seq(), self.stamp())
+        )
+
+    def subscribe(self, suffix: str, callback: Any) -> None:
+        """Call ``callback(payload)`` for each sample on ``salamander/<robot_id>/<suffix>`` (on a
+        secure link whoever published it: the key then ends in the sender's name)."""
+        key = f"{self.root}/{suffix}" + ("/*" if self.name_suffix else "")
+        self._subs.append(
+            self.session.declare_subscriber(key, lambda s: callback(s.payload.to_bytes()))
+        )
+
     def close(self) -> None:
         """Undeclare the publishers and close the zenoh session."""
+        for sub in self._subs:
+            sub.undeclare()
         for pub in self._pubs.values():
             pub.undeclare()
         self.session.close()
