@@ -310,3 +310,35 @@ def test_the_secure_demo_completes_the_straight_path(keys: Path) -> None:
     assert done.returncode == 0, done.stderr[-3000:]
     out = json.loads(done.stdout.strip().splitlines()[-1])
     assert out["secure"] and out["completed"]
+
+
+@pytest.mark.slow
+def test_an_estop_of_one_robot_of_a_fleet_stops_only_that_robot(tmp_path: Path) -> None:
+    import argparse
+
+    from salamander.commands.demo_fleet import collect, robot_ids, start_fleet, start_planners
+
+    args = argparse.Namespace(
+        config=None,
+        onboard_config=None,
+        seed=0,
+        robot="salamander",
+        log=None,
+        ready_timeout=READY_TIMEOUT_S,
+        path="straight",
+        controller="pi",
+        seconds_max=None,
+    )
+    ids = robot_ids("salamander", 2)
+    fleet, onboards = start_fleet(args, ids, tmp_path, None)
+    try:
+        planners = start_planners(args, fleet, ids, tmp_path)
+        time.sleep(8.0)  # both walking
+        done = salamander("estop", *fleet.client(ids[1]))
+        assert done.returncode == 0, done.stderr
+        robots = collect(fleet, onboards, planners)
+    finally:
+        fleet.stop()
+    assert robots[ids[0]]["completed"]
+    assert not robots[ids[1]]["completed"]
+    assert robots[ids[1]]["onboard"]["mode"] == "ESTOP"
