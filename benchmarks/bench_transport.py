@@ -5,8 +5,13 @@ The receiver is a child process with the onboard's receive path (zenoh subscribe
 processes stamp ``time.perf_counter_ns()`` (CLOCK_MONOTONIC, shared by the processes of one
 host): at ``put`` in the sender, after ``accept`` in the receiver.
 
-Run: ``python benchmarks/bench_transport.py [--n 4000] [--rate 200]``. Prints JSON and merges it
-into ``benchmarks/results.json`` under ``transport`` (other keys are kept).
+The secure link is measured side by side: rounds of plaintext tcp and of mutual TLS with the
+zenoh ACL (``onboard.security``: robot-bench receives, planner-bench sends, keys made for the run)
+alternate, so both see the same machine load, and the latencies of each kind are pooled.
+
+Run: ``python benchmarks/bench_transport.py [--n 4000] [--rate 200] [--rounds 2]``. Prints JSON
+and merges it into ``benchmarks/results.json`` under ``transport`` (tcp) and ``transport_tls``
+(tls, with the tcp figures of the same run and the overhead); other keys are kept.
 """
 
 from __future__ import annotations
@@ -37,9 +42,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def child(port: int, n: int) -> None:
+def _link_config(keys: str | None, identity: str, **endpoints: list[str]) -> object:
+    from onboard.link import LinkConfig
+    from onboard.security import SecurityConfig
+
+    proto = "tcp" if keys is None else "tls"
+    eps = {k: [e.replace("tcp/", f"{proto}/") for e in v] for k, v in endpoints.items()}
+    return LinkConfig(**eps, security=SecurityConfig(dir=keys, identity=identity if keys else None))
+
+
+def child(port: int, n: int, keys: str | None = None) -> None:
     """The receiving side: accept commands, print {seq: accept_ns} as JSON when done."""
-    from onboard.link import Link, LinkConfig
+    from onboard.link import Link
     from onboard.protocol import CommandValidator, ProtocolError, ValidatorConfig, cmd_key
 
     validator = CommandValidator(ValidatorConfig())
@@ -47,18 +61,19 @@ def child(port: int, n: int) -> None:
     accepted: dict[int, int] = {}
     done = threading.Event()
 
-    def on_cmd(_key: str, payload: bytes) -> None:
+    def on_cmd(_key: str, payload: bytes, sender: str | None) -> None:
         with lock:
             try:
-                cmd = validator.accept(payload, time.time_ns())
+                cmd = validator.accept(payload, time.time_ns(), sender)
             except ProtocolError:
                 return
             accepted[cmd.header.seq] = time.perf_counter_ns()
             if len(accepted) >= n:
                 done.set()
 
-    with Link(LinkConfig(listen=[f"tcp/127.0.0.1:{port}"])) as link:
-        link.subscribe(cmd_key(ROBOT_ID), on_cmd)
+    cfg = _link_config(keys, f"robot-{ROBOT_ID}", listen=[f"tcp/127.0.0.1:{port}"])
+    with Link(cfg) as link:
+        link.subscribe_from(cmd_key(ROBOT_ID), on_cmd)
         print("ready", flush=True)
         done.wait(timeout=120.0)
         with lock:
@@ -66,17 +81,17 @@ def child(port: int, n: int) -> None:
     print(json.dumps(out), flush=True)
 
 
-def measure(n: int, rate: float) -> dict[str, object]:
-    """Spawn the receiver, publish ``n`` commands at ``rate`` Hz (after a warm-up), collect."""
-    from onboard.link import Link, LinkConfig
+def latencies(n: int, rate: float, keys: str | None = None) -> tuple[np.ndarray, dict]:
+    """Spawn the receiver, publish ``n`` commands at ``rate`` Hz (after a warm-up); the
+    latencies (ms) and the receiver's rejections."""
+    from onboard.link import Link
     from onboard.protocol import Command, Sender, cmd_key
 
     port = _free_port()
     warm = 200
+    argv = [sys.executable, __file__, "--child", "--port", str(port), "--n", str(n + warm)]
     proc = subprocess.Popen(
-        [sys.executable, __file__, "--child", "--port", str(port), "--n", str(n + warm)],
-        stdout=subprocess.PIPE,
-        text=True,
+        [*argv, *(["--keys", keys] if keys else [])], stdout=subprocess.PIPE, text=True
     )
     try:
         assert proc.stdout is not None
@@ -84,7 +99,8 @@ def measure(n: int, rate: float) -> dict[str, object]:
             raise RuntimeError("receiver did not start")
         sent: dict[int, int] = {}
         sender = Sender()
-        with Link(LinkConfig(connect=[f"tcp/127.0.0.1:{port}"])) as link:
+        cfg = _link_config(keys, f"planner-{ROBOT_ID}", connect=[f"tcp/127.0.0.1:{port}"])
+        with Link(cfg) as link:
             # The QoS the offboard uses for commands (docs/protocol.md): express, REAL_TIME, DROP.
             put = link.publisher(cmd_key(ROBOT_ID), urgent=True)
             time.sleep(1.0)  # let the session connect and the declarations propagate
@@ -105,9 +121,13 @@ def measure(n: int, rate: float) -> dict[str, object]:
     result = json.loads(out.strip().splitlines()[-1])
     acc = {int(k): v for k, v in result["accepted"].items()}
     lat = np.array([acc[s] - sent[s] for s in sorted(acc) if s > warm and s in sent]) / 1e6
+    return lat, result["rejections"]
+
+
+def summary(lat: np.ndarray, n: int, rate: float, what: str, rejections: dict) -> dict:
+    """The figures of one kind of link."""
     return {
-        "what": "Command publish (express, REAL_TIME) -> CommandValidator.accept in another "
-        "process, loopback tcp",
+        "what": what,
         "messages": int(n),
         "rate_hz": rate,
         "received": len(lat),
@@ -116,7 +136,7 @@ def measure(n: int, rate: float) -> dict[str, object]:
         "p99_ms": round(float(np.percentile(lat, 99)), 3),
         "max_ms": round(float(lat.max()), 3),
         "target_p99_ms": 2.0,
-        "rejections": result["rejections"],
+        "rejections": rejections,
         "date": time.strftime("%Y-%m-%d"),
         "machine": {"cpu": platform.machine(), "python": platform.python_version()},
         # Other work on the machine skews the tail: record how busy it was.
@@ -124,20 +144,63 @@ def measure(n: int, rate: float) -> dict[str, object]:
     }
 
 
+WHAT = "Command publish (express, REAL_TIME) -> CommandValidator.accept in another process"
+
+
+def measure(n: int, rate: float, rounds: int = 2) -> tuple[dict, dict]:
+    """Alternating rounds of tcp and tls, ``n`` commands per kind in all; (tcp, tls) figures."""
+    import tempfile
+
+    from onboard.keystore import init_keys
+
+    per = max(1, n // rounds)
+    lat: dict[str, list[np.ndarray]] = {"tcp": [], "tls": []}
+    rej: dict[str, dict] = {"tcp": {}, "tls": {}}
+    with tempfile.TemporaryDirectory(prefix="bench-keys-") as tmp:
+        keys = str(Path(tmp) / "keys")
+        init_keys(Path(keys), [ROBOT_ID])
+        for _ in range(rounds):
+            for kind, k in (("tcp", None), ("tls", keys)):
+                got, r = latencies(per, rate, k)
+                lat[kind].append(got)
+                for reason, count in r.items():
+                    rej[kind][reason] = rej[kind].get(reason, 0) + count
+    tcp = summary(
+        np.concatenate(lat["tcp"]), per * rounds, rate, f"{WHAT}, loopback tcp", rej["tcp"]
+    )
+    tls = summary(
+        np.concatenate(lat["tls"]),
+        per * rounds,
+        rate,
+        f"{WHAT}, loopback tls (mutual TLS + zenoh ACL, identity-suffixed keys)",
+        rej["tls"],
+    )
+    tls["tcp_same_run"] = {k: tcp[k] for k in ("p50_ms", "p99_ms", "max_ms")}
+    tls["overhead_p50_ms"] = round(tls["p50_ms"] - tcp["p50_ms"], 3)
+    tls["overhead_p99_ms"] = round(tls["p99_ms"] - tcp["p99_ms"], 3)
+    tls["target_overhead_p99_ms"] = 0.3
+    tls["rounds"] = rounds
+    tls["note"] = "shared 2-core machine, other jobs running; rounds alternate tcp and tls"
+    return tcp, tls
+
+
 def main() -> None:
     """CLI entry: measure (or run the child) and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=4000)
     ap.add_argument("--rate", type=float, default=200.0)
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--keys", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(args.port, args.n)
+        child(args.port, args.n, args.keys)
         return
-    res = measure(args.n, args.rate)
-    print(json.dumps(res, indent=2))
-    store("transport", res)
+    tcp, tls = measure(args.n, args.rate, args.rounds)
+    print(json.dumps({"transport": tcp, "transport_tls": tls}, indent=2))
+    store("transport", tcp)
+    store("transport_tls", tls)
 
 
 if __name__ == "__main__":

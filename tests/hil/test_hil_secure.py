@@ -303,7 +303,7 @@ def test_the_secure_demo_completes_the_straight_path(keys: Path) -> None:
         "--path",
         "straight",
         "--controller",
-        "pi",
+        "sac-ic",
         "--json",
         timeout=300.0,
     )
@@ -318,6 +318,7 @@ def test_an_estop_of_one_robot_of_a_fleet_stops_only_that_robot(tmp_path: Path) 
 
     from salamander.commands.demo_fleet import collect, robot_ids, start_fleet, start_planners
 
+    # A planner whose robot was stopped waits for a reset until its time runs out.
     args = argparse.Namespace(
         config=None,
         onboard_config=None,
@@ -326,8 +327,8 @@ def test_an_estop_of_one_robot_of_a_fleet_stops_only_that_robot(tmp_path: Path) 
         log=None,
         ready_timeout=READY_TIMEOUT_S,
         path="straight",
-        controller="pi",
-        seconds_max=None,
+        controller="sac-ic",
+        seconds_max=45.0,
     )
     ids = robot_ids("salamander", 2)
     fleet, onboards = start_fleet(args, ids, tmp_path, None)
