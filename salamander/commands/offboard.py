@@ -50,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--arm",
         action="store_true",
         help="arm the robot once at start (the operator's act, like `salamander arm`); never "
-        "again after an e-stop: the planner then waits for an operator's arm",
+        "again after an e-stop: the planner then waits for an operator's arm. Plaintext links "
+        "only: on a secure link only an operator identity may arm",
     )
     parser.add_argument(
         "--json", action="store_true", help="print the metrics as one JSON object on stdout"
@@ -91,6 +92,14 @@ def run(args: argparse.Namespace) -> int:
     except UnknownControllerError as exc:
         raise ConfigError("--controller", "", str(exc)) from None
     link_cfg = link_config_from_args(args, cfg.offboard.link)
+    identity = link_cfg.security.identity
+    if args.arm and identity is not None and not _is_operator(identity):
+        raise ConfigError(
+            "--arm",
+            "",
+            f"on a secure link only an operator may arm, not {identity}: drop --arm and run "
+            "`salamander arm --secure DIR` (the operator's identity)",
+        )
 
     recorder = None
     if args.log:
@@ -157,3 +166,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"{k:22s} {v}")
         sys.stdout.flush()
     return 0 if result.metrics.completed else 1
+
+
+def _is_operator(identity: str) -> bool:
+    from hal.errors import ConfigError
+    from onboard.security import SecurityError, is_operator
+
+    try:
+        return is_operator(identity)
+    except SecurityError as exc:
+        raise ConfigError("--identity", "", str(exc)) from None

@@ -40,3 +40,12 @@ def test_an_identity_that_is_not_in_the_directory_is_refused(
 def test_a_directory_without_a_ca_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["estop", "--secure", str(tmp_path)]) == 2
     assert "salamander keys init" in capsys.readouterr().err
+
+
+def test_a_planner_identity_may_not_arm_at_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    assert main(["keys", "init", str(tmp_path / "k"), "--robot-id", "A"]) == 0
+    argv = ["offboard", "--path", "straight", "--controller", "pi", "--robot-id", "A"]
+    assert main([*argv, "--secure", str(tmp_path / "k"), "--arm"]) == 2
+    assert "salamander arm --secure DIR" in capsys.readouterr().err
