@@ -75,7 +75,14 @@ def child(port: int, n: int, keys: str | None = None) -> None:
     with Link(cfg) as link:
         link.subscribe_from(cmd_key(ROBOT_ID), on_cmd)
         print("ready", flush=True)
-        done.wait(timeout=120.0)
+        # A command dropped under load never arrives: stop 2 s after the last one that did.
+        t_start = time.monotonic()
+        while not done.wait(0.5):
+            with lock:
+                last = max(accepted.values(), default=None)
+            quiet_s = (time.perf_counter_ns() - last) / 1e9 if last is not None else 0.0
+            if quiet_s > 2.0 or time.monotonic() - t_start > 120.0:
+                break
         with lock:
             out = {"accepted": accepted, "rejections": validator.rejections}
     print(json.dumps(out), flush=True)
