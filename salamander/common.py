@@ -126,6 +126,35 @@ def add_zenoh_args(parser: argparse.ArgumentParser, role: str | None = None) -> 
     )
 
 
+def add_insecure_arg(parser: argparse.ArgumentParser, notice: str) -> None:
+    """--insecure: accept a plaintext endpoint off loopback (``notice``: where that is said)."""
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help=f"allow a plaintext, unauthenticated link on a non-loopback endpoint ({notice}); "
+        "without it such an endpoint needs --secure DIR",
+    )
+
+
+def check_exposure(link: LinkConfig) -> None:
+    """ConfigError unless every endpoint is on loopback, the link is secure, or --insecure."""
+    from hal.errors import ConfigError
+    from onboard.security import is_loopback
+
+    if link.security.dir is not None or link.security.insecure:
+        return
+    exposed = [ep for ep in (*link.listen, *link.connect) if not is_loopback(ep)]
+    if exposed:
+        raise ConfigError(
+            "--zenoh-listen/--zenoh-connect",
+            "",
+            f"refusing the plaintext, unauthenticated endpoint(s) {', '.join(exposed)}: anyone "
+            "who reaches them could command the robot. Pass --secure DIR (keys from `salamander "
+            "keys init DIR --robot-id ID`, docs/security.md), or --insecure to accept an open "
+            "link, or use a 127.0.0.1 endpoint",
+        )
+
+
 def link_config_from_args(
     args: argparse.Namespace,
     base: LinkConfig | None = None,

@@ -14,18 +14,16 @@ import dataclasses
 import signal
 import sys
 from types import FrameType
-from typing import TYPE_CHECKING
 
 from salamander.common import (
     add_driver_args,
+    add_insecure_arg,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
+    check_exposure,
     link_config_from_args,
 )
-
-if TYPE_CHECKING:
-    from onboard.link import LinkConfig
 
 EXIT_OK = 0
 EXIT_CONFIG = 2
@@ -50,12 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_robot_id_arg(parser)
     add_zenoh_args(parser, role="robot")
-    parser.add_argument(
-        "--insecure",
-        action="store_true",
-        help="allow a plaintext, unauthenticated link on a non-loopback endpoint (said in the log "
-        "and in State's faults); without it such an endpoint needs --secure DIR",
-    )
+    add_insecure_arg(parser, "said in the log and in State's faults")
     parser.add_argument(
         "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
     )
@@ -82,25 +75,6 @@ def _error(text: str) -> int:
 def _security_text(session: object) -> str:
     identity = getattr(session, "identity", None)
     return "plaintext" if identity is None else f"mutual TLS as {identity}"
-
-
-def check_exposure(link: LinkConfig) -> None:
-    """ConfigError unless every endpoint is on loopback, the link is secure, or --insecure."""
-    from hal.errors import ConfigError
-    from onboard.security import is_loopback
-
-    if link.security.dir is not None or link.security.insecure:
-        return
-    exposed = [ep for ep in (*link.listen, *link.connect) if not is_loopback(ep)]
-    if exposed:
-        raise ConfigError(
-            "--zenoh-listen/--zenoh-connect",
-            "",
-            f"refusing the plaintext, unauthenticated endpoint(s) {', '.join(exposed)}: anyone "
-            "who reaches them could command the robot. Pass --secure DIR (keys from `salamander "
-            "keys init DIR --robot-id ID`, docs/security.md), or --insecure to accept an open "
-            "link, or use a 127.0.0.1 endpoint",
-        )
 
 
 def _with_calibration(cfg, robot, path: str | None):

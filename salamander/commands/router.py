@@ -4,7 +4,8 @@ The engine's router mode with the stack's session settings (gossip and multicast
 message size bounds) and, with ``--secure DIR``, mutual TLS as ``router`` and the same access
 control as every other process, so a planner of one robot cannot reach another through it. It
 prints ``router ready`` once listening and runs until SIGINT/SIGTERM. Several routers peer by
-connecting to each other (``--zenoh-connect``). Exit codes: 0 stopped, 2 bad flags or keys.
+connecting to each other (``--zenoh-connect``). Like the onboard it refuses a plaintext endpoint
+off loopback unless ``--insecure``. Exit codes: 0 stopped, 2 bad flags or keys.
 """
 
 from __future__ import annotations
@@ -14,7 +15,13 @@ import signal
 import sys
 import threading
 
-from salamander.common import add_zenoh_args, bounded_float, link_config_from_args
+from salamander.common import (
+    add_insecure_arg,
+    add_zenoh_args,
+    bounded_float,
+    check_exposure,
+    link_config_from_args,
+)
 
 READY_LINE = "router ready"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
@@ -23,6 +30,7 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander router`."""
     add_zenoh_args(parser, role="router")
+    add_insecure_arg(parser, "said in its log")
     parser.add_argument(
         "--listen",
         action="append",
@@ -51,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         args.zenoh_listen = [DEFAULT_LISTEN]
     cfg = link_config_from_args(args, LinkConfig())
     cfg = dataclasses.replace(cfg, mode="router")
+    check_exposure(cfg)
     stop = threading.Event()
     with Link(cfg) as link:
         previous = {
@@ -58,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         }
         try:
             security = "plaintext" if link.identity is None else f"mutual TLS as {link.identity}"
+            if cfg.security.insecure:
+                security += " (--insecure: anyone who reaches it may command every robot)"
             print(READY_LINE, flush=True)
             print(
                 f"{READY_LINE}: listen {link.listen}, connect {link.connect}, {security}",

@@ -49,3 +49,11 @@ def test_a_planner_identity_may_not_arm_at_start(
     argv = ["offboard", "--path", "straight", "--controller", "pi", "--robot-id", "A"]
     assert main([*argv, "--secure", str(tmp_path / "k"), "--arm"]) == 2
     assert "salamander arm --secure DIR" in capsys.readouterr().err
+
+
+def test_the_router_refuses_a_plaintext_endpoint_off_loopback(
+    capsys: pytest.CaptureFixture,
+) -> None:
+    assert main(["router", "--listen", "tcp/0.0.0.0:7447", "--seconds", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "--secure DIR" in err and "--insecure" in err
