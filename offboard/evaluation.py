@@ -157,6 +157,9 @@ def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     path = runs[0][1].path
     ax.plot(path.points[:, 0], path.points[:, 1], "g--", lw=2, label="target path")
+    for _label, res in runs[1:]:
+        if res.path is not path:  # runs on paths of their own (robots side by side)
+            ax.plot(res.path.points[:, 0], res.path.points[:, 1], "g--", lw=2)
     for label, res in runs:
         ax.plot(
             res.xy[:, 0],

@@ -26,6 +26,9 @@ class SimMocapConfig:
     noise_rad: float = bounded(0.0, 0.0, 0.2)  # std of yaw noise
     latency_s: float = bounded(0.0, 0.0, 0.5)
     dropout_prob: float = bounded(0.0, 0.0, 1.0)  # chance that a frame is untracked
+    # Where the simulated world's origin lies in the mocap frame (robots side by side), m.
+    world_x_m: float = bounded(0.0, -1000.0, 1000.0)
+    world_y_m: float = bounded(0.0, -1000.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class MocapMock:
         self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
         cfg = self.cfg
         tracked = not (cfg.dropout_prob > 0.0 and self.rng.random() < cfg.dropout_prob)
-        pos = np.array(pose.position, float)
+        pos = np.array(pose.position, float) + (cfg.world_x_m, cfg.world_y_m, 0.0)
         quat = np.array(pose.quaternion, float)
         if cfg.noise_m > 0.0:
             pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)

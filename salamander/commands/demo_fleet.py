@@ -3,8 +3,9 @@
 One `salamander router` listens on a free 127.0.0.1 port; each robot is a `salamander onboard
 --driver mujoco` and a `salamander offboard` of its own robot id (``<id>-1`` ... ``<id>-N``), both
 in client mode behind the router, so the router's access control sees every message. Each robot
-simulates its own world and follows its own copy of the path from its own start (``--plot`` draws
-every robot's trajectory against the path). With ``--secure DIR`` every process uses mutual
+simulates its own world, placed ``LANE_M`` beside the previous one in the mocap frame (its
+mocap mock's ``world_y_m``), and follows its own copy of the path shifted by the same lane (a
+waypoint file per robot), so the robots walk side by side. With ``--secure DIR`` every process uses mutual
 TLS with its role's identity from DIR (made there with `salamander keys init` when DIR is new or
 empty), and since a planner may not arm, the demo arms each robot as the operator with
 `salamander arm`; without it the planners arm their robots (``--arm``).
@@ -34,6 +35,26 @@ from salamander.commands.demo import (
 )
 
 ROUTER_READY = "router ready"
+#: lateral distance between the robots' worlds and paths, m
+LANE_M = 1.0
+
+
+def lane_y(ids: list[str], robot_id: str) -> float:
+    """The y of ``robot_id``'s world and path in the mocap frame, m."""
+    return ids.index(robot_id) * LANE_M
+
+
+def lane_path(args: argparse.Namespace, ids: list[str], robot_id: str, tmpdir: Path) -> str:
+    """A waypoint file of ``args.path`` shifted into ``robot_id``'s lane."""
+    from offboard.paths import make_path
+    from offboard.service_config import load_service_config
+
+    hl = load_service_config(args.config).planner.highlevel
+    points = make_path(args.path, hl.path.spacing, hl.path).points
+    out = tmpdir / f"path-{robot_id}.csv"
+    y = lane_y(ids, robot_id)
+    out.write_text("x,y\n" + "".join(f"{float(px)!r},{float(py) + y!r}\n" for px, py in points))
+    return str(out)
 
 
 def robot_ids(base: str, n: int) -> list[str]:
@@ -114,6 +135,7 @@ def start_fleet(
         data = yaml.safe_load(conf.read_text())
         # Behind the router the onboard is a client: it listens nowhere.
         data["link"] = {**(data.get("link") or {}), "listen": []}
+        data["sim_mocap"]["world_y_m"] = lane_y(ids, rid)
         path.write_text(yaml.safe_dump(data, sort_keys=False))
         onboards[rid] = fleet.start(
             f"onboard {rid}",
@@ -146,7 +168,7 @@ def start_planners(
         argv = [
             "offboard",
             "--path",
-            args.path,
+            lane_path(args, ids, rid, tmpdir),
             "--controller",
             args.controller,
             "--robot",
@@ -250,10 +272,10 @@ def _plot_runs(
     from offboard.service_config import load_service_config
 
     hl = load_service_config(args.config).planner.highlevel
-    path = make_path(args.path, hl.path.spacing, hl.path)
     fields = TrackingMetrics.__dataclass_fields__
     runs = []
     for rid in ids:
+        path = make_path(str(tmpdir / f"path-{rid}.csv"), hl.path.spacing, hl.path)
         csv = tmpdir / f"trajectory-{rid}.csv"
         xy = (
             np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
