@@ -21,7 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "period_p50_s/p99_s/max_s, overruns, faults, driver, sim_time_s, armed, log_state "
         "(OFF, RECORDING, FAILED), log_records, log_dropped, log_faults, clocks (per peer "
         "session: offset_s = peer clock minus robot clock, uncertainty_s, rtt_s, jumps), seq, "
-        "stamp_ns",
+        "stamp_ns; with --robot-id '*' also robot_id",
+    )
+    parser.epilog = (
+        "--robot-id '*' shows every robot reachable there (e.g. behind a router), each line "
+        "prefixed [<robot id>]."
     )
     parser.add_argument(
         "--count", type=int, default=None, metavar="N", help="exit after N states (default: never)"
