@@ -202,7 +202,8 @@ def test_a_seq_2_64_minus_1_packet_is_refused_and_does_not_lock_the_planner_out(
     rig: Rig,
 ) -> None:
     rig.start_onboard()
-    rig.start_offboard()
+    # Scouting is off: the test sees the planner's commands only over a link of its own.
+    rig.start_offboard("straight", "pure-pursuit", None, "--zenoh-connect", rig.test_endpoint)
     rig.wait_mode(Mode.WALK, time.monotonic(), timeout=30.0)
     planner: list[int] = []
     assert rig.link is not None
@@ -226,7 +227,7 @@ def test_a_seq_2_64_minus_1_packet_is_refused_and_does_not_lock_the_planner_out(
     time.sleep(1.0)
     after = rig.stream.states_since(t)
 
-    assert all(s.mode == Mode.WALK for _, s in after)
+    assert all(s.mode == Mode.WALK for _, s in after), {(s.mode, s.mode_reason) for _, s in after}
     assert all(s.last_cmd_seq is not None and s.last_cmd_seq < U64_MAX for _, s in after)
     assert after[-1][1].last_cmd_seq > refused.last_cmd_seq  # type: ignore[operator]
 

@@ -313,7 +313,9 @@ def test_the_secure_demo_completes_the_straight_path(keys: Path) -> None:
 
 
 @pytest.mark.slow
-def test_an_estop_of_one_robot_of_a_fleet_stops_only_that_robot(tmp_path: Path) -> None:
+def test_in_a_fleet_monitor_shows_every_robot_and_an_estop_stops_only_its_robot(
+    tmp_path: Path,
+) -> None:
     import argparse
 
     from salamander.commands.demo_fleet import collect, robot_ids, start_fleet, start_planners
@@ -334,7 +336,21 @@ def test_an_estop_of_one_robot_of_a_fleet_stops_only_that_robot(tmp_path: Path) 
     fleet, onboards = start_fleet(args, ids, tmp_path, None)
     try:
         planners = start_planners(args, fleet, ids, tmp_path)
-        time.sleep(8.0)  # both walking
+        watch = salamander(
+            "monitor",
+            "--robot-id",
+            "*",
+            "--json",
+            "--count",
+            "40",
+            "--zenoh-mode",
+            "client",
+            "--zenoh-connect",
+            fleet.endpoint,
+        )
+        assert watch.returncode == 0, watch.stderr
+        assert {json.loads(ln)["robot_id"] for ln in watch.stdout.splitlines()} == set(ids)
+        time.sleep(6.0)  # both walking
         done = salamander("estop", *fleet.client(ids[1]))
         assert done.returncode == 0, done.stderr
         robots = collect(fleet, onboards, planners)
