@@ -62,7 +62,7 @@ class MocapMock:
         self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
         cfg = self.cfg
         tracked = not (cfg.dropout_prob > 0.0 and self.rng.random() < cfg.dropout_prob)
-        pos = np.array(pose.position, float) + (cfg.world_x_m, cfg.world_y_m, 0.0)
+        pos = np.array(pose.position, float) + np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
         quat = np.array(pose.quaternion, float)
         if cfg.noise_m > 0.0:
             pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
