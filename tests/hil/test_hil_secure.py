@@ -359,3 +359,25 @@ def test_in_a_fleet_monitor_shows_every_robot_and_an_estop_stops_only_its_robot(
     assert robots[ids[0]]["completed"]
     assert not robots[ids[1]]["completed"]
     assert robots[ids[1]]["onboard"]["mode"] == "ESTOP"
+
+
+@pytest.mark.slow
+def test_a_secure_fleet_of_three_tracks_like_the_single_robot_demo(keys: Path) -> None:
+    fleet = salamander(
+        "demo",
+        "--robots",
+        "3",
+        "--secure",
+        str(keys.parent / "fleet-keys"),
+        "--path",
+        "straight",
+        "--json",
+        timeout=400.0,
+    )
+    assert fleet.returncode == 0, fleet.stderr[-3000:]
+    single = salamander("demo", "--path", "straight", "--json", timeout=300.0)
+    assert single.returncode == 0, single.stderr[-3000:]
+    robots = json.loads(fleet.stdout.strip().splitlines()[-1])["robots"]
+    rms = json.loads(single.stdout.strip().splitlines()[-1])["rms_cross_track_m"]
+    assert len(robots) == 3 and all(r["completed"] for r in robots.values())
+    assert all(abs(r["rms_cross_track_m"] - rms) < 0.01 for r in robots.values())
