@@ -173,9 +173,11 @@ def plot_xy(lines: list[tuple[np.ndarray, str, dict]], out: str, title: str = ""
 def plot_runs(runs: list[tuple[str, EpisodeResult]], out: str, title: str = "") -> None:
     """Target path and trajectories in the style of the paper's Fig. 5-9."""
     path = runs[0][1].path
-    lines: list[tuple[np.ndarray, str, dict]] = [
-        (path.points, "target path", {"color": "g", "linestyle": "--", "lw": 2})
-    ]
+    target = {"color": "g", "linestyle": "--", "lw": 2}
+    lines: list[tuple[np.ndarray, str, dict]] = [(path.points, "target path", target)]
+    for _label, res in runs[1:]:
+        if res.path is not path:  # runs on paths of their own (robots side by side)
+            lines.append((res.path.points, "_nolegend_", target))
     for label, res in runs:
         rms = res.metrics.rms_cross_track_m * 100
         lines.append((res.xy, f"{label} (rms {rms:.1f} cm)", {"lw": 1.4}))

@@ -68,9 +68,22 @@ def add_robot_id_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
-    """--zenoh-listen / --zenoh-connect / --zenoh-mode: the robot link's zenoh session."""
-    group = parser.add_argument_group("zenoh link (loopback by default, multicast scouting off)")
+#: the identity each command's role uses on a secure link ({id}: the robot id)
+ROLE_IDENTITY = {
+    "robot": "robot-{id}",
+    "planner": "planner-{id}",
+    "operator": "operator",
+    "observer": "observer",
+    "router": "router",
+}
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, role: str | None = None) -> None:
+    """--zenoh-listen / --zenoh-connect / --zenoh-mode, and --secure / --identity: the robot
+    link's zenoh session; ``role`` picks the identity --secure uses by default."""
+    group = parser.add_argument_group(
+        "zenoh link (loopback by default, multicast and gossip scouting off)"
+    )
     group.add_argument(
         "--zenoh-listen",
         action="append",
@@ -91,7 +104,25 @@ def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
         "--zenoh-mode",
         choices=("peer", "client"),
         default=None,
-        help="zenoh session mode (default: the config's, else peer)",
+        help="zenoh session mode (default: the config's, else peer; client behind a router)",
+    )
+    if role is None:
+        return
+    parser.set_defaults(link_role=role)
+    default = ROLE_IDENTITY[role].format(id="<robot id>")
+    group.add_argument(
+        "--secure",
+        default=None,
+        metavar="DIR",
+        help="mutual TLS with the keys in DIR (`salamander keys init`) and zenoh's access control "
+        "by role; tcp/ endpoints become tls/ (default: the config's link.security.dir, else "
+        "plaintext). docs/security.md",
+    )
+    group.add_argument(
+        "--identity",
+        default=None,
+        metavar="NAME",
+        help=f"identity (certificate) in DIR to use (default: {default})",
     )
 
 
@@ -108,12 +139,46 @@ def check_endpoint(where: str, ep: str) -> str:
     return ep
 
 
-def link_config_from_args(
-    args: argparse.Namespace, base: LinkConfig | None = None, default_connect: tuple[str, ...] = ()
-) -> LinkConfig:
-    """A LinkConfig from ``base`` (or defaults) with the zenoh flags of ``args`` applied.
+def add_insecure_arg(parser: argparse.ArgumentParser, notice: str) -> None:
+    """--insecure: accept a plaintext endpoint off loopback (``notice``: where that is said)."""
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help=f"allow a plaintext, unauthenticated link on a non-loopback endpoint ({notice}); "
+        "without it such an endpoint needs --secure DIR",
+    )
 
-    With no ``base``, the session listens nowhere and connects to ``default_connect``.
+
+def check_exposure(link: LinkConfig) -> None:
+    """ConfigError unless every endpoint is on loopback, the link is secure, or --insecure."""
+    from hal.errors import ConfigError
+    from onboard.security import is_loopback
+
+    if link.security.dir is not None or link.security.insecure:
+        return
+    exposed = [ep for ep in (*link.listen, *link.connect) if not is_loopback(ep)]
+    if exposed:
+        raise ConfigError(
+            "--zenoh-listen/--zenoh-connect",
+            "",
+            f"refusing the plaintext, unauthenticated endpoint(s) {', '.join(exposed)}: anyone "
+            "who reaches them could command the robot. Pass --secure DIR (keys from `salamander "
+            "keys init DIR --robot-id ID`, docs/security.md), or --insecure to accept an open "
+            "link, or use a 127.0.0.1 endpoint",
+        )
+
+
+def link_config_from_args(
+    args: argparse.Namespace,
+    base: LinkConfig | None = None,
+    default_connect: tuple[str, ...] = (),
+    robot_id: str | None = None,
+) -> LinkConfig:
+    """A LinkConfig from ``base`` (or defaults) with the zenoh and security flags of ``args``.
+
+    With no ``base``, the session listens nowhere and connects to ``default_connect``. On a
+    secure link without an identity, the command's role picks one (for robot and planner with
+    ``robot_id``, by default --robot-id or robot.yaml's).
     Endpoints are checked to be ``<proto>/<host>:<port>``; a bad one raises ConfigError.
     """
     import dataclasses
@@ -132,7 +197,34 @@ def link_config_from_args(
     mode = getattr(args, "zenoh_mode", None)
     if mode is not None:
         changes["mode"] = mode
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    cfg = dataclasses.replace(cfg, **changes) if changes else cfg
+    return _with_security(args, cfg, robot_id)
+
+
+def _with_security(args: argparse.Namespace, cfg: LinkConfig, robot_id: str | None) -> LinkConfig:
+    """``cfg`` with --secure / --identity / --insecure applied and the role's identity filled in."""
+    import dataclasses
+
+    from hal.errors import ConfigError
+
+    sec = cfg.security
+    changes: dict[str, object] = {}
+    for attr, field_name in (("secure", "dir"), ("identity", "identity"), ("insecure", "insecure")):
+        value = getattr(args, attr, None)
+        if value not in (None, False):
+            changes[field_name] = value
+    sec = dataclasses.replace(sec, **changes) if changes else sec
+    if sec.identity is not None and sec.dir is None:
+        raise ConfigError("--identity", "", "an identity needs a keys directory: add --secure DIR")
+    if sec.dir is not None and sec.insecure:
+        raise ConfigError("--insecure", "", "--insecure and --secure exclude each other")
+    role = getattr(args, "link_role", None)
+    if sec.dir is not None and sec.identity is None and role is not None:
+        template = ROLE_IDENTITY[role]
+        if "{id}" in template:
+            template = template.format(id=robot_id or robot_id_from_args(args))
+        sec = dataclasses.replace(sec, identity=template)
+    return dataclasses.replace(cfg, security=sec) if sec is not cfg.security else cfg
 
 
 def add_driver_args(parser: argparse.ArgumentParser, default: str | None = "mujoco") -> None:
@@ -195,10 +287,10 @@ def robot_id_from_args(args: argparse.Namespace) -> str:
         raise ConfigError("--robot-id", "", str(exc)) from None
 
 
-def add_client_args(parser: argparse.ArgumentParser) -> None:
+def add_client_args(parser: argparse.ArgumentParser, role: str = "operator") -> None:
     """Flags of the tools that talk to a running onboard: --robot-id and the zenoh flags."""
     add_robot_id_arg(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role)
 
 
 def client_link_config(args: argparse.Namespace) -> LinkConfig:

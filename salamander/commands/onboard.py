@@ -19,9 +19,11 @@ from salamander.common import (
     UsageError,
     add_driver_args,
     add_foxglove_args,
+    add_insecure_arg,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
+    check_exposure,
     link_config_from_args,
     start_foxglove,
 )
@@ -48,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="robot description name or path to robot.yaml (default: the config's)",
     )
     add_robot_id_arg(parser)
-    add_zenoh_args(parser)
+    add_zenoh_args(parser, role="robot")
+    add_insecure_arg(parser, "said in the log and in State's faults")
     parser.add_argument(
         "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
     )
@@ -84,6 +87,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _error(text: str) -> int:
     print(f"salamander onboard: error: {text}", file=sys.stderr)
     return EXIT_CONFIG
+
+
+def _security_text(session: object) -> str:
+    identity = getattr(session, "identity", None)
+    return "plaintext" if identity is None else f"mutual TLS as {identity}"
 
 
 def _with_calibration(cfg, robot, path: str | None):
@@ -151,8 +159,11 @@ def run(args: argparse.Namespace) -> int:
             changes["driver"] = DriverConfig(name=args.driver)
         if args.log is not None:
             changes["telemetry"] = dataclasses.replace(cfg.telemetry, log_dir=args.log)
-        link = link_config_from_args(args, cfg.link)
-        changes["link"] = OnboardLinkConfig(**dataclasses.asdict(link))
+        link = link_config_from_args(args, cfg.link, robot_id=args.robot_id or cfg.robot_id)
+        check_exposure(link)
+        changes["link"] = OnboardLinkConfig(
+            **{f.name: getattr(link, f.name) for f in dataclasses.fields(link)}
+        )
         cfg = check_config(dataclasses.replace(cfg, **changes), f"{source} with flags")
         if cfg.telemetry.log_dir is not None:
             check_log_dir(cfg.telemetry.log_dir)
@@ -201,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
         print(READY_LINE, flush=True)
         print(
             f"{READY_LINE}: robot {service.robot_id}, driver {driver.name}, "
-            f"listen {list(cfg.link.listen)}, connect {list(cfg.link.connect)}, "
+            f"listen {session.listen}, connect {session.connect}, {_security_text(session)}, "
             f"{cfg.loop.rate_hz:g} Hz; disarmed until an operator arms it (salamander arm)",
             file=sys.stderr,
             flush=True,
