@@ -43,6 +43,7 @@ class HighLevelLoop:
         self.corridor_m = corridor_m
         self.measured: Pose2D | None = None
         self.last_xy = np.zeros(2)
+        self._pose = None
 
     def reset(self, start: StartPose) -> None:
         """Robot at ``start``, tracker and mocap cleared, no measured pose yet."""
@@ -70,17 +71,27 @@ class HighLevelLoop:
 
         ``trajectory``, if given, receives the true trunk (x, y) of every tick.
         """
-        sim, mocap = self.sim, self.mocap
-        last = self.n_ll - 1
         for i in range(self.n_ll):
-            sim.tick(cmd)
-            # The pose costs a kinematics pass: only read it when something uses it.
-            if trajectory is None and i != last and not mocap.due(sim.t):
-                continue
-            pose = sim.trunk_pose()
-            mocap.capture(sim.t, pose)
-            if trajectory is not None:
-                trajectory.append((float(pose.position[0]), float(pose.position[1])))
+            self.sim.tick(cmd)
+            self.after_tick(i, trajectory)
+        return self.end_period()
+
+    def after_tick(self, i: int, trajectory: list | None = None) -> None:
+        """The mocap's part of tick ``i`` (0 .. n_ll - 1) of the period, after the robot ticked
+        (:meth:`advance` in pieces, for a batch that ticks several robots at once)."""
+        sim, mocap = self.sim, self.mocap
+        # The pose costs a kinematics pass: only read it when something uses it.
+        if trajectory is None and i != self.n_ll - 1 and not mocap.due(sim.t):
+            return
+        pose = sim.trunk_pose()
+        mocap.capture(sim.t, pose)
+        if trajectory is not None:
+            trajectory.append((float(pose.position[0]), float(pose.position[1])))
+        self._pose = pose
+
+    def end_period(self) -> str | None:
+        """After the period's last tick: the failure ("fell", "left the corridor") or None."""
+        pose = self._pose
         self.last_xy = np.array((float(pose.position[0]), float(pose.position[1])))
         roll, pitch, _ = quat_to_rpy(pose.quaternion)
         if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:

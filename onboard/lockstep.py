@@ -75,8 +75,12 @@ class LockstepRobot:
 
     def tick(self, cmd: LocomotionCommand) -> np.ndarray:
         """Run the controller for this tick and advance the simulation one period."""
-        q = self.controller.step(self.t, cmd)
-        sent = self.driver.write_targets(q)
+        return self.write(self.controller.step(self.t, cmd))
+
+    def write(self, targets: np.ndarray) -> np.ndarray:
+        """Send this tick's joint targets (clamped by the driver) and advance one period; what
+        was sent. :meth:`tick` without the controller, for a batch that ticks it elsewhere."""
+        sent = self.driver.write_targets(targets)
         self.ticks += 1
         return sent
 

@@ -198,11 +198,18 @@ class SalamanderPathEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Walk one control period with the scaled action; reward eq. 7 (scaled), failure penalty."""
+        cmd = self.command_for(action)
+        return self.finish_step(self.loop.advance(cmd))
+
+    def command_for(self, action: np.ndarray) -> LocomotionCommand:
+        """The locomotion command of a step's action (the first half of :meth:`step`)."""
         if self.loop is None:
             raise RuntimeError("call reset() before step()")
+        return scale_action(action, self.actions)
+
+    def finish_step(self, failure: str | None) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Observation, reward and episode end after the period walked (the rest of :meth:`step`)."""
         ep = self.episode
-        cmd = scale_action(action, self.actions)
-        failure = self.loop.advance(cmd)
         step = self.loop.observe()
         self.steps += 1
         reward = ep.reward_scale * step.reward

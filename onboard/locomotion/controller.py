@@ -18,6 +18,7 @@ from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig, load_locomotion_config
 from onboard.locomotion.gait import IS_LEFT, BodyShift, foot_offset, leg_phases
 from onboard.locomotion.ik import LegIK
+from onboard.locomotion.kernel import STATE_SIZE
 from onboard.locomotion.kinematics import LEG_ORDER, LegKinematics
 from onboard.locomotion.spine import SpineOscillator
 
@@ -44,6 +45,18 @@ def resolve_kernel(choice: str | None = None) -> str:
             f"(or set ${KERNEL_ENV}=python)"
         )
     return name
+
+
+#: ControllerBatch array name -> the controller attribute it replaces
+_BOUND = {
+    "state": "_state",
+    "q": "_q_arr",
+    "err": "_err",
+    "stance": "_stance",
+    "out": "_out",
+    "t": "_t_arr",
+    "cmd": "_cmd_arr",
+}
 
 
 def _toward(current: float, target: float, max_delta: float) -> float:
@@ -99,6 +112,15 @@ class LocomotionController:
         if any(len(s) == 0 for s in source):
             raise ValueError("every joint must be a spine joint or a leg joint")
         self._source = source
+        # The compiled path's state (one robot: leading axis of length 1), reset in place so a
+        # ControllerBatch can hold it as one row of its arrays.
+        self._state = np.zeros((1, STATE_SIZE))
+        self._q_arr = np.zeros((1, 4, 4))
+        self._err = np.zeros((1, 4))
+        self._stance = np.ones((1, 4))
+        self._out = np.zeros((1, len(source)))
+        self._t_arr = np.zeros(1)
+        self._cmd_arr = np.zeros((1, 3))
         self.kernel = resolve_kernel(kernel)
         self._compiled_args = self._pack() if self.kernel == "compiled" else ()
         self.reset()
@@ -184,14 +206,30 @@ class LocomotionController:
         self._status: ControllerStatus | None = ControllerStatus(
             0.0, 0.0, self._applied, np.ones(4, bool), np.zeros(4), np.zeros(4, bool)
         )
-        # The compiled path's state (one robot: leading axis of length 1).
-        self._state = np.zeros((1, kernel.STATE_SIZE))
-        self._q_arr = np.array([self._q_legs], dtype=float)
-        self._err = np.zeros((1, 4))
-        self._stance = np.ones((1, 4))
-        self._out = np.zeros((1, len(self._source)))
-        self._t_arr = np.zeros(1)
-        self._cmd_arr = np.zeros((1, 3))
+        self._state[:] = 0.0
+        self._q_arr[0] = self._q_legs
+        self._err[:] = 0.0
+        self._stance[:] = 1.0
+        self._out[:] = 0.0
+        self._t_arr[:] = 0.0
+        self._cmd_arr[:] = 0.0
+
+    def bind(self, arrays: dict[str, np.ndarray]) -> None:
+        """Keep the compiled path's state in rows of larger arrays (a :class:`ControllerBatch`'s):
+        ``arrays`` maps "state", "q", "err", "stance", "out", "t", "cmd" to (1, ...) views, which
+        take over the current values."""
+        for name, attr in _BOUND.items():
+            view = arrays[name]
+            view[...] = getattr(self, attr)
+            setattr(self, attr, view)
+
+    def load_command(self, cmd: LocomotionCommand) -> None:
+        """Clip ``cmd`` into the compiled path's command row (cached: commands change at the
+        high-level rate, not per tick)."""
+        if cmd is not self._last_cmd:
+            self._last_cmd, c = cmd, self.cfg.limits.clip(cmd)
+            self._last_clipped = c
+            self._cmd_arr[0, 0], self._cmd_arr[0, 1], self._cmd_arr[0, 2] = c.left, c.right, c.spine
 
     @property
     def status(self) -> ControllerStatus:
@@ -210,6 +248,10 @@ class LocomotionController:
                 e > max(self.cfg.ik.tolerance_m, 1e-3),
             )
         return self._status
+
+    def invalidate_status(self) -> None:
+        """Drop the cached status (a batch ticked this controller's row)."""
+        self._status = None
 
     @property
     def stance(self) -> np.ndarray:
@@ -235,10 +277,7 @@ class LocomotionController:
         """Joint targets (19,) in robot.yaml order for time ``t`` (s) and ``cmd`` (clipped)."""
         if self.kernel == "python":
             return self._step_python(t, cmd)
-        if cmd is not self._last_cmd:  # commands change at the high-level rate, not per tick
-            self._last_cmd, c = cmd, self.cfg.limits.clip(cmd)
-            self._last_clipped = c
-            self._cmd_arr[0, 0], self._cmd_arr[0, 1], self._cmd_arr[0, 2] = c.left, c.right, c.spine
+        self.load_command(cmd)
         self._t_arr[0] = t
         kernel.tick(
             self._t_arr,

@@ -1,0 +1,94 @@
+"""BatchedPathVecEnv: N envs in one process give the transitions of N single envs, same seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from offboard.planner_config import load_planner_config
+from offboard.training.env import EpisodeConfig, SalamanderPathEnv
+from offboard.training.randomization import SHIPPED
+from offboard.training.vec_env import BatchedPathVecEnv, _lanes
+
+# Short episodes, so the run crosses several ends of episode (truncation and auto-reset).
+SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=6)
+SEEDS = (11, 12, 13)
+STEPS = 15
+
+
+def make(seed: int) -> SalamanderPathEnv:
+    return SalamanderPathEnv(
+        load_planner_config(), integral=True, randomize=SHIPPED, seed=seed, episode=SHORT
+    )
+
+
+def actions(steps: int, n: int) -> np.ndarray:
+    return np.random.default_rng(5).uniform(-1.0, 1.0, (steps, n, 3)).astype(np.float32)
+
+
+def single_env_transitions(seed: int, acts: np.ndarray) -> list[tuple]:
+    env = make(seed)
+    try:
+        obs, _ = env.reset()
+        out = []
+        for a in acts:
+            obs, rew, terminated, truncated, _ = env.step(a)
+            done = terminated or truncated
+            out.append((obs, rew, done))
+            if done:
+                obs, _ = env.reset()
+        return out
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds(threads):
+    acts = actions(STEPS, len(SEEDS))
+    venv = BatchedPathVecEnv([lambda s=s: make(s) for s in SEEDS], threads=threads)
+    try:
+        venv.reset()
+        got = []
+        for a in acts:
+            obs, rew, done, infos = venv.step(a)
+            # An ended episode's last observation is kept in its info; obs is the next episode's.
+            last = [
+                infos[i]["terminal_observation"] if done[i] else obs[i] for i in range(len(SEEDS))
+            ]
+            got.append((last, rew, done))
+    finally:
+        venv.close()
+    for i, seed in enumerate(SEEDS):
+        want = single_env_transitions(seed, acts[:, i])
+        assert any(done for _, _, done in want), "the run should cross an end of episode"
+        for k, (obs, rew, done) in enumerate(want):
+            np.testing.assert_array_equal(got[k][0][i], obs)
+            assert got[k][1][i] == rew
+            assert got[k][2][i] == done
+
+
+def test_each_env_still_steps_on_its_own_after_joining_a_batch():
+    acts = actions(4, 1)[:, 0]
+    venv = BatchedPathVecEnv([lambda: make(21)], threads=1)
+    try:
+        env = venv.envs[0]
+        env.reset()
+        alone = [env.step(a)[0] for a in acts]
+    finally:
+        venv.close()
+    want = single_env_transitions(21, acts)
+    for got, (obs, _, _) in zip(alone, want, strict=True):
+        np.testing.assert_array_equal(got, obs)
+
+
+def test_envs_are_split_into_contiguous_lanes_one_per_thread():
+    assert _lanes(5, 2) == [(0, 2), (2, 5)]
+    assert _lanes(2, 8) == [(0, 1), (1, 2)]
+    assert _lanes(3, 1) == [(0, 3)]
+
+
+def test_a_monitor_wrapped_env_is_refused_with_the_fix_named():
+    from stable_baselines3.common.monitor import Monitor
+
+    with pytest.raises(TypeError, match="VecMonitor"):
+        BatchedPathVecEnv([lambda: Monitor(make(1))], threads=1)
