@@ -115,6 +115,69 @@ def bench_vec_env(steps: int, n_envs: int, sim_seconds_bare: float) -> dict[str,
     }
 
 
+def _bare_threads(threads: int, sim_seconds: float) -> float:
+    """Simulated seconds per wall second of bare mj_step of the home keyframe, one MjData per
+    thread stepping at the same time (mj_step releases the GIL): what those cores allow."""
+    import threading
+
+    from hal.robot import load_robot
+
+    robot = load_robot()
+    model = robot.load_model()
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    key = model.key(robot.spec.keyframe).id
+    for d in datas:
+        mujoco.mj_resetDataKeyframe(model, d, key)
+    n = round(sim_seconds / model.opt.timestep)
+
+    def run(d) -> None:
+        for _ in range(n // 2):
+            mujoco.mj_step(model, d, 2)  # two substeps per call, as one lockstep tick
+
+    workers = [threading.Thread(target=run, args=(d,)) for d in datas]
+    t0 = time.perf_counter()
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    return threads * (n // 2) * 2 * float(model.opt.timestep) / (time.perf_counter() - t0)
+
+
+def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 6) -> dict:
+    """BatchedPathVecEnv (n envs in this process, one thread per core) against bare mj_step on
+    the same threads, alternating in chunks so a load change hits both alike."""
+    from offboard.training.vec_env import BatchedPathVecEnv
+
+    cfg = load_planner_config()
+    period = cfg.loop.control_period_s
+    venv = BatchedPathVecEnv(
+        [lambda r=r: SalamanderPathEnv(cfg, True, SHIPPED, r) for r in range(n_envs)], threads
+    )
+    rng = np.random.default_rng(0)
+    rounds = max(1, steps // n_envs // chunks)
+    env_wall, bare_rates = 0.0, []
+    try:
+        venv.reset()
+        for _ in range(chunks):
+            t0 = time.perf_counter()
+            for _ in range(rounds):
+                a = rng.normal((0.8, 0.8, 0.0), 0.3, (n_envs, 3))
+                venv.step(np.clip(a, -1, 1).astype(np.float32))
+            env_wall += time.perf_counter() - t0
+            bare_rates.append(_bare_threads(threads, rounds * n_envs * period / threads))
+    finally:
+        venv.close()
+    env_rate = chunks * rounds * n_envs / env_wall
+    bare = float(np.mean(bare_rates)) / period
+    return {
+        "envs": n_envs,
+        "threads": threads,
+        "env_steps_per_s": round(env_rate, 1),
+        "bare_mj_step_env_steps_per_s_on_those_threads": round(bare, 1),
+        "ratio_to_bare_mj_step": round(env_rate / bare, 3),
+    }
+
+
 def main() -> int:
     """Measure, print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -122,6 +185,7 @@ def main() -> int:
     ap.add_argument("--envs", type=int, default=None, help="vectorised env size (default: cores)")
     args = ap.parse_args()
     from offboard.training.train import default_envs
+    from offboard.training.vec_env import default_threads, default_vec_envs
 
     n_envs = default_envs() if args.envs is None else args.envs
     period = load_planner_config().loop.control_period_s
@@ -147,6 +211,10 @@ def main() -> int:
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(bare["wall_s"] / env["wall_s"], 3),
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
+        "in_one_process": [
+            bench_batched(args.steps, n, t)
+            for n, t in ((1, 1), (default_vec_envs(), default_threads()))
+        ],
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(out, indent=2))

@@ -59,6 +59,10 @@ class JointClamp:
             raise TargetError(
                 f"expected {len(self.names)} joint targets in robot.yaml order, got shape {arr.shape}"
             )
+        # One reduction admits the usual case (a NaN makes the maximum NaN, which fails it); the
+        # checks below name the joints of the rest.
+        if np.abs(arr).max() <= MAX_ABS_TARGET_RAD:
+            return arr
         finite = np.isfinite(arr)
         if not finite.all():
             names = [self.names[i] for i in np.flatnonzero(~finite)]

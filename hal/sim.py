@@ -107,7 +107,12 @@ class Simulation:
                 )
             dist = np.linalg.norm(m.geom_pos[geoms] - m.site_pos[sid], axis=1)
             self._geom_leg[geoms[np.argmin(dist)]] = k
-        self._geom_world = m.geom_bodyid == 0
+        # Leg of a contact's geom pair (either order) when it is a foot on a world geom, else -1:
+        # one lookup per contact instead of per-side tests.
+        world = np.flatnonzero(m.geom_bodyid == 0)
+        self._pair_leg = np.full((m.ngeom, m.ngeom), -1)
+        for g in np.flatnonzero(self._geom_leg >= 0):
+            self._pair_leg[g, world] = self._pair_leg[world, g] = self._geom_leg[g]
 
         # Nominal values that randomization scales and torque-off zeroes.
         self._gain0 = m.actuator_gainprm.copy()
@@ -258,14 +263,18 @@ class Simulation:
     def advance(self, nsteps: int) -> None:
         """Step the physics ``nsteps`` times, applying queued commands when they fall due."""
         m, d, q = self.model, self.data, self._pending
-        remaining = nsteps
-        while remaining > 0:
-            while q and q[0][0] <= self._step:
-                self._ctrl[self.actuator_ids] = q.popleft()[1]
-            chunk = min(remaining, q[0][0] - self._step) if q else remaining
-            mujoco.mj_step(m, d, chunk)
-            self._step += chunk
-            remaining -= chunk
+        if not q:  # no delayed command pending (always so without latency): one call
+            mujoco.mj_step(m, d, nsteps)
+            self._step += nsteps
+        else:
+            remaining = nsteps
+            while remaining > 0:
+                while q and q[0][0] <= self._step:
+                    self._ctrl[self.actuator_ids] = q.popleft()[1]
+                chunk = min(remaining, q[0][0] - self._step) if q else remaining
+                mujoco.mj_step(m, d, chunk)
+                self._step += chunk
+                remaining -= chunk
         self._kin_stale = True
         w = self._warn  # mj_step resets a diverged state, so its warning counters are the evidence
         if w[_QPOS] or w[_QVEL] or w[_QACC]:
@@ -332,14 +341,25 @@ class Simulation:
         xpos = self.data.site_xpos[self.foot_sites]
         return {leg: xpos[k].copy() for k, leg in enumerate(self.legs)}
 
-    def snapshot(self, sites: np.ndarray, trunk_xmat: np.ndarray, com: np.ndarray) -> None:
+    def snapshot(
+        self, sites: np.ndarray, trunk_xmat: np.ndarray, com: np.ndarray, fresh: bool = True
+    ) -> float:
         """Write the world positions of the trunk site then the foot sites (legs order) into
         ``sites`` (1 + n_legs, 3), the trunk site's rotation matrix into ``trunk_xmat`` (9,) and
-        the CoM into ``com`` (3,), without allocating: the per-tick recording path."""
-        self._kinematics()
+        the CoM into ``com`` (3,), without allocating: the per-tick recording path.
+
+        ``fresh=False`` skips the kinematics pass: after a physics step the values are then those
+        of the state at that step's start, ``timestep`` before :attr:`time` (``mj_step`` computed
+        them, along with the contacts :meth:`contacts_into` reads). Returns the simulation time
+        the values belong to.
+        """
+        if fresh:
+            self._kinematics()
         np.take(self._site_xpos, self._snapshot_sites, axis=0, out=sites)
         trunk_xmat[:] = self._trunk_xmat
         com[:] = self._trunk_com
+        t = self.data.time
+        return t - self.timestep if self._kin_stale else t
 
     def contacts_into(self, touching: np.ndarray) -> None:
         """Per leg (legs order), whether its foot touches the floor, into the bool array given."""
@@ -347,10 +367,8 @@ class Simulation:
         n = self.data.ncon
         if n:
             g = self.data.contact.geom[:n]
-            for a, b in ((0, 1), (1, 0)):
-                legs = self._geom_leg[g[:, a]]
-                hit = (legs >= 0) & self._geom_world[g[:, b]]
-                touching[legs[hit]] = True
+            legs = self._pair_leg[g[:, 0], g[:, 1]]
+            touching[legs[legs >= 0]] = True
 
     def foot_contacts(self) -> dict[str, bool]:
         """Whether each foot touches the floor (contacts of the last physics step)."""

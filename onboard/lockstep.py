@@ -128,6 +128,10 @@ class WalkRecorder:
     flags (no Python objects per tick); every ``contact_every``-th tick also the physical foot
     contacts, which cost more to read. The support margins of all ticks are then computed in
     one vectorised pass.
+
+    Positions are those ``mj_step`` computed at the start of the tick's last physics step (its
+    contacts belong to that state too), so recording adds no kinematics pass: each sample is an
+    exact state of the walk, one physics timestep before the tick's end, and :attr:`t` says when.
     """
 
     def __init__(self, sim: LockstepRobot, ticks: int, contact_every: int = 4) -> None:
@@ -149,8 +153,7 @@ class WalkRecorder:
     def record(self) -> None:
         """Store the state after the tick just run."""
         k, core = self.n, self._core
-        core.snapshot(self._sites[k], self._xmat[k], self.com[k])
-        self.t[k] = core.data.time
+        self.t[k] = core.snapshot(self._sites[k], self._xmat[k], self.com[k], fresh=False)
         self.stance[k] = self.sim.controller.stance
         if k % self.contact_every == 0:
             core.contacts_into(self._contacts[k // self.contact_every])

@@ -32,6 +32,12 @@ def default_threads() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
+def default_vec_envs() -> int:
+    """Envs of a BatchedPathVecEnv by default: two per simulation thread, so each lane's
+    controller call covers more than one robot."""
+    return 2 * default_threads()
+
+
 def _lanes(n: int, threads: int) -> list[tuple[int, int]]:
     bounds = np.linspace(0, n, min(threads, n) + 1).round().astype(int)
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
