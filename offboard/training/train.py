@@ -50,6 +50,9 @@ class TrainOptions:
     # Envs in their own processes, SAC's updates running while they simulate; False steps them
     # in the learner (DummyVecEnv).
     env_processes: bool = True
+    # Instead: all envs in the learner's process as one BatchedPathVecEnv on this many threads
+    # (offboard/training/vec_env.py), SAC's updates running while its lanes simulate; None: off.
+    env_threads: int | None = None
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
@@ -91,7 +94,9 @@ def default_envs() -> int:
     return max(1, len(os.sched_getaffinity(0)) - 1)
 
 
-def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable[[], gym.Env]
+def _make_env(
+    cfg: PlannerConfig, opts: TrainOptions, rank: int, monitor: bool = True
+):  # -> Callable[[], gym.Env]
     def build():
         from stable_baselines3.common.monitor import Monitor
 
@@ -104,9 +109,30 @@ def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable
             opts.episode,
             opts.actions,
         )
-        return Monitor(env, info_keywords=("reason",))
+        return Monitor(env, info_keywords=MONITOR_KEYS) if monitor else env
 
     return build
+
+
+#: Episode info the monitors log besides return and length.
+MONITOR_KEYS = ("reason",)
+
+
+def _vec_env(cfg: PlannerConfig, opts: TrainOptions):  # -> VecEnv
+    """The training's VecEnv: env processes (default), one batched env in the learner's
+    process, or plain envs stepped in the learner."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    from offboard.training.overlap import OverlappedVecEnv
+    from offboard.training.vec_env import BatchedPathVecEnv
+
+    if opts.env_threads is not None:
+        fns = [_make_env(cfg, opts, r, monitor=False) for r in range(opts.envs)]
+        batched = BatchedPathVecEnv(fns, threads=opts.env_threads)
+        return OverlappedVecEnv(VecMonitor(batched, info_keywords=MONITOR_KEYS))
+    fns = [_make_env(cfg, opts, r) for r in range(opts.envs)]
+    # With env processes the updates run while they simulate (offboard/training/overlap.py).
+    return OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
 
 
 def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
@@ -159,7 +185,6 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     """Train (or resume) SAC / SAC-IC and export the policies to ONNX."""
     import torch
     from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from offboard.training.callbacks import TrainingMonitor, plot_learning_curve
     from offboard.training.eval_worker import EvalWorker, InlineEval
@@ -174,9 +199,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     integral = opts.algo == "sac-ic"
     n_envs = default_envs() if opts.envs is None else opts.envs
     opts = dataclasses.replace(opts, envs=n_envs)
-    fns = [_make_env(cfg, opts, r) for r in range(n_envs)]
-    # With env processes the updates run while they simulate (offboard/training/overlap.py).
-    venv = OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
+    venv = _vec_env(cfg, opts)
     h = opts.hyper
     state: dict = {}
     ckpt = out / "checkpoint.zip"

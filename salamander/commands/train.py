@@ -30,6 +30,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="env processes (SubprocVecEnv; SAC's updates run while they simulate); "
         "default: one per core besides the learner's (1 on 2 cores)",
     )
+    parser.add_argument(
+        "--env-threads",
+        type=int,
+        default=None,
+        metavar="T",
+        help="run the --envs envs in the learner's process instead, as one batched env "
+        "(one compiled controller call per lane of robots and tick) on T simulation threads, "
+        "SAC's updates running while they simulate; default: env processes",
+    )
     parser.add_argument("--out", required=True, help="run directory (checkpoints, logs, ONNX)")
     parser.add_argument(
         "--resume",
@@ -120,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     for flag, value, lo in (
         ("--steps", args.steps, 1),
         ("--envs", 1 if args.envs is None else args.envs, 1),
+        ("--env-threads", 1 if args.env_threads is None else args.env_threads, 1),
         ("--learning-starts", args.learning_starts, 0),
         ("--eval-every", args.eval_every, 0),
     ):
@@ -164,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
         steps=args.steps,
         seed=args.seed,
         envs=args.envs,
+        env_threads=args.env_threads,
         out=Path(args.out),
         resume=args.resume,
         learning_starts=args.learning_starts,

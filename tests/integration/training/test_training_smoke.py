@@ -104,6 +104,7 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         (["--eval-paths", "straight,sine"], "unknown scenario sine"),
         (["--actor-average", "2"], "--actor-average must be in"),
         (["--steps", "0"], "--steps must be >= 1"),
+        (["--env-threads", "0"], "--env-threads must be >= 1"),
     ],
 )
 def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, message):
