@@ -92,14 +92,16 @@ def export_actor(
     extra: dict[str, Any] | None = None,
     actor: nn.Module | None = None,
 ) -> Path:
-    """Write the deterministic actor of SB3 SAC ``model`` (or ``actor``, e.g. an average of its
-    weights) to ``out`` (.onnx) with metadata."""
+    """Write the deterministic actor of SAC ``model`` (SB3 or sbx; or ``actor``, e.g. an average
+    of its weights) to ``out`` (.onnx) with metadata."""
     import onnx
+
+    from offboard.training.backends import torch_actor
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     module = DeterministicActor(
-        actor if actor is not None else model.policy.actor, actions.low, actions.high
+        actor if actor is not None else torch_actor(model), actions.low, actions.high
     ).eval()
     n_obs = int(model.observation_space.shape[0])
     dummy = torch.zeros(1, n_obs, dtype=torch.float32)

@@ -53,6 +53,7 @@ class TrainOptions:
     # Instead: all envs in the learner's process as one BatchedPathVecEnv on this many threads
     # (offboard/training/vec_env.py), SAC's updates running while its lanes simulate; None: off.
     env_threads: int | None = None
+    backend: str = "sb3"  # the SAC implementation (offboard/training/backends.py)
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
@@ -184,8 +185,14 @@ def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
 def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     """Train (or resume) SAC / SAC-IC and export the policies to ONNX."""
     import torch
-    from stable_baselines3 import SAC
 
+    from offboard.training.backends import (
+        check_backend,
+        device_kwargs,
+        policy_kwargs,
+        sac_class,
+        torch_actor,
+    )
     from offboard.training.callbacks import TrainingMonitor, plot_learning_curve
     from offboard.training.eval_worker import EvalWorker, InlineEval
     from offboard.training.export import export_actor
@@ -193,6 +200,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
 
     if opts.algo not in ("sac", "sac-ic"):
         raise ValueError(f"unknown algorithm {opts.algo!r}; use sac or sac-ic")
+    SAC = sac_class(check_backend(opts.backend))
     torch.set_num_threads(1)  # tiny nets: threads only add wake-up latency (FACTS.md)
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -204,7 +212,20 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state: dict = {}
     ckpt = out / "checkpoint.zip"
     if opts.resume and ckpt.exists():
-        model = SAC.load(ckpt, env=venv, device="cpu")
+        saved_backend = (
+            json.loads((out / "state.json").read_text()).get("backend", "sb3")
+            if (out / "state.json").exists()
+            else "sb3"
+        )
+        if saved_backend != opts.backend:
+            venv.close()
+            raise ConfigError(
+                "--backend",
+                "",
+                f"the run in {out} was trained with --backend {saved_backend}; "
+                f"resume it with --backend {saved_backend}",
+            )
+        model = SAC.load(ckpt, env=venv, **device_kwargs(opts.backend))
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
             saved = model.replay_buffer.n_envs
@@ -248,9 +269,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             replay_buffer_kwargs=buffer_kwargs,
             ent_coef="auto",
             target_entropy=h["target_entropy"],
-            policy_kwargs={"net_arch": list(h["net_arch"]), "activation_fn": torch.nn.ReLU},
+            policy_kwargs=policy_kwargs(opts.backend, h["net_arch"]),
             seed=opts.seed,
-            device="cpu",
+            **device_kwargs(opts.backend),
             verbose=0,
         )
     if isinstance(venv, OverlappedVecEnv):
@@ -259,6 +280,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         model.gradient_steps = -1  # one update per collected transition, whatever --envs
     state.setdefault("command", opts.command)
     state.setdefault("algo", opts.algo)
+    state.setdefault("backend", opts.backend)
     state.setdefault("hyper", h)
     state.setdefault("randomization", opts.randomize.as_dict())
     state.setdefault("mirror", opts.mirror)
@@ -267,7 +289,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     if state["actor_average_tau"] is not None:
         from offboard.training.averaging import ActorAverage
 
-        average = ActorAverage(model.policy.actor, float(state["actor_average_tau"]))
+        average = ActorAverage(torch_actor(model), float(state["actor_average_tau"]))
         if opts.resume and (out / "actor_average.pt").exists():
             average.load(out / "actor_average.pt")
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
@@ -291,7 +313,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
 
     def export(m: Any, path: Path) -> Path:
         meta = {**extra, "training_steps": str(int(m.num_timesteps))}
-        actor = average.actor if average is not None else None
+        actor = average.actor if average is not None else torch_actor(m)
         return export_actor(m, path, cfg, integral, opts.actions, meta, actor)
 
     evaluate = None

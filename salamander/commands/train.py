@@ -31,6 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "default: one per core besides the learner's (1 on 2 cores)",
     )
     parser.add_argument(
+        "--backend",
+        choices=("sb3", "sbx"),
+        default="sb3",
+        help="SAC implementation: sb3 (Stable-Baselines3, torch; default) or sbx (JAX, the "
+        "sbx extra; same algorithm and hyperparameters, faster updates); the exported ONNX "
+        "policy is the same graph either way",
+    )
+    parser.add_argument(
         "--env-threads",
         type=int,
         default=None,
@@ -175,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         envs=args.envs,
         env_threads=args.env_threads,
+        backend=args.backend,
         out=Path(args.out),
         resume=args.resume,
         learning_starts=args.learning_starts,
