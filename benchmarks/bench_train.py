@@ -5,7 +5,7 @@ exported policy first meets the straight-path bar (completed, rms <= 0.05 m, |me
 Run: ``python benchmarks/bench_train.py [--steps N] [--eval-every N] [--out DIR]`` (a fresh
 training, minutes), or ``--from-run DIR`` to record the state.json of an existing run made with
 periodic evaluation (e.g. the run that produced policies/sac-ic.onnx). Merges its result into
-benchmarks/results.json under ``"train"``.
+benchmarks/results.json under ``"train"`` (``"train_sbx"`` for a run with ``--backend sbx``).
 """
 
 from __future__ import annotations
@@ -159,8 +159,11 @@ def main() -> int:
     out["produced_policies_on_straight"] = produced_policies(run_dir)
     out["target_total_wall_s"] = 240
     out["load"] = {"note": args.load_note, "load_avg_1min_now": round(os.getloadavg()[0], 2)}
+    backend = state.get("backend", "sb3")
+    out["backend"] = backend
     print(json.dumps(out, indent=2))
-    store("train", out)
+    # One key per SAC backend, so the sb3 and sbx figures stand side by side.
+    store("train" if backend == "sb3" else f"train_{backend}", out)
     return 0
 
 
