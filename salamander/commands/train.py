@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--envs",
         type=int,
         default=None,
-        help="env processes (SubprocVecEnv; SAC's updates run while they simulate); "
+        help="envs: in processes of their own (SubprocVecEnv; SAC's updates run while they "
+        "simulate), or in the learner's with --env-threads; "
         "default: one per core besides the learner's (1 on 2 cores)",
     )
     parser.add_argument(
