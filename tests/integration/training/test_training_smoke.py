@@ -5,6 +5,7 @@ Convergence is shown by the committed training logs under policies/, not here.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -127,3 +128,32 @@ def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, mes
     assert out.returncode == 2, out.stderr
     assert message in out.stderr
     assert not any(tmp_path.iterdir())  # nothing started
+
+
+@pytest.mark.smoke
+@pytest.mark.skipif(
+    importlib.util.find_spec("sbx") is None, reason="sbx-rl (the sbx extra) not installed"
+)
+def test_the_sbx_backend_trains_exports_resumes_and_refuses_the_other_backend(tmp_path):
+    cfg = load_planner_config()
+    base = dict(
+        algo="sac-ic",
+        learning_starts=100,
+        eval_every=0,
+        checkpoint_every=10**9,
+        out=tmp_path,
+        progress=False,
+        episode=EpisodeConfig(path_length_m=[0.5, 0.8]),
+        envs=1,
+        backend="sbx",
+    )
+    train(cfg, TrainOptions(steps=300, **base))
+    res = train(cfg, TrainOptions(steps=200, resume=True, **base))
+    assert res.timesteps == 500
+    policy = OnnxPolicy(cfg, LockstepRobot("salamander").controller.limits, path=res.policy)
+    size = int(policy.metadata["observation_size"])
+    assert policy.actions(np.zeros((1, size), np.float32)).shape == (1, 3)
+    with pytest.raises(
+        ConfigError, match="trained with --backend sbx; resume it with --backend sbx"
+    ):
+        train(cfg, TrainOptions(steps=100, resume=True, **{**base, "backend": "sb3"}))
