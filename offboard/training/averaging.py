@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -34,6 +36,12 @@ class ActorAverage:
         for avg, cur in zip(self.actor.parameters(), live.parameters(), strict=True):
             avg.mul_(keep).add_(cur.detach(), alpha=1.0 - keep)
 
+    def follow(self, model: Any, n_updates: int = 1) -> None:
+        """:meth:`update` from SAC ``model``'s live actor (SB3 or sbx)."""
+        from offboard.training.backends import torch_actor
+
+        self.update(torch_actor(model), n_updates)
+
     def save(self, path: str | Path) -> None:
         """Write the averaged weights (``torch.save`` of the state dict)."""
         torch.save({"tau": self.tau, "state": self.actor.state_dict()}, Path(path))
@@ -47,3 +55,54 @@ class ActorAverage:
                 "resume with the run's --actor-average"
             )
         self.actor.load_state_dict(blob["state"])
+
+
+class JaxActorAverage(ActorAverage):
+    """:class:`ActorAverage` of an sbx model, averaged on the JAX parameters themselves (one
+    compiled expression per step instead of a copy into torch); :attr:`actor`, :meth:`save`
+    and :meth:`load` go through the torch mirror, so the files and the export are the same."""
+
+    def __init__(self, model: Any, tau: float) -> None:
+        import jax
+
+        from offboard.training.backends import torch_actor
+
+        self._synced = True  # before the base class stores the mirror through the setter
+        super().__init__(torch_actor(model), tau)
+        self._params = jax.tree_util.tree_map(lambda w: w, model.policy.actor_state.params)
+
+        @jax.jit
+        def fold(avg: Any, live: Any, keep: Any) -> Any:
+            return jax.tree_util.tree_map(lambda a, c: keep * a + (1.0 - keep) * c, avg, live)
+
+        self._fold = fold
+
+    def follow(self, model: Any, n_updates: int = 1) -> None:
+        """Fold in ``model``'s live JAX actor as if after each of ``n_updates`` updates."""
+        if n_updates < 1:
+            return
+        keep = np.float32((1.0 - self.tau) ** n_updates)
+        self._params = self._fold(self._params, model.policy.actor_state.params, keep)
+        self._synced = False
+
+    @property
+    def actor(self) -> nn.Module:
+        """The averaged actor as a torch module (copied from the JAX average when it moved)."""
+        if not self._synced:
+            from offboard.training.backends import copy_jax_actor
+
+            copy_jax_actor(self._params, self._torch)
+            self._synced = True
+        return self._torch
+
+    @actor.setter
+    def actor(self, module: nn.Module) -> None:
+        self._torch = module
+
+    def load(self, path: str | Path) -> None:
+        """Read weights written by :meth:`save` into both the torch mirror and the JAX average."""
+        from offboard.training.backends import jax_params_from_torch
+
+        super().load(path)
+        self._params = jax_params_from_torch(self._torch, self._params)
+        self._synced = True

@@ -106,8 +106,7 @@ def copy_jax_actor(params: Any, actor: Any) -> None:
 
     p = params["params"]
     dense = [p[f"Dense_{i}"] for i in range(len(p))]
-    linears = [m for m in actor.latent_pi if isinstance(m, torch.nn.Linear)]
-    linears += [actor.mu, actor.log_std]
+    linears = _linears(actor)
     if len(dense) != len(linears):
         raise ValueError(
             f"sbx actor has {len(dense)} dense layers, the torch mirror {len(linears)}; "
@@ -118,3 +117,25 @@ def copy_jax_actor(params: Any, actor: Any) -> None:
             kernel = np.asarray(d["kernel"], dtype=np.float32)
             lin.weight.copy_(torch.from_numpy(kernel.T.copy()))
             lin.bias.copy_(torch.from_numpy(np.array(d["bias"], dtype=np.float32)))
+
+
+def _linears(actor: Any) -> list:
+    import torch
+
+    return [m for m in actor.latent_pi if isinstance(m, torch.nn.Linear)] + [
+        actor.mu,
+        actor.log_std,
+    ]
+
+
+def jax_params_from_torch(actor: Any, like: Any) -> Any:
+    """sbx actor parameters (the structure of ``like``) holding the torch ``actor``'s weights."""
+    import jax.numpy as jnp
+
+    p = dict(like["params"])
+    for i, lin in enumerate(_linears(actor)):
+        p[f"Dense_{i}"] = {
+            "kernel": jnp.asarray(lin.weight.detach().numpy().T),
+            "bias": jnp.asarray(lin.bias.detach().numpy()),
+        }
+    return {**like, "params": p}

@@ -14,8 +14,6 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from offboard.training.backends import torch_actor
-
 #: The straight-path bar of the issue: completed, rms <= 0.05 m, |mean| <= 0.015 m.
 BAR_RMS_M = 0.05
 BAR_MEAN_M = 0.015
@@ -122,7 +120,7 @@ class TrainingMonitor(BaseCallback):
     def _on_step(self) -> bool:
         if self.average is not None and self.num_timesteps > self.model.learning_starts:
             # gradient_steps=-1: one update per collected transition, n_envs per callback step.
-            self.average.update(torch_actor(self.model), self.model.n_envs)
+            self.average.follow(self.model, self.model.n_envs)
         for info in self.locals.get("infos", []):
             ep = info.get("episode")
             if ep is None:

@@ -287,9 +287,14 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     state.setdefault("actor_average_tau", opts.actor_average_tau)
     average = None
     if state["actor_average_tau"] is not None:
-        from offboard.training.averaging import ActorAverage
+        from offboard.training.averaging import ActorAverage, JaxActorAverage
 
-        average = ActorAverage(torch_actor(model), float(state["actor_average_tau"]))
+        tau = float(state["actor_average_tau"])
+        average = (
+            JaxActorAverage(model, tau)
+            if opts.backend == "sbx"
+            else ActorAverage(torch_actor(model), tau)
+        )
         if opts.resume and (out / "actor_average.pt").exists():
             average.load(out / "actor_average.pt")
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]

@@ -112,3 +112,37 @@ def test_the_torch_mirror_follows_the_jax_weights_after_they_change(exported):
 def test_an_unknown_backend_is_refused_naming_the_choices():
     with pytest.raises(ValueError, match="unknown SAC backend 'tf'; use one of sb3, sbx"):
         check_backend("tf")
+
+
+@needs_sbx
+def test_the_jax_average_equals_the_torch_average_of_the_same_weights(exported, tmp_path):
+    from offboard.training.averaging import ActorAverage, JaxActorAverage
+
+    _cfg, models, _paths, observations = exported
+    model = models["sbx"]
+    state = model.policy.actor_state
+    jax_avg = JaxActorAverage(model, tau=0.2)
+    torch_avg = ActorAverage(torch_actor(model), tau=0.2)
+    try:
+        for seed, n in ((4, 1), (5, 3)):
+            model.policy.actor_state = perturbed(state, seed)
+            jax_avg.follow(model, n)
+            torch_avg.follow(model, n)
+        obs = observations.astype(np.float32)
+        want = torch_actions(model, obs, ACTIONS, actor=torch_avg.actor)
+        np.testing.assert_allclose(
+            torch_actions(model, obs, ACTIONS, actor=jax_avg.actor), want, atol=1e-6
+        )
+        jax_avg.save(tmp_path / "avg.pt")
+        again = JaxActorAverage(model, tau=0.2)
+        again.load(tmp_path / "avg.pt")
+        model.policy.actor_state = perturbed(state, 6)  # the loaded average goes on averaging
+        again.follow(model, 2)
+        torch_avg.follow(model, 2)
+        np.testing.assert_allclose(
+            torch_actions(model, obs, ACTIONS, actor=again.actor),
+            torch_actions(model, obs, ACTIONS, actor=torch_avg.actor),
+            atol=1e-6,
+        )
+    finally:
+        model.policy.actor_state = state
