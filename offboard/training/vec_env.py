@@ -10,6 +10,10 @@ transitions are those of the same envs stepped one by one with the same seeds.
 
 ``step_async`` starts the lanes and ``step_wait`` collects them, so work between the two (SAC's
 updates, :mod:`offboard.training.overlap`) runs while the robots simulate.
+
+More threads pay only where the physics outweighs the ticks' GIL-holding Python part and the
+hand-overs between threads: on the shared 2-core development machine one thread was faster
+(docs/training.md), which is what `salamander train --env-threads 1` uses.
 """
 
 from __future__ import annotations
