@@ -124,7 +124,7 @@ class TrainingMonitor(BaseCallback):
     def _on_step(self) -> bool:
         if self.average is not None and self.num_timesteps > self.model.learning_starts:
             # gradient_steps=-1: one update per collected transition, n_envs per callback step.
-            self.average.update(self.model.policy.actor, self.model.n_envs)
+            self.average.follow(self.model, self.model.n_envs)
         for info in self.locals.get("infos", []):
             ep = info.get("episode")
             if ep is None:

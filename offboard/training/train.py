@@ -50,6 +50,10 @@ class TrainOptions:
     # Envs in their own processes, SAC's updates running while they simulate; False steps them
     # in the learner (DummyVecEnv).
     env_processes: bool = True
+    # Instead: all envs in the learner's process as one BatchedPathVecEnv on this many threads
+    # (offboard/training/vec_env.py), SAC's updates running while its lanes simulate; None: off.
+    env_threads: int | None = None
+    backend: str = "sb3"  # the SAC implementation (offboard/training/backends.py)
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
@@ -91,7 +95,9 @@ def default_envs() -> int:
     return max(1, len(os.sched_getaffinity(0)) - 1)
 
 
-def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable[[], gym.Env]
+def _make_env(
+    cfg: PlannerConfig, opts: TrainOptions, rank: int, monitor: bool = True
+):  # -> Callable[[], gym.Env]
     def build():
         from stable_baselines3.common.monitor import Monitor
 
@@ -104,9 +110,30 @@ def _make_env(cfg: PlannerConfig, opts: TrainOptions, rank: int):  # -> Callable
             opts.episode,
             opts.actions,
         )
-        return Monitor(env, info_keywords=("reason",))
+        return Monitor(env, info_keywords=MONITOR_KEYS) if monitor else env
 
     return build
+
+
+#: Episode info the monitors log besides return and length.
+MONITOR_KEYS = ("reason",)
+
+
+def _vec_env(cfg: PlannerConfig, opts: TrainOptions):  # -> VecEnv
+    """The training's VecEnv: env processes (default), one batched env in the learner's
+    process, or plain envs stepped in the learner."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    from offboard.training.overlap import OverlappedVecEnv
+    from offboard.training.vec_env import BatchedPathVecEnv
+
+    if opts.env_threads is not None:
+        fns = [_make_env(cfg, opts, r, monitor=False) for r in range(opts.envs)]
+        batched = BatchedPathVecEnv(fns, threads=opts.env_threads)
+        return OverlappedVecEnv(VecMonitor(batched, info_keywords=MONITOR_KEYS))
+    fns = [_make_env(cfg, opts, r) for r in range(opts.envs)]
+    # With env processes the updates run while they simulate (offboard/training/overlap.py).
+    return OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
 
 
 def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
@@ -158,9 +185,14 @@ def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
 def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
     """Train (or resume) SAC / SAC-IC and export the policies to ONNX."""
     import torch
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from offboard.training.backends import (
+        check_backend,
+        device_kwargs,
+        policy_kwargs,
+        sac_class,
+        torch_actor,
+    )
     from offboard.training.callbacks import TrainingMonitor, plot_learning_curve
     from offboard.training.eval_worker import EvalWorker, InlineEval
     from offboard.training.export import export_actor
@@ -168,20 +200,32 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
 
     if opts.algo not in ("sac", "sac-ic"):
         raise ValueError(f"unknown algorithm {opts.algo!r}; use sac or sac-ic")
+    SAC = sac_class(check_backend(opts.backend))
     torch.set_num_threads(1)  # tiny nets: threads only add wake-up latency (FACTS.md)
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     integral = opts.algo == "sac-ic"
     n_envs = default_envs() if opts.envs is None else opts.envs
     opts = dataclasses.replace(opts, envs=n_envs)
-    fns = [_make_env(cfg, opts, r) for r in range(n_envs)]
-    # With env processes the updates run while they simulate (offboard/training/overlap.py).
-    venv = OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
+    venv = _vec_env(cfg, opts)
     h = opts.hyper
     state: dict = {}
     ckpt = out / "checkpoint.zip"
     if opts.resume and ckpt.exists():
-        model = SAC.load(ckpt, env=venv, device="cpu")
+        saved_backend = (
+            json.loads((out / "state.json").read_text()).get("backend", "sb3")
+            if (out / "state.json").exists()
+            else "sb3"
+        )
+        if saved_backend != opts.backend:
+            venv.close()
+            raise ConfigError(
+                "--backend",
+                "",
+                f"the run in {out} was trained with --backend {saved_backend}; "
+                f"resume it with --backend {saved_backend}",
+            )
+        model = SAC.load(ckpt, env=venv, **device_kwargs(opts.backend))
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
             saved = model.replay_buffer.n_envs
@@ -225,9 +269,9 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             replay_buffer_kwargs=buffer_kwargs,
             ent_coef="auto",
             target_entropy=h["target_entropy"],
-            policy_kwargs={"net_arch": list(h["net_arch"]), "activation_fn": torch.nn.ReLU},
+            policy_kwargs=policy_kwargs(opts.backend, h["net_arch"]),
             seed=opts.seed,
-            device="cpu",
+            **device_kwargs(opts.backend),
             verbose=0,
         )
     if isinstance(venv, OverlappedVecEnv):
@@ -236,15 +280,21 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
         model.gradient_steps = -1  # one update per collected transition, whatever --envs
     state.setdefault("command", opts.command)
     state.setdefault("algo", opts.algo)
+    state.setdefault("backend", opts.backend)
     state.setdefault("hyper", h)
     state.setdefault("randomization", opts.randomize.as_dict())
     state.setdefault("mirror", opts.mirror)
     state.setdefault("actor_average_tau", opts.actor_average_tau)
     average = None
     if state["actor_average_tau"] is not None:
-        from offboard.training.averaging import ActorAverage
+        from offboard.training.averaging import ActorAverage, JaxActorAverage
 
-        average = ActorAverage(model.policy.actor, float(state["actor_average_tau"]))
+        tau = float(state["actor_average_tau"])
+        average = (
+            JaxActorAverage(model, tau)
+            if opts.backend == "sbx"
+            else ActorAverage(torch_actor(model), tau)
+        )
         if opts.resume and (out / "actor_average.pt").exists():
             average.load(out / "actor_average.pt")
     state["runs"] = [*state.get("runs", []), {"command": opts.command, "steps": opts.steps}]
@@ -268,7 +318,7 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
 
     def export(m: Any, path: Path) -> Path:
         meta = {**extra, "training_steps": str(int(m.num_timesteps))}
-        actor = average.actor if average is not None else None
+        actor = average.actor if average is not None else torch_actor(m)
         return export_actor(m, path, cfg, integral, opts.actions, meta, actor)
 
     evaluate = None
