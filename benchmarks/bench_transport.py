@@ -187,7 +187,7 @@ def measure(n: int, rate: float, rounds: int = 2) -> tuple[dict, dict]:
     tls["overhead_p99_ms"] = round(tls["p99_ms"] - tcp["p99_ms"], 3)
     tls["target_overhead_p99_ms"] = 0.3
     tls["rounds"] = rounds
-    tls["note"] = "shared 2-core machine, other jobs running; rounds alternate tcp and tls"
+    tls["note"] = "rounds alternate tcp and tls; load_avg_1min says how busy the 2 cores were"
     return tcp, tls
 
 
