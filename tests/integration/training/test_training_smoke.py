@@ -5,7 +5,6 @@ Convergence is shown by the committed training logs under policies/, not here.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -76,18 +75,23 @@ def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     assert not np.allclose(live, expected, atol=1e-5)  # what was exported is the average
 
 
-@pytest.mark.smoke
-def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
-    cfg = load_planner_config()
-    base = dict(
-        algo="sac",
+def tiny_run(out, **options) -> dict:
+    """TrainOptions fields of a run of a few hundred steps on short paths, without evaluation."""
+    return dict(
         learning_starts=100,
         eval_every=0,
         checkpoint_every=10**9,
-        out=tmp_path,
+        out=out,
         progress=False,
         episode=EpisodeConfig(path_length_m=[0.5, 0.8]),
+        **options,
     )
+
+
+@pytest.mark.smoke
+def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
+    cfg = load_planner_config()
+    base = tiny_run(tmp_path, algo="sac")
     train(cfg, TrainOptions(steps=300, envs=1, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, envs=1, **base))
     assert res.timesteps == 500
@@ -131,22 +135,9 @@ def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, mes
 
 
 @pytest.mark.smoke
-@pytest.mark.skipif(
-    importlib.util.find_spec("sbx") is None, reason="sbx-rl (the sbx extra) not installed"
-)
 def test_the_sbx_backend_trains_exports_resumes_and_refuses_the_other_backend(tmp_path):
     cfg = load_planner_config()
-    base = dict(
-        algo="sac-ic",
-        learning_starts=100,
-        eval_every=0,
-        checkpoint_every=10**9,
-        out=tmp_path,
-        progress=False,
-        episode=EpisodeConfig(path_length_m=[0.5, 0.8]),
-        envs=1,
-        backend="sbx",
-    )
+    base = tiny_run(tmp_path, algo="sac-ic", envs=1, backend="sbx")
     train(cfg, TrainOptions(steps=300, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, **base))
     assert res.timesteps == 500

@@ -61,8 +61,6 @@ def test_a_batched_controller_resets_and_steps_on_its_own(robot, which):
 
 
 def test_controllers_with_different_tick_kernels_cannot_share_a_batch(robot):
-    if not kernel.AVAILABLE:
-        pytest.skip("numba (the fast extra) not installed")
     with pytest.raises(ValueError, match="share a tick kernel"):
         ControllerBatch(
             [

@@ -11,8 +11,6 @@ from onboard.locomotion.command import STOP, LocomotionCommand
 from onboard.locomotion.controller import KERNEL_ENV, LocomotionController, resolve_kernel
 from onboard.locomotion.kinematics import LegKinematics
 
-pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="numba (the fast extra) not installed")
-
 RATE = 200.0
 TOLERANCE_RAD = 1e-9
 

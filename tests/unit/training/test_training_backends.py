@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import onnx
 import pytest
@@ -16,9 +14,6 @@ from offboard.training.export import export_actor, record_observations, torch_ac
 from onboard.locomotion.command import CommandLimits
 
 ACTIONS = ActionRanges()
-needs_sbx = pytest.mark.skipif(
-    importlib.util.find_spec("sbx") is None, reason="sbx-rl (the sbx extra) not installed"
-)
 
 
 def fresh_model(backend: str, env: SalamanderPathEnv):
@@ -67,7 +62,6 @@ def exported(tmp_path_factory):
     return cfg, models, paths, recorded
 
 
-@needs_sbx
 def test_the_sbx_export_gives_the_jax_actors_own_actions_to_1e5(exported):
     cfg, models, paths, observations = exported
     ctrl = OnnxPolicy(cfg, CommandLimits(), path=paths["sbx"])
@@ -81,7 +75,6 @@ def test_the_sbx_export_gives_the_jax_actors_own_actions_to_1e5(exported):
     )
 
 
-@needs_sbx
 def test_both_backends_export_the_same_graph_and_metadata(exported):
     _cfg, _models, paths, _obs = exported
     sb3, sbx = (onnx.load(str(paths[b])) for b in ("sb3", "sbx"))
@@ -94,7 +87,6 @@ def test_both_backends_export_the_same_graph_and_metadata(exported):
     }.keys()
 
 
-@needs_sbx
 def test_the_torch_mirror_follows_the_jax_weights_after_they_change(exported):
     _cfg, models, _paths, observations = exported
     model = models["sbx"]
@@ -114,7 +106,6 @@ def test_an_unknown_backend_is_refused_naming_the_choices():
         check_backend("tf")
 
 
-@needs_sbx
 def test_the_jax_average_equals_the_torch_average_of_the_same_weights(exported, tmp_path):
     from offboard.training.averaging import ActorAverage, JaxActorAverage
 
