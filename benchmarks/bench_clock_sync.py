@@ -40,10 +40,10 @@ def _summary(values: list[float], scale: float, unit: str) -> dict[str, float]:
 
 def main() -> None:
     """Start the onboard, run the trials, store the figures."""
-    from onboard.clock_exchange import ClockExchange
-    from onboard.link import Link, LinkConfig
-    from onboard.protocol import ProtocolError, Role, Sender, State, decode, state_key
     from salamander.commands.demo import READY_LINE, Child, free_port
+    from wire.clock_exchange import ClockExchange
+    from wire.link import Link, LinkConfig
+    from wire.protocol import ProtocolError, Role, Sender, State, decode, state_key
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20, help="trials per clock shift (default 20)")

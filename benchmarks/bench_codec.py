@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from onboard.protocol import (
+from wire.protocol import (
     Command,
     CommandValidator,
     Header,

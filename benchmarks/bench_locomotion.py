@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchmarks.common import merge, stats_us
 from hal.clamp import JointClamp
 from hal.robot import load_robot
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
+from wire.command import LocomotionCommand
 
 
 def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bool = True) -> dict:
@@ -65,7 +65,7 @@ def walking_physics(seconds: float, rate: float = 200.0) -> dict:
     """Bare mj_step of the scene driven by the walk's recorded actuator commands."""
     import numpy as np
 
-    from onboard.lockstep import LockstepRobot
+    from simulation.lockstep import LockstepRobot
 
     with LockstepRobot(rate_hz=rate) as sim:
         sim.reset()
@@ -92,7 +92,7 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     load change on a shared machine hits all three alike. Real-time factors and ratios."""
     import numpy as np
 
-    from onboard.lockstep import LockstepRobot, WalkRecorder
+    from simulation.lockstep import LockstepRobot, WalkRecorder
 
     ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
     cmd = LocomotionCommand(0.06, 0.06, 0.0)

@@ -40,10 +40,10 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
     from offboard.paths import make_path
     from offboard.service import OffboardService
     from offboard.service_config import controller_section, load_service_config
-    from onboard.clock import LockstepClock
-    from onboard.link import Link, LinkConfig
     from onboard.locomotion.config import load_locomotion_config
-    from onboard.protocol import Heartbeat, Role, Sender, cmd_key, heartbeat_key
+    from wire.clock import LockstepClock
+    from wire.link import Link, LinkConfig
+    from wire.protocol import Heartbeat, Role, Sender, cmd_key, heartbeat_key
 
     cfg = load_service_config()
     hl = cfg.planner.highlevel

@@ -39,9 +39,9 @@ def measure(seconds: float) -> dict[str, object]:
     """Run the service for ``seconds`` and return its loop statistics."""
     from hal.robot import load_robot
     from onboard.config import OnboardLinkConfig, load_onboard_config
-    from onboard.link import Link, LinkConfig
-    from onboard.protocol import Command, EStop, EStopAction, Mode, Sender, cmd_key, estop_key
     from onboard.service import OnboardService, build_driver
+    from wire.link import Link, LinkConfig
+    from wire.protocol import Command, EStop, EStopAction, Mode, Sender, cmd_key, estop_key
 
     cfg = load_onboard_config()
     n_ticks = int(seconds * cfg.loop.rate_hz) + 100

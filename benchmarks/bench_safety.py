@@ -71,9 +71,9 @@ class Bench:
 
     def __init__(self, tmp: Path) -> None:
         from onboard.config import load_onboard_config
-        from onboard.link import Link, LinkConfig
-        from onboard.protocol import Sender, State, decode, state_key
         from salamander.commands.demo import READY_LINE, Child, free_port
+        from wire.link import Link, LinkConfig
+        from wire.protocol import Sender, State, decode, state_key
 
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
@@ -106,7 +106,7 @@ class Bench:
         self._commander.start()
 
     def _command(self) -> None:
-        from onboard.protocol import Command, Heartbeat, Role, cmd_key, heartbeat_key
+        from wire.protocol import Command, Heartbeat, Role, cmd_key, heartbeat_key
 
         cmd = self.link.publisher(cmd_key(ROBOT_ID), urgent=True)
         hb = self.link.publisher(heartbeat_key(ROBOT_ID, "offboard"), urgent=True)
@@ -118,7 +118,7 @@ class Bench:
 
     def request(self, action_name: str) -> float:
         """Publish an EStop request; the monotonic time it was sent."""
-        from onboard.protocol import EStop, EStopAction, estop_key
+        from wire.protocol import EStop, EStopAction, estop_key
 
         pub = self.link.publisher(estop_key(ROBOT_ID), urgent=True, must_arrive=True)
         data = self.sender.seal(EStop(EStopAction[action_name]), time.time_ns())
@@ -186,7 +186,7 @@ def watchdog_latency(b: Bench, trials: int) -> list[float]:
 
 
 def oversized(b: Bench, trials: int) -> dict[str, Any]:
-    from onboard.protocol import cmd_key
+    from wire.protocol import cmd_key
 
     b.walk()
     worst: dict[str, list[float]] = {"100_B": [], "100_MB": []}

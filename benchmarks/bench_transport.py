@@ -6,7 +6,7 @@ processes stamp ``time.perf_counter_ns()`` (CLOCK_MONOTONIC, shared by the proce
 host): at ``put`` in the sender, after ``accept`` in the receiver.
 
 The secure link is measured side by side: rounds of plaintext tcp and of mutual TLS with the
-zenoh ACL (``onboard.security``: robot-bench receives, planner-bench sends, keys made for the run)
+zenoh ACL (``wire.security``: robot-bench receives, planner-bench sends, keys made for the run)
 alternate, so both see the same machine load, and the latencies of each kind are pooled.
 
 Run: ``python benchmarks/bench_transport.py [--n 4000] [--rate 200] [--rounds 2]``. Prints JSON
@@ -43,8 +43,8 @@ def _free_port() -> int:
 
 
 def _link_config(keys: str | None, identity: str, **endpoints: list[str]) -> object:
-    from onboard.link import LinkConfig
-    from onboard.security import SecurityConfig
+    from wire.link import LinkConfig
+    from wire.security import SecurityConfig
 
     proto = "tcp" if keys is None else "tls"
     eps = {k: [e.replace("tcp/", f"{proto}/") for e in v] for k, v in endpoints.items()}
@@ -53,8 +53,8 @@ def _link_config(keys: str | None, identity: str, **endpoints: list[str]) -> obj
 
 def child(port: int, n: int, keys: str | None = None) -> None:
     """The receiving side: accept commands, print {seq: accept_ns} as JSON when done."""
-    from onboard.link import Link
-    from onboard.protocol import CommandValidator, ProtocolError, ValidatorConfig, cmd_key
+    from wire.link import Link
+    from wire.protocol import CommandValidator, ProtocolError, ValidatorConfig, cmd_key
 
     validator = CommandValidator(ValidatorConfig())
     lock = threading.Lock()
@@ -91,8 +91,8 @@ def child(port: int, n: int, keys: str | None = None) -> None:
 def latencies(n: int, rate: float, keys: str | None = None) -> tuple[np.ndarray, dict]:
     """Spawn the receiver, publish ``n`` commands at ``rate`` Hz (after a warm-up); the
     latencies (ms) and the receiver's rejections."""
-    from onboard.link import Link
-    from onboard.protocol import Command, Sender, cmd_key
+    from wire.link import Link
+    from wire.protocol import Command, Sender, cmd_key
 
     port = _free_port()
     warm = 200
@@ -158,7 +158,7 @@ def measure(n: int, rate: float, rounds: int = 2) -> tuple[dict, dict]:
     """Alternating rounds of tcp and tls, ``n`` commands per kind in all; (tcp, tls) figures."""
     import tempfile
 
-    from onboard.keystore import init_keys
+    from wire.keystore import init_keys
 
     per = max(1, n // rounds)
     lat: dict[str, list[np.ndarray]] = {"tcp": [], "tls": []}

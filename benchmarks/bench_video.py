@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from onboard.sim_video import choose_gl_backend
+from simulation.video import choose_gl_backend
 
 BACKEND = choose_gl_backend()
 
@@ -27,7 +27,7 @@ from benchmarks.common import merge  # noqa: E402
 from offboard.evaluation import evaluate  # noqa: E402
 from offboard.paths import make_path  # noqa: E402
 from offboard.planner_config import load_planner_config  # noqa: E402
-from onboard.sim_video import VideoWriter  # noqa: E402
+from simulation.video import VideoWriter  # noqa: E402
 
 
 def main() -> None:

@@ -1,8 +1,8 @@
 """Schema of the per-robot calibration file ``calibration/robots/<robot_id>.yaml``.
 
 Every section records the procedure that produced it and when. Loading goes through
-:mod:`hal.config`, so an unknown key, a wrong type or an out-of-range value is a
-:class:`~hal.errors.ConfigError` naming the file and the dotted key.
+:mod:`typedconfig`, so an unknown key, a wrong type or an out-of-range value is a
+:class:`~typedconfig.ConfigError` naming the file and the dotted key.
 
 Sections (all optional, so each procedure can write its own):
 
@@ -25,8 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hal.config import bounded, load_section, read_yaml
-from hal.errors import ConfigError
+from typedconfig import ConfigError, bounded, load_section, read_yaml
 
 SCHEMA_VERSION = 1
 CALIBRATION_DIR = Path(__file__).resolve().parent / "robots"
@@ -183,7 +182,7 @@ def from_dict(
     """Validate a parsed mapping; with ``joint_names``, joint keys must be the robot's joints."""
     if not isinstance(data, dict):
         raise ConfigError(source, "", f"top level must be a mapping, got {type(data).__name__}")
-    # Sections are loaded one by one: through an optional field, hal.config would report only
+    # Sections are loaded one by one: through an optional field, typedconfig would report only
     # the section name, not the dotted key inside it.
     header = {k: v for k, v in data.items() if k not in SECTIONS}
     sections = {

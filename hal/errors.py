@@ -7,17 +7,6 @@ class HalError(Exception):
     """Base class of every error raised by the hardware abstraction layer."""
 
 
-class ConfigError(HalError, ValueError):
-    """A configuration or description file is invalid; names the file, the key and what is allowed."""
-
-    def __init__(self, source: str, key: str, problem: str) -> None:
-        self.source = source
-        self.key = key
-        self.problem = problem
-        where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {problem}")
-
-
 class UnknownDriverError(HalError, KeyError):
     """A driver name that is not registered; the message lists the registered names."""
 

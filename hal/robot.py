@@ -11,8 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from hal.config import bounded, choice, load_section, read_yaml
-from hal.errors import ConfigError
+from typedconfig import ConfigError, bounded, choice, load_section, read_yaml
 
 DESCRIPTION_DIR = Path(__file__).resolve().parent / "description"
 DEFAULT_ROBOT = "salamander"

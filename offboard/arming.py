@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hal.config import choice
 from onboard.modes import RECOVERY_CHOICES, WAITING_FOR_ARM
+from typedconfig import choice
 
 #: The planner's cause code while it holds STOP for an arm.
 CAUSE = "arm"

@@ -15,9 +15,9 @@ from hal.rotations import quat_to_rpy, yaw_from_quat
 from offboard.geometry import Pose2D
 from offboard.paths import Path2D
 from offboard.tracker import PathTracker, TrackingStep
-from onboard.lockstep import LockstepRobot, StartPose
-from onboard.locomotion.command import LocomotionCommand
-from onboard.sim_mocap import MocapMock
+from simulation.lockstep import LockstepRobot, StartPose
+from simulation.mocap_stream import MocapMock
+from wire.command import LocomotionCommand
 
 FALL_ANGLE = math.radians(30.0)
 

@@ -21,9 +21,9 @@ from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
 from offboard.tracker import PathTracker
-from onboard.lockstep import LockstepRobot, StartPose
-from onboard.locomotion.command import LocomotionCommand
-from onboard.sim_mocap import MocapMock
+from simulation.lockstep import LockstepRobot, StartPose
+from simulation.mocap_stream import MocapMock
+from wire.command import LocomotionCommand
 
 
 @dataclass

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.config import bounded, choice
 from hal.rotations import wrap_angle, yaw_from_quat
 from offboard.mocap.base import MocapSample, finite_pose
+from typedconfig import bounded, choice
 
 
 @dataclass(frozen=True)

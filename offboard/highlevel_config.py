@@ -1,6 +1,6 @@
 """Typed config sections of the high level: path, sliding window, observation, reward, controllers.
 
-Every section is a frozen dataclass loaded with :func:`hal.config.load_section`, so an unknown key,
+Every section is a frozen dataclass loaded with :func:`typedconfig.load_section`, so an unknown key,
 a wrong type or an out-of-range value is a ConfigError naming the file, the key and the range.
 Defaults are sized for the slow robot: nominal stride 0.06 m, about 0.06 m/s.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from hal.config import bounded, choice
+from typedconfig import bounded, choice
 
 # Effective track width of the feet (m) and nominal stride (m): the differential-drive model that
 # turns a path curvature into a stride difference (see PurePursuitConfig.stride_per_curvature).
@@ -87,7 +87,7 @@ class PIConfig:
     turn_max: float = bounded(0.04, 0.0, 0.4)  # bound of |u| (m)
     base_stride: float = bounded(NOMINAL_STRIDE_M, -0.2, 0.2)
     # phi = spine_gain * u (rad/m). Off by default: which way a spine offset turns the robot, and
-    # how much, is robot-specific (onboard/locomotion/command.py: + turns this robot right) and is
+    # how much, is robot-specific (wire/command.py: + turns this robot right) and is
     # to be measured in simulation; a gain < 0 then adds to the stride turn.
     spine_gain: float = bounded(0.0, -100.0, 100.0)
 

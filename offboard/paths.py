@@ -13,9 +13,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hal.errors import ConfigError
 from offboard.geometry import Pose2D
 from offboard.highlevel_config import PathConfig
+from typedconfig import ConfigError
 
 PATH_NAMES = ("straight", "sine", "circle", "figure-8")
 

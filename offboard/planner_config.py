@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hal.config import bounded, load_section
 from offboard.highlevel_config import HighLevelConfig
-from onboard.sim_mocap import SimMocapConfig
+from simulation.mocap_stream import SimMocapConfig
+from typedconfig import bounded, load_section
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "planner.yaml"
 
@@ -36,7 +36,7 @@ KNOWN = ("highlevel", "loop", "sim_mocap")
 
 def load_planner_config(path: str | Path | None = None) -> PlannerConfig:
     """Load and validate the planner config (the shipped default when ``path`` is None)."""
-    from hal.config import read_yaml
+    from typedconfig import read_yaml
 
     p = Path(path) if path is not None else DEFAULT_CONFIG
     data = read_yaml(p)

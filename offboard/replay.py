@@ -58,7 +58,7 @@ def _median(values: list[float]) -> float:
 
 def load_run(path: str | Path) -> LoggedRun:
     """Commands and mocap samples of an offboard or onboard log, on the onboard's clock."""
-    from onboard.log_reader import read_log
+    from wire.log_reader import read_log
 
     p = Path(path)
     cmds: list[tuple[int, dict[str, Any]]] = []
@@ -203,10 +203,10 @@ def replay(
     ``stand_ramp_s``: the onboard's soft start, during which it takes no gait command (from
     loop time 0 on a simulated run's clock).
     """
-    from onboard.lockstep import LockstepRobot, StartPose
-    from onboard.locomotion.command import LocomotionCommand
     from onboard.modes import ModeMachine
-    from onboard.protocol.messages import STOP_COMMAND
+    from simulation.lockstep import LockstepRobot, StartPose
+    from wire.command import LocomotionCommand
+    from wire.protocol.messages import STOP_COMMAND
 
     mocap = run.mocap
     t_first, t_last = float(mocap[0, 0]), float(mocap[-1, 0])

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.errors import ConfigError
 from offboard.highlevel_config import RewardConfig
+from typedconfig import ConfigError
 
 
 def reward_weights(cfg: RewardConfig, n_points: int, source: str = "reward") -> np.ndarray:

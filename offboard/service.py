@@ -1,6 +1,6 @@
 """The offboard service: mocap -> fusion -> path tracker -> controller -> Command over zenoh.
 
-One loop at absolute deadlines (``onboard.clock.RealClock``), ``commands_per_period`` ticks per
+One loop at absolute deadlines (``wire.clock.RealClock``), ``commands_per_period`` ticks per
 control period: every tick fuses the newest mocap sample, asks the supervisor, and publishes a
 Command (the controller's decision, or STOP) and the offboard Heartbeat; every control period the
 tracker and the controller run. The onboard's State and Heartbeat arrive on zenoh threads and are
@@ -30,9 +30,9 @@ from offboard.paths import Path2D
 from offboard.service_config import ServiceConfig
 from offboard.supervisor import Supervisor, Verdict
 from offboard.tracker import PathTracker, TrackingStep
-from onboard.clock import RealClock
-from onboard.link import Link
-from onboard.protocol import (
+from wire.clock import RealClock
+from wire.link import Link
+from wire.protocol import (
     Command,
     Echo,
     EStop,
@@ -52,8 +52,8 @@ from onboard.protocol import (
     state_key,
     stop_flags,
 )
-from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
-from onboard.telemetry import RateLimitedCounts
+from wire.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
+from wire.telemetry import RateLimitedCounts
 
 log = logging.getLogger(__name__)
 
@@ -193,15 +193,17 @@ class OffboardService:
     # set-up --------------------------------------------------------------------------------
     def _default_source(self) -> MocapSource:
         from offboard.mocap.base import make_source_from_mapping
-        from offboard.mocap.sim import SimSource, SimSourceConfig
+        from offboard.mocap.zenoh_stream import SimSource, SimSourceConfig
 
         mocap = dict(self.cfg.offboard.mocap)
         if mocap.get("source") == "sim":
-            from hal.config import load_section
+            from typedconfig import load_section
 
             raw = dict(mocap.get("sim") or {})
             raw.setdefault("robot_id", self.robot_id)
-            sim_cfg = load_section(raw, SimSourceConfig, self.cfg.source, "offboard.mocap.sim")
+            sim_cfg = load_section(
+                raw, SimSourceConfig, self.cfg.source, "offboard.mocap.zenoh_stream"
+            )
             return SimSource(sim_cfg, self.link, self._mono)
         return make_source_from_mapping(mocap, self.cfg.source)
 

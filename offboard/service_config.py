@@ -14,15 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hal.config import bounded, load_section
-from hal.errors import ConfigError
 from offboard.arming import StopRecovery
 from offboard.fusion import FusionConfig
 from offboard.planner_config import DEFAULT_CONFIG, PlannerConfig, load_planner_config
 from offboard.supervisor import SupervisorConfig
-from onboard.link import DEFAULT_ENDPOINT, LinkConfig
-from onboard.protocol.clock_offset import ClockSyncConfig
-from onboard.protocol.validator import ValidatorConfig
+from typedconfig import ConfigError, bounded, load_section
+from wire.link import DEFAULT_ENDPOINT, LinkConfig
+from wire.protocol.clock_offset import ClockSyncConfig
+from wire.protocol.validator import ValidatorConfig
 
 SECTION = "offboard"
 
@@ -87,7 +86,7 @@ def load_offboard_section(planner: PlannerConfig, source: str) -> OffboardSectio
             source, f"{SECTION}.mocap.{sorted(extra)[0]}", f"unknown key; allowed: source, {name}"
         )
     if name == "sim":
-        from offboard.mocap.sim import SimSourceConfig
+        from offboard.mocap.zenoh_stream import SimSourceConfig
 
         load_section(mocap.get("sim") or {}, SimSourceConfig, source, f"{SECTION}.mocap.sim")
     return section

@@ -13,7 +13,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from hal.config import bounded
+from typedconfig import bounded
 
 OK = "ok"
 

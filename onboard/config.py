@@ -1,7 +1,7 @@
 """The onboard service's configuration file (``onboard/onboard.yaml`` is the shipped default).
 
 One YAML mapping with a section per component; every section is a typed dataclass loaded with
-:mod:`hal.config`, so an unknown key, a wrong type or an out-of-range value is a ConfigError that
+:mod:`typedconfig`, so an unknown key, a wrong type or an out-of-range value is a ConfigError that
 names the file, the dotted key and the allowed range. Reference: ``docs/onboard.md``.
 """
 
@@ -13,15 +13,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hal.config import bounded, choice, load_file
-from hal.errors import ConfigError
-from onboard.link import DEFAULT_ENDPOINT, LinkConfig
 from onboard.modes import ModeConfig
-from onboard.protocol.clock_offset import ClockSyncConfig
-from onboard.protocol.keys import validate_name
-from onboard.protocol.validator import ValidatorConfig
-from onboard.sim_mocap import SimMocapConfig
 from onboard.stand_ramp import StandRampConfig
+from simulation.mocap_stream import SimMocapConfig
+from typedconfig import ConfigError, bounded, choice, load_file
+from wire.link import DEFAULT_ENDPOINT, LinkConfig
+from wire.protocol.clock_offset import ClockSyncConfig
+from wire.protocol.keys import validate_name
+from wire.protocol.validator import ValidatorConfig
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "onboard.yaml"
 DRIVER_NAMES = ("mujoco", "can", "dynamixel")

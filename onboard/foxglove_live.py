@@ -3,7 +3,7 @@
 Built on ``foxglove-sdk``'s server (the Foxglove WebSocket protocol; extra ``foxglove``). It
 advertises no capabilities, so clients can subscribe but cannot publish, call services or set
 parameters: there is no command channel. Messages are handed to it by the recorder's thread
-(:class:`onboard.telemetry.Recorder`), never by the control loop; the SDK drops the oldest
+(:class:`wire.telemetry.Recorder`), never by the control loop; the SDK drops the oldest
 message for a client that reads too slowly.
 """
 

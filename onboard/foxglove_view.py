@@ -1,7 +1,7 @@
 """The services' telemetry records as Foxglove's well-known messages (what Foxglove draws in 3D).
 
 :class:`FoxgloveView` turns a record (channel, time, JSON-ready dict, as the services hand them
-to :class:`onboard.telemetry.Recorder`) into zero or more ``(topic, message)`` pairs:
+to :class:`wire.telemetry.Recorder`) into zero or more ``(topic, message)`` pairs:
 
 ============================  ===================  ============================================
 record                        topic                Foxglove schema

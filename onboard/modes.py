@@ -13,9 +13,9 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
-from hal.config import bounded, choice
-from onboard.locomotion.command import STOP, LocomotionCommand
-from onboard.protocol.messages import Mode
+from typedconfig import bounded, choice
+from wire.command import STOP, LocomotionCommand
+from wire.protocol.messages import Mode
 
 __all__ = [
     "DISARMED",

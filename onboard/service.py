@@ -25,12 +25,14 @@ from hal.driver import Driver
 from hal.errors import HalError
 from hal.robot import RobotDescription
 from hal.types import DriverState
-from onboard.clock import LoopClock
 from onboard.config import OnboardConfig
-from onboard.link import Link
 from onboard.locomotion.controller import LocomotionController
 from onboard.modes import ModeDecision, ModeEvent, ModeMachine
-from onboard.protocol import (
+from onboard.stand_ramp import StandRamp
+from simulation.mocap_stream import MocapMock
+from wire.clock import LoopClock
+from wire.link import Link
+from wire.protocol import (
     Command,
     CommandValidator,
     Echo,
@@ -54,14 +56,12 @@ from onboard.protocol import (
     mocap_key,
     state_key,
 )
-from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
-from onboard.protocol.codec import MAX_CLOCKS
-from onboard.protocol.errors import NotPermitted
-from onboard.protocol.validator import SessionOwners
-from onboard.security import is_loopback, is_operator, may_command
-from onboard.sim_mocap import MocapMock
-from onboard.stand_ramp import StandRamp
-from onboard.telemetry import RateLimitedCounts, Recorder
+from wire.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
+from wire.protocol.codec import MAX_CLOCKS
+from wire.protocol.errors import NotPermitted
+from wire.protocol.validator import SessionOwners
+from wire.security import is_loopback, is_operator, may_command
+from wire.telemetry import RateLimitedCounts, Recorder
 
 log = logging.getLogger(__name__)
 
@@ -761,9 +761,9 @@ def build_driver(
     ``clock_mode`` ("realtime" or "lockstep", default realtime) sets the mujoco driver's mode;
     the bus drivers only run in real time. Raises ConfigError for a bad combination.
     """
-    from hal.errors import ConfigError
     from hal.registry import create_driver
-    from onboard.clock import LockstepClock, RealClock
+    from typedconfig import ConfigError
+    from wire.clock import LockstepClock, RealClock
 
     kwargs = dict(cfg.driver.kwargs)
     name = cfg.driver.name

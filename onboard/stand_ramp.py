@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.config import bounded
+from typedconfig import bounded
 
 #: peak of ds/dx for the quintic blend
 PEAK_SLOPE = 15.0 / 8.0

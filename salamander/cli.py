@@ -14,6 +14,8 @@ import sys
 
 from hal.errors import HalError
 from salamander.common import UsageError
+from typedconfig import ConfigError
+from wire.link import LinkError
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -76,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if args.command is None else 2
     try:
         return int(args._run(args) or 0)
-    except (HalError, UsageError) as exc:
+    except (HalError, ConfigError, LinkError, UsageError) as exc:
         print(f"salamander {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

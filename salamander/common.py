@@ -8,7 +8,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from onboard.link import LinkConfig
+    from wire.link import LinkConfig
 
 
 class UsageError(Exception):
@@ -128,7 +128,7 @@ def add_zenoh_args(parser: argparse.ArgumentParser, role: str | None = None) -> 
 
 def check_endpoint(where: str, ep: str) -> str:
     """``ep`` if it is ``<proto>/<host>:<port>``; else ConfigError naming ``where``."""
-    from hal.errors import ConfigError
+    from typedconfig import ConfigError
 
     proto, _, rest = ep.partition("/")
     host, _, port = rest.rpartition(":")
@@ -151,8 +151,8 @@ def add_insecure_arg(parser: argparse.ArgumentParser, notice: str) -> None:
 
 def check_exposure(link: LinkConfig) -> None:
     """ConfigError unless every endpoint is on loopback, the link is secure, or --insecure."""
-    from hal.errors import ConfigError
-    from onboard.security import is_loopback
+    from typedconfig import ConfigError
+    from wire.security import is_loopback
 
     if link.security.dir is not None or link.security.insecure:
         return
@@ -183,7 +183,7 @@ def link_config_from_args(
     """
     import dataclasses
 
-    from onboard.link import LinkConfig
+    from wire.link import LinkConfig
 
     cfg = base if base is not None else LinkConfig(connect=list(default_connect))
     changes: dict[str, object] = {}
@@ -205,7 +205,7 @@ def _with_security(args: argparse.Namespace, cfg: LinkConfig, robot_id: str | No
     """``cfg`` with --secure / --identity / --insecure applied and the role's identity filled in."""
     import dataclasses
 
-    from hal.errors import ConfigError
+    from typedconfig import ConfigError
 
     sec = cfg.security
     changes: dict[str, object] = {}
@@ -273,8 +273,8 @@ def default_endpoint() -> str:
 
 def robot_id_from_args(args: argparse.Namespace) -> str:
     """``--robot-id`` if given (validated), else the robot description's id."""
-    from hal.errors import ConfigError
-    from onboard.protocol.keys import validate_name
+    from typedconfig import ConfigError
+    from wire.protocol.keys import validate_name
 
     rid = getattr(args, "robot_id", None)
     if rid is None:
@@ -359,7 +359,7 @@ def calibration_mapping(robot_id: str, joint_names: tuple[str, ...], path: str |
     from pathlib import Path
 
     from calibration.schema import default_path, load_calibration
-    from hal.errors import ConfigError
+    from typedconfig import ConfigError
 
     file = Path(path) if path is not None else default_path(robot_id)
     if not file.is_file():
@@ -383,9 +383,9 @@ def bus_driver_from_args(
     ``base``: constructor arguments to start from (e.g. the onboard config's ``driver.kwargs``);
     the flags override them.
     """
-    from hal.errors import ConfigError
     from hal.registry import create_driver
     from hal.robot import load_robot
+    from typedconfig import ConfigError
 
     robot = load_robot(args.robot)
     kwargs: dict[str, object] = dict(base or {})
@@ -509,7 +509,7 @@ def view_hooks(args: argparse.Namespace, path_xy: object) -> object | None:
     """
     if not getattr(args, "viewer", False) and not getattr(args, "video", None):
         return None
-    from onboard.sim_video import Hooks, RenderError, VideoWriter, Viewer, choose_gl_backend
+    from simulation.video import Hooks, RenderError, VideoWriter, Viewer, choose_gl_backend
 
     choose_gl_backend()
     hooks: list[object] = []

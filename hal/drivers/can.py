@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from hal.bus_stats import BusCounters
-from hal.config import bounded, load_file
 from hal.driver import Driver
 from hal.drivers.can_errors import decode_error_frame
 from hal.drivers.joint_map import JointMap, buses_file
@@ -38,9 +37,10 @@ from hal.drivers.mit_protocol import (
     pack_command,
     unpack_reply,
 )
-from hal.errors import ConfigError, DriverIOError, DriverTimeoutError, HalError, LifecycleError
+from hal.errors import DriverIOError, DriverTimeoutError, HalError, LifecycleError
 from hal.robot import RobotDescription
 from hal.types import BusStats, DriverState, JointState, ServoInfo
+from typedconfig import ConfigError, bounded, load_file
 
 log = logging.getLogger(__name__)
 

@@ -29,12 +29,10 @@ from typing import Any
 import numpy as np
 
 from hal.bus_stats import BusCounters
-from hal.config import bounded, load_file
 from hal.driver import Driver
 from hal.drivers import dynamixel_protocol as dx
 from hal.drivers.joint_map import JointMap, buses_file
 from hal.errors import (
-    ConfigError,
     DriverIOError,
     DriverTimeoutError,
     HalError,
@@ -44,6 +42,7 @@ from hal.errors import (
 )
 from hal.robot import RobotDescription
 from hal.types import BusStats, DriverState, JointState, ServoInfo
+from typedconfig import ConfigError, bounded, load_file
 
 log = logging.getLogger(__name__)
 

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from hal.errors import ConfigError
 from hal.robot import DESCRIPTION_DIR, RobotDescription
+from typedconfig import ConfigError
 
 
 def buses_file(robot: RobotDescription) -> Path:

@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from hal.driver import Driver
-from hal.errors import ConfigError, DriverIOError, LifecycleError
+from hal.drivers.mujoco_physics import Scale, Simulation
+from hal.errors import DriverIOError, LifecycleError
 from hal.robot import RobotDescription
-from hal.sim import Scale, Simulation
 from hal.types import DriverState, JointState, Pose
+from typedconfig import ConfigError
 
 log = logging.getLogger(__name__)
 

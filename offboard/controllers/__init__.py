@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from offboard.controllers.base import ControlInput, Controller
-from onboard.locomotion.command import CommandLimits
+from wire.command import CommandLimits
 
 __all__ = [
     "ControlInput",

@@ -11,7 +11,7 @@ import numpy as np
 
 from offboard.geometry import Pose2D
 from offboard.paths import Path2D
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from wire.command import CommandLimits, LocomotionCommand
 
 # Segments searched behind / ahead of the window's first point when projecting the robot onto the
 # path: local, so a self-crossing path (figure-8) never snaps to the other branch. The robot has

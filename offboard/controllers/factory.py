@@ -6,7 +6,7 @@ from typing import Any
 
 from offboard.controllers import make_controller
 from offboard.controllers.base import Controller
-from onboard.locomotion.command import CommandLimits
+from wire.command import CommandLimits
 
 
 def controller_from_config(name: str, cfg: Any, limits: CommandLimits) -> Controller:

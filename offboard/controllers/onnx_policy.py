@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from hal.errors import ConfigError
 from offboard.controllers.base import ControlInput, Controller
 from offboard.observation import OBSERVATION_VERSION, ObservationBuilder
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from typedconfig import ConfigError
+from wire.command import CommandLimits, LocomotionCommand
 
 #: Version of the metadata schema below; bump when a key changes meaning.
 POLICY_FORMAT_VERSION = 1

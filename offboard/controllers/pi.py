@@ -12,7 +12,7 @@ from offboard.controllers.base import (
     local_projection,
 )
 from offboard.highlevel_config import PIConfig
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from wire.command import CommandLimits, LocomotionCommand
 
 
 class PIController(Controller):

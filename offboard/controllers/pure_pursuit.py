@@ -11,7 +11,7 @@ from offboard.controllers.base import (
     local_projection,
 )
 from offboard.highlevel_config import PurePursuitConfig
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from wire.command import CommandLimits, LocomotionCommand
 
 
 class PurePursuitController(Controller):

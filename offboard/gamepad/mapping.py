@@ -19,9 +19,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hal.config import load_section, read_yaml
-from hal.errors import ConfigError
 from offboard.gamepad.evdev import ABS_CODES, EV_ABS, EV_KEY, KEY_CODES, InputEvent
+from typedconfig import ConfigError, load_section, read_yaml
 
 DEFAULT_MAP = Path(__file__).with_name("default.yaml")
 REQUESTS = ("estop", "arm", "reset")

@@ -19,9 +19,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hal.config import bounded, load_section
-from hal.errors import ConfigError, HalError
+from hal.errors import HalError
 from hal.rotations import quat_mul, quat_normalize, quat_rotate, yaw_from_quat
+from typedconfig import ConfigError, bounded, load_section
 
 
 class MocapError(HalError):
@@ -268,7 +268,7 @@ SOURCES: dict[str, str] = {
     "qualisys": "offboard.mocap.qualisys:QualisysSource",
     "motioncapture": "offboard.mocap.motioncapture_source:MotionCaptureSource",
     "replay": "offboard.mocap.replay:ReplaySource",
-    "sim": "offboard.mocap.sim:SimSource",
+    "sim": "offboard.mocap.zenoh_stream:SimSource",
 }
 
 

@@ -21,9 +21,9 @@ from typing import IO
 
 import numpy as np
 
-from hal.config import bounded, choice
 from hal.errors import DriverIOError, DriverTimeoutError
 from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset
+from typedconfig import bounded, choice
 
 SYSTEMS = ("vicon", "optitrack", "qualisys", "vrpn", "mock")
 

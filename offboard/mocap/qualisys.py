@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from hal.config import bounded, choice
 from hal.errors import DriverIOError, DriverTimeoutError
 from hal.rotations import quat_from_euler_xyz, quat_from_matrix
 from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset, UnknownBodyError
+from typedconfig import bounded, choice
 
 
 @dataclass(frozen=True)

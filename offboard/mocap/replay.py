@@ -17,9 +17,8 @@ from typing import IO
 
 import numpy as np
 
-from hal.config import bounded
-from hal.errors import ConfigError
 from offboard.mocap.base import MocapSample, MocapSource, TrunkOffset
+from typedconfig import ConfigError, bounded
 
 
 def sample_to_json(sample: MocapSample) -> str:

@@ -15,8 +15,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hal.config import bounded
-from hal.errors import ConfigError
 from offboard.closed_loop import HighLevelLoop
 from offboard.evaluation import start_beside
 from offboard.paths import Path2D, make_path
@@ -28,9 +26,10 @@ from offboard.training.randomization import (
     apply_dynamics,
     sample_mocap,
 )
-from onboard.lockstep import LockstepRobot, StartPose
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
-from onboard.sim_mocap import MocapMock
+from simulation.lockstep import LockstepRobot, StartPose
+from simulation.mocap_stream import MocapMock
+from typedconfig import ConfigError, bounded
+from wire.command import CommandLimits, LocomotionCommand
 
 #: Periods the robot stands at reset waiting for its first mocap frame before giving up.
 FIRST_POSE_PERIODS = 20

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from hal.errors import ConfigError
-from onboard.sim_mocap import SimMocapConfig
+from simulation.mocap_stream import SimMocapConfig
+from typedconfig import ConfigError
 
 
 @dataclass(frozen=True)

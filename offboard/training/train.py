@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from hal.errors import ConfigError
 from offboard.planner_config import PlannerConfig
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED, DomainRandomization
+from typedconfig import ConfigError
 
 #: Table I of the paper.
 TABLE_I = {
@@ -167,7 +167,7 @@ def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
     """A function: ONNX file -> {scenario: `salamander eval` summary} on the nominal robot."""
     from offboard.controllers.onnx_policy import OnnxPolicy
     from offboard.evaluation import run_episode, start_beside
-    from onboard.lockstep import LockstepRobot
+    from simulation.lockstep import LockstepRobot
 
     scenarios = _checked_scenarios(cfg.highlevel, names)
     sim = LockstepRobot("salamander")

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from onboard.locomotion import kernel
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
+from wire.command import LocomotionCommand
 
 
 def _same_args(a: tuple, b: tuple) -> bool:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from hal.config import bounded, load_section
 from hal.robot import RobotDescription
-from onboard.locomotion.command import CommandLimits
+from typedconfig import bounded, load_section
+from wire.command import CommandLimits
 
 
 @dataclass(frozen=True)

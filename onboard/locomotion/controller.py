@@ -14,13 +14,13 @@ import numpy as np
 
 from hal.robot import RobotDescription
 from onboard.locomotion import kernel
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig, load_locomotion_config
 from onboard.locomotion.gait import IS_LEFT, BodyShift, foot_offset, leg_phases
 from onboard.locomotion.ik import LegIK
 from onboard.locomotion.kernel import STATE_SIZE
 from onboard.locomotion.kinematics import LEG_ORDER, LegKinematics
 from onboard.locomotion.spine import SpineOscillator
+from wire.command import LocomotionCommand
 
 #: Environment variable choosing the tick implementation (see :data:`KERNELS`).
 KERNEL_ENV = "SALAMANDER_LOCOMOTION_KERNEL"

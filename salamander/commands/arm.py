@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Send EStop(ARM) until the state stream shows the robot armed."""
-    from onboard.protocol import Mode
+    from wire.protocol import Mode
 
     def armed(state: object) -> bool:
         return state.armed and state.mode not in (Mode.ESTOP, Mode.FAULT)  # type: ignore[attr-defined]

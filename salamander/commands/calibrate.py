@@ -131,8 +131,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _parse_injection(text: str | None) -> tuple[dict[str, float], dict[str, int]]:
-    from hal.config import read_yaml
-    from hal.errors import ConfigError
+    from typedconfig import ConfigError, read_yaml
 
     if not text:
         return {}, {}
@@ -226,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_joints(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, dict[str, Any]]:
     from calibration.procedures.joint_offsets import estimate_joints, joints_section
-    from calibration.sim import run_joints_sim
+    from simulation.lab_fixtures import run_joints_sim
 
     offsets, directions = _parse_injection(args.inject_offsets)
     m = run_joints_sim(robot, offsets, directions, math.radians(args.jig_error_deg), args.step)
@@ -247,7 +246,7 @@ def _run_joints(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, d
 
 def _run_mocap(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, dict[str, Any]]:
     from calibration.procedures.mocap_offset import estimate_mocap_offset, mocap_section
-    from calibration.sim import run_mocap_sim
+    from simulation.lab_fixtures import run_mocap_sim
 
     try:
         x, y, z, yaw_deg = (float(v) for v in args.body_offset.split(","))
@@ -273,8 +272,8 @@ def _run_mocap(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, di
 
 def _run_turning(args: argparse.Namespace, robot: Any, date: str) -> tuple[Any, dict[str, Any]]:
     from calibration.procedures.turning import fit_turning_model, turning_section
-    from calibration.sim import run_turning_sim
     from salamander.progress import Progress, SimClockProgress
+    from simulation.lab_fixtures import run_turning_sim
 
     commands = _parse_turns(args.commands)
     shown = SimClockProgress(len(commands) * args.seconds, Progress(), "turning circles")

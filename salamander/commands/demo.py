@@ -257,8 +257,8 @@ def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: 
 
     import yaml
 
-    from hal.config import read_yaml
     from onboard.config import DEFAULT_CONFIG, load_onboard_config
+    from typedconfig import read_yaml
 
     data = read_yaml(base if base is not None else DEFAULT_CONFIG)
     mock = dict(data.get("sim_mocap") or {})
@@ -284,11 +284,11 @@ def _fail(child: Child, what: str) -> DemoError:
 
 def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     """Run both processes to the end of the path; the summary dict (raises DemoError)."""
-    from hal.errors import ConfigError
     from hal.robot import load_robot
     from offboard.controllers import UnknownControllerError, controller_class
     from offboard.paths import make_path
     from offboard.service_config import load_service_config
+    from typedconfig import ConfigError
 
     # Bad config, path or controller: exit 2 here, before any child starts.
     film = _start_film(args)  # before MuJoCo is imported: it picks the OpenGL back end
@@ -303,7 +303,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     except UnknownControllerError as exc:
         raise ConfigError("--controller", "", str(exc)) from None
     if args.log:
-        from onboard.telemetry import LogError, check_log_dir
+        from wire.telemetry import LogError, check_log_dir
 
         try:
             check_log_dir(args.log)
@@ -441,7 +441,7 @@ def _start_film(args: argparse.Namespace) -> Any:
     from salamander.common import UsageError
 
     if args.viewer:
-        from onboard.sim_video import RenderError, check_viewer_possible
+        from simulation.video import RenderError, check_viewer_possible
 
         try:
             check_viewer_possible()
@@ -449,7 +449,7 @@ def _start_film(args: argparse.Namespace) -> Any:
             raise UsageError(str(exc)) from None
     if not args.video:
         return None
-    from onboard.sim_video import RenderError, VideoWriter, choose_gl_backend
+    from simulation.video import RenderError, VideoWriter, choose_gl_backend
 
     choose_gl_backend()
 

@@ -64,9 +64,9 @@ def robot_ids(base: str, n: int) -> list[str]:
 
 def prepare_keys(directory: Path, ids: list[str]) -> None:
     """Make the fleet's keys in a new or empty ``directory``; else check it holds them."""
-    from hal.errors import ConfigError
-    from onboard.keystore import fleet_names, init_keys
-    from onboard.security import SecurityError, roster
+    from typedconfig import ConfigError
+    from wire.keystore import fleet_names, init_keys
+    from wire.security import SecurityError, roster
 
     try:
         if not directory.exists() or not any(directory.iterdir()):

@@ -61,10 +61,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _guarded(name: str, fn: Any) -> tuple[Check, Any]:
     from hal.errors import HalError
+    from typedconfig import ConfigError
 
     try:
         return Check(name, OK, "valid"), fn()
-    except HalError as exc:
+    except (HalError, ConfigError) as exc:
         return Check(name, FAIL, str(exc), "fix the file and key named above"), None
 
 
@@ -152,14 +153,14 @@ def check_servos(driver: Any) -> Check:
 
 def check_clock_offset(link_cfg: Any, robot_id: str, timeout: float) -> Check:
     """This host's clock against the robot's, from a heartbeat exchange with the onboard."""
-    from hal.errors import HalError
-    from onboard.clock_exchange import ClockExchange
-    from onboard.link import Link
+    from typedconfig import ConfigError
+    from wire.clock_exchange import ClockExchange
+    from wire.link import Link, LinkError
 
     name = "clock offset to the robot"
     try:
         link = Link(link_cfg)
-    except HalError as exc:
+    except (ConfigError, LinkError) as exc:
         return Check(name, FAIL, f"cannot open a zenoh session: {exc}", "fix the zenoh flags")
     try:
         est = ClockExchange(link, robot_id).sync(timeout)

@@ -4,7 +4,7 @@ The request is repeated until the onboard's state confirms it (ESTOP latched, or
 after a reset) or ``--timeout`` passes. Exit 0 when confirmed, 1 otherwise. The onboard applies an
 e-stop whatever this host's clock says. A reset (and `salamander arm`) is aged by the onboard
 through its estimate of this host's clock, so those requests first exchange heartbeats with the
-onboard (``onboard.clock_exchange``) and keep sending them while they wait. A reset leaves the
+onboard (``wire.clock_exchange``) and keep sending them while they wait. A reset leaves the
 robot standing disarmed (`salamander arm` lets it walk again).
 """
 
@@ -55,9 +55,9 @@ def send_until_confirmed(
     Every action but ESTOP is aged by the onboard, so it first syncs this host's clock with it.
     Returns the exit status: 0 confirmed, 1 not confirmed within ``args.timeout``.
     """
-    from onboard.clock_exchange import ClockExchange
-    from onboard.link import Link
-    from onboard.protocol import (
+    from wire.clock_exchange import ClockExchange
+    from wire.link import Link
+    from wire.protocol import (
         EStop,
         EStopAction,
         ProtocolError,
@@ -122,7 +122,7 @@ def send_until_confirmed(
 
 def run(args: argparse.Namespace) -> int:
     """Send EStop(ESTOP) or EStop(RESET) until the state stream confirms it."""
-    from onboard.protocol import Mode
+    from wire.protocol import Mode
 
     if args.reset:
         return send_until_confirmed(

@@ -72,8 +72,8 @@ def run(args: argparse.Namespace) -> int:
     path = make_path(args.path, hl.path.spacing, hl.path)
     hook = view_hooks(args, path.points)
     if not args.json:
-        from onboard.sim_video import Hooks
         from salamander.progress import Progress, SimPathProgress
+        from simulation.video import Hooks
 
         shown = SimPathProgress(path, Progress(), f"{args.controller} on {args.path}")
         hook = Hooks([*getattr(hook, "hooks", ()), shown])

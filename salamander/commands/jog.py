@@ -62,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open the bus, move the joint, hold or release it, close."""
-    from onboard.clock import RealClock
+    from wire.clock import RealClock
 
     driver: Any = bus_driver_from_args(args)
     robot = driver.robot

@@ -64,8 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Create the keys; print what was made."""
-    from onboard.keystore import add_identity, init_keys
-    from onboard.security import SecurityError, common_name
+    from wire.keystore import add_identity, init_keys
+    from wire.security import SecurityError, common_name
 
     if not 1 <= args.days <= 36500:
         raise UsageError(f"--days {args.days}: use 1..36500")

@@ -1,7 +1,7 @@
 """`salamander log info FILE`: channels, message counts and time span of an MCAP log;
 `salamander log export FILE --csv DIR`: one CSV per JSON channel, nested fields flattened.
 
-Reads with the project's own reader (``onboard.log_reader``), so a file cut off by a crash or a
+Reads with the project's own reader (``wire.log_reader``), so a file cut off by a crash or a
 full disk reads up to its last flush; ``complete`` says whether the file was closed properly.
 Exit 0 when the file reads, 2 when it is missing or not an MCAP log (or the CSV directory
 cannot be written).
@@ -63,10 +63,10 @@ def _utc(ns: int | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Summarise or export the log."""
-    from onboard.log_reader import LogReadError, log_info
+    from wire.log_reader import LogReadError, log_info
 
     if args.log_command == "export":
-        from onboard.log_reader import export_csv
+        from wire.log_reader import export_csv
 
         try:
             written = export_csv(args.file, args.csv, args.channel)

@@ -64,10 +64,10 @@ def format_line(d: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Subscribe to the state key and print until --count/--seconds or Ctrl-C."""
-    from onboard.link import Link
-    from onboard.protocol import ProtocolError, State, decode, state_key
-    from onboard.protocol.keys import PREFIX
     from onboard.service import state_dict
+    from wire.link import Link
+    from wire.protocol import ProtocolError, State, decode, state_key
+    from wire.protocol.keys import PREFIX
 
     if args.count is not None and args.count < 1:
         print("salamander monitor: error: --count must be >= 1", file=sys.stderr)

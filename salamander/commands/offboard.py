@@ -91,16 +91,16 @@ def _progress_thread(service: Any, every_s: float) -> threading.Event:
 
 def run(args: argparse.Namespace) -> int:
     """Build the service from config and flags, run it, print the metrics."""
-    from hal.errors import ConfigError
     from hal.robot import load_robot
     from offboard.controllers import UnknownControllerError
     from offboard.controllers.factory import controller_from_config
     from offboard.paths import make_path
     from offboard.service import OffboardService, log_path
     from offboard.service_config import load_service_config
-    from onboard.link import Link
     from onboard.locomotion.config import load_locomotion_config
-    from onboard.protocol.keys import validate_name
+    from typedconfig import ConfigError
+    from wire.link import Link
+    from wire.protocol.keys import validate_name
 
     cfg = load_service_config(args.config)
     robot = load_robot(args.robot)
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     live = start_foxglove(args, f"salamander offboard {robot_id}")
     if args.log or live is not None:
         from onboard.foxglove_view import make_view
-        from onboard.telemetry import LogError, Recorder, check_log_dir
+        from wire.telemetry import LogError, Recorder, check_log_dir
 
         try:
             if args.log:
@@ -207,8 +207,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _is_operator(identity: str) -> bool:
-    from hal.errors import ConfigError
-    from onboard.security import SecurityError, is_operator
+    from typedconfig import ConfigError
+    from wire.security import SecurityError, is_operator
 
     try:
         return is_operator(identity)

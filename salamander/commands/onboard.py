@@ -116,8 +116,8 @@ def _with_calibration(cfg, robot, path: str | None):
 
 def _with_viewer(cfg, path_csv: str | None):
     """The mujoco driver with MuJoCo's viewer as its step hook (path and trajectory drawn)."""
-    from hal.errors import ConfigError
-    from onboard.sim_video import RenderError, Viewer, choose_gl_backend, load_path_csv
+    from simulation.video import RenderError, Viewer, choose_gl_backend, load_path_csv
+    from typedconfig import ConfigError
 
     if cfg.driver.name != "mujoco":
         raise ConfigError(
@@ -134,7 +134,7 @@ def _with_viewer(cfg, path_csv: str | None):
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, build the driver and the link, run the loop."""
-    from hal.errors import ConfigError, HalError
+    from hal.errors import HalError
     from hal.robot import load_robot
     from onboard.config import (
         DriverConfig,
@@ -142,9 +142,10 @@ def run(args: argparse.Namespace) -> int:
         check_config,
         load_onboard_config,
     )
-    from onboard.link import Link
     from onboard.service import OnboardService, build_driver
-    from onboard.telemetry import LogError, check_log_dir
+    from typedconfig import ConfigError
+    from wire.link import Link, LinkError
+    from wire.telemetry import LogError, check_log_dir
 
     try:
         cfg = load_onboard_config(args.config)
@@ -186,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     try:
         session = Link(cfg.link)
-    except HalError as exc:
+    except (ConfigError, LinkError) as exc:
         driver.close()
         if live is not None:
             live.close()

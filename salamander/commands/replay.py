@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Replay and print the comparison."""
     from offboard.replay import ReplayError, load_run
-    from onboard.log_reader import LogReadError
+    from wire.log_reader import LogReadError
 
     try:
         logged = load_run(args.log)

@@ -59,7 +59,7 @@ def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
     from offboard.controllers.factory import controller_from_config
     from offboard.evaluation import run_episode, start_beside
     from offboard.paths import make_path
-    from onboard.lockstep import LockstepRobot
+    from simulation.lockstep import LockstepRobot
 
     perturb = perturb or {}
     if "mocap_latency" in perturb or "mocap_noise" in perturb:

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     """Open the router session and wait."""
     import dataclasses
 
-    from onboard.link import Link, LinkConfig
+    from wire.link import Link, LinkConfig
 
     if args.listen:
         args.zenoh_listen = [*(args.zenoh_listen or []), *args.listen]

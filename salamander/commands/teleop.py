@@ -218,11 +218,11 @@ def _open_gamepad(args: argparse.Namespace) -> tuple[_Pad, object]:
 def run(args: argparse.Namespace) -> int:
     """Send commands from keys (or a script) until quit, the end of the script or --seconds."""
     from hal.robot import load_robot
-    from onboard.clock_exchange import ClockExchange
-    from onboard.link import Link
     from onboard.locomotion.config import load_locomotion_config
     from onboard.modes import reason_is_disarmed
-    from onboard.protocol import (
+    from wire.clock_exchange import ClockExchange
+    from wire.link import Link
+    from wire.protocol import (
         Command,
         EStop,
         EStopAction,

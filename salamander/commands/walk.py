@@ -51,10 +51,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Walk, measure and print."""
     from hal.robot import load_robot
-    from onboard.lockstep import LockstepRobot, WalkRecorder
-    from onboard.locomotion.command import LocomotionCommand
     from onboard.locomotion.config import load_locomotion_config
-    from onboard.walk_metrics import walk_metrics
+    from simulation.lockstep import LockstepRobot, WalkRecorder
+    from simulation.walk_metrics import walk_metrics
+    from wire.command import LocomotionCommand
 
     robot = load_robot(args.robot)
     cfg = load_locomotion_config(robot)

@@ -20,11 +20,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hal.config import read_yaml
 from offboard.planner_config import DEFAULT_CONFIG as PLANNER_DEFAULT
 from onboard.config import load_onboard_config
-from onboard.link import Link, LinkConfig
-from onboard.protocol import (
+from salamander.commands.demo import READY_LINE, Child, free_port
+from typedconfig import read_yaml
+from wire.link import Link, LinkConfig
+from wire.protocol import (
     EStop,
     EStopAction,
     MocapPose,
@@ -37,7 +38,6 @@ from onboard.protocol import (
     mocap_key,
     state_key,
 )
-from salamander.commands.demo import READY_LINE, Child, free_port
 
 ROBOT_ID = "hil"
 READY_TIMEOUT_S = 60.0

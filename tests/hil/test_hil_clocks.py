@@ -18,9 +18,9 @@ import time
 
 import pytest
 
-from onboard.protocol import EStopAction, Mode, heartbeat_key
 from tests.hil import doc_peer
 from tests.hil.rig import ROBOT_ID, Rig, host_env
+from wire.protocol import EStopAction, Mode, heartbeat_key
 
 pytestmark = pytest.mark.hil
 

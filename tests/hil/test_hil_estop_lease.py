@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from onboard.protocol import EStopAction, Mode
 from tests.hil.rig import LEASE_S, Rig, kill_group
+from wire.protocol import EStopAction, Mode
 
 pytestmark = pytest.mark.hil
 

@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from onboard.protocol import Mode, mocap_key
 from tests.hil import doc_peer
 from tests.hil.rig import ROBOT_ID, Rig
+from wire.protocol import Mode, mocap_key
 
 pytestmark = pytest.mark.hil
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from onboard.protocol import Mode
 from tests.hil import doc_peer
 from tests.hil.rig import Rig, host_env, kill_group
+from wire.protocol import Mode
 
 pytestmark = pytest.mark.hil
 

@@ -29,8 +29,6 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hal.config import read_yaml
-from onboard.protocol import EStopAction, Mode
 from tests.hil.doc_peer import (
     COMMAND,
     COMMAND_PAYLOAD,
@@ -42,6 +40,8 @@ from tests.hil.doc_peer import (
     message,
 )
 from tests.hil.rig import ROBOT_ID, Rig
+from typedconfig import read_yaml
+from wire.protocol import EStopAction, Mode
 
 pytestmark = pytest.mark.hil
 

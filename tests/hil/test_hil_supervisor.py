@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from onboard.protocol import Mode
 from tests.hil.rig import Rig
+from wire.protocol import Mode
 
 pytestmark = pytest.mark.hil
 

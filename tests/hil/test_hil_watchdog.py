@@ -13,7 +13,6 @@ import time
 
 import pytest
 
-from onboard.protocol import Mode
 from tests.hil.rig import (
     CMD_TIMEOUT_S,
     RATE_HZ,
@@ -23,6 +22,7 @@ from tests.hil.rig import (
     gait_cycle_s,
     kill_group,
 )
+from wire.protocol import Mode
 
 pytestmark = pytest.mark.hil
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from onboard.telemetry import read_log
+from wire.telemetry import read_log
 
 pytestmark = pytest.mark.hil
 

@@ -7,11 +7,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hal.config import read_yaml
-from hal.errors import ConfigError
 from offboard.planner_config import DEFAULT_CONFIG
 from offboard.service_config import load_service_config
 from salamander.cli import main
+from typedconfig import ConfigError, read_yaml
 
 
 def _config(tmp_path: Path, offboard: dict) -> Path:

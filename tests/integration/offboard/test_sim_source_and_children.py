@@ -8,10 +8,10 @@ import time
 import pytest
 
 from offboard.mocap.base import SOURCES
-from offboard.mocap.sim import SimSource, SimSourceConfig
-from onboard.link import Link, LinkConfig
-from onboard.protocol import MocapPose, Sender, mocap_key
+from offboard.mocap.zenoh_stream import SimSource, SimSourceConfig
 from salamander.commands.demo import READY_LINE, Child, free_port
+from wire.link import Link, LinkConfig
+from wire.protocol import MocapPose, Sender, mocap_key
 
 
 @pytest.fixture
@@ -32,7 +32,7 @@ def _wait(pred, timeout: float = 5.0) -> bool:
 
 
 def test_the_sim_source_is_registered() -> None:
-    assert SOURCES["sim"] == "offboard.mocap.sim:SimSource"
+    assert SOURCES["sim"] == "offboard.mocap.zenoh_stream:SimSource"
 
 
 def test_the_sim_source_turns_mocap_messages_into_samples(publisher) -> None:

@@ -20,11 +20,12 @@ import pytest
 
 from hal.driver import Driver
 from hal.robot import RobotDescription, load_robot
-from onboard.clock import LockstepClock
 from onboard.config import OnboardConfig, OnboardLinkConfig, load_onboard_config
-from onboard.link import Link, LinkConfig
 from onboard.modes import ModeDecision
-from onboard.protocol import (
+from onboard.service import OnboardService, build_driver
+from wire.clock import LockstepClock
+from wire.link import Link, LinkConfig
+from wire.protocol import (
     Command,
     EStop,
     EStopAction,
@@ -40,7 +41,6 @@ from onboard.protocol import (
     mocap_key,
     state_key,
 )
-from onboard.service import OnboardService, build_driver
 
 ROBOT_ID = "itest"
 WAIT_S = 5.0  # generous bound on an eventual event (delivery over loopback); not a speed claim

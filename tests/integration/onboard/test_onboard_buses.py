@@ -14,10 +14,14 @@ import time
 import pytest
 
 from hal.robot import RobotDescription
-from onboard.clock import RealClock
 from onboard.config import DriverConfig
-from onboard.link import Link, LinkConfig
-from onboard.protocol import (
+from onboard.service import OnboardService
+from onboard.stand_ramp import StandRampConfig
+from tests.contract.rigs import BUILDERS
+from tests.integration.onboard.conftest import ROBOT_ID, lockstep_config, wait_until
+from wire.clock import RealClock
+from wire.link import Link, LinkConfig
+from wire.protocol import (
     Command,
     EStop,
     EStopAction,
@@ -29,10 +33,6 @@ from onboard.protocol import (
     estop_key,
     state_key,
 )
-from onboard.service import OnboardService
-from onboard.stand_ramp import StandRampConfig
-from tests.contract.rigs import BUILDERS
-from tests.integration.onboard.conftest import ROBOT_ID, lockstep_config, wait_until
 
 WALK_S = 3.0
 FAULTS = {"can": ("no_reply", "RH_knee"), "dynamixel": ("hardware_error", "LF_roll")}
@@ -100,8 +100,8 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
 def test_per_bus_diagnostics_are_logged_with_the_state(
     robot: RobotDescription, no_leaks: list[Link], tmp_path
 ) -> None:
-    from onboard.clock import LockstepClock
-    from onboard.telemetry import Recorder, read_log
+    from wire.clock import LockstepClock
+    from wire.telemetry import Recorder, read_log
 
     rig = BUILDERS["can"](robot)
     cfg = dataclasses.replace(lockstep_config(), driver=DriverConfig(name="can"))

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from hal.errors import ConfigError
 from hal.robot import load_robot
 from onboard.config import DriverConfig, load_onboard_config
 from salamander.commands.onboard import _with_calibration
+from typedconfig import ConfigError
 
 SHIPPED = Path(__file__).resolve().parents[3] / "calibration" / "robots" / "salamander.yaml"
 

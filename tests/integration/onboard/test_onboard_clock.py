@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from onboard import clock as clock_mod
-from onboard.clock import LockstepClock, RealClock
+from wire.clock import LockstepClock, RealClock
 
 
 class FakeTime:

@@ -10,9 +10,9 @@ import threading
 import time
 
 from onboard.config import TelemetryConfig
-from onboard.log_reader import read_log
-from onboard.protocol import Command, Echo, Heartbeat, Mode, Role, Sender, heartbeat_key
 from tests.integration.onboard.conftest import ROBOT_ID, Harness, wait_until
+from wire.log_reader import read_log
+from wire.protocol import Command, Echo, Heartbeat, Mode, Role, Sender, heartbeat_key
 
 SHIFT_NS = 2_000_000_000
 
@@ -32,7 +32,7 @@ class SkewedPeer:
         return time.time_ns() + self.shift_ns
 
     def _on_onboard(self, _key: str, payload: bytes) -> None:
-        from onboard.protocol import decode
+        from wire.protocol import decode
 
         rx = self.now_ns()
         hb = decode(payload, Heartbeat)

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from hal.errors import ConfigError
 from onboard.config import DEFAULT_CONFIG, OnboardConfig, load_onboard_config
+from typedconfig import ConfigError
 
 
 def write(tmp_path: Path, text: str) -> Path:

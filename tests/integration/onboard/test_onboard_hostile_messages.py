@@ -16,8 +16,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard.protocol import MAGIC, Command, Mode, Sender
 from tests.integration.onboard.conftest import wait_until
+from wire.protocol import MAGIC, Command, Mode, Sender
 
 HEADER = struct.Struct("<4sBBHQQq")
 COMMAND = struct.Struct("<dddI")

@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from onboard.protocol import FLAG_STOP, MAGIC, EStop, EStopAction, Mode, Sender
-from onboard.telemetry import read_log
 from tests.integration.onboard.conftest import Harness, wait_until
+from wire.protocol import FLAG_STOP, MAGIC, EStop, EStopAction, Mode, Sender
+from wire.telemetry import read_log
 
 HEADER = struct.Struct("<4sBBHQQq")
 COMMAND = struct.Struct("<dddI")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from onboard.protocol import Mode
 from onboard.stand_ramp import StandRampConfig
+from wire.protocol import Mode
 
 
 def test_gait_commands_wait_until_the_stand_pose_is_reached(harness) -> None:

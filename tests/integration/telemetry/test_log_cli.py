@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from onboard.telemetry import Recorder
+from wire.telemetry import Recorder
 
 REPO = Path(__file__).resolve().parents[3]
 

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from onboard.telemetry import Recorder
+from wire.telemetry import Recorder
 
 
 def export(*argv: str) -> subprocess.CompletedProcess[str]:

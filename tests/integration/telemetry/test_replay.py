@@ -59,7 +59,7 @@ def test_a_missing_log_exits_2_naming_it(tmp_path: Path) -> None:
 
 
 def test_a_log_without_commands_exits_2_saying_what_is_missing(tmp_path: Path) -> None:
-    from onboard.telemetry import Recorder
+    from wire.telemetry import Recorder
 
     log = tmp_path / "empty.mcap"
     with Recorder(log) as rec:

@@ -12,15 +12,15 @@ import sys
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from offboard.controllers.onnx_policy import OnnxPolicy
 from offboard.evaluation import run_episode
 from offboard.paths import make_path
 from offboard.planner_config import load_planner_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.train import TrainOptions, train
-from onboard.lockstep import LockstepRobot
-from onboard.locomotion.command import LocomotionCommand
+from simulation.lockstep import LockstepRobot
+from typedconfig import ConfigError
+from wire.command import LocomotionCommand
 
 SMOKE_STEPS = 2000  # "a few thousand": 1800 SAC updates after learning_starts (200)
 

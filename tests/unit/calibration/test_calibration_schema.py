@@ -15,8 +15,8 @@ from calibration.schema import (
     to_dict,
     with_section,
 )
-from hal.errors import ConfigError
 from hal.robot import load_robot
+from typedconfig import ConfigError
 
 DATE = "2025-01-31T12:00:00+00:00"
 

@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.config import bounded, choice, load_file, load_section
-from hal.errors import ConfigError
+from typedconfig import ConfigError, bounded, choice, load_file, load_section
 
 
 @dataclass(frozen=True)

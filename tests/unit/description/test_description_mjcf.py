@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from hal.robot import RobotDescription, load_robot
+from typedconfig import ConfigError
 
 
 @pytest.fixture(scope="module")

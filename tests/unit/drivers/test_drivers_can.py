@@ -12,8 +12,9 @@ import yaml
 
 from hal.drivers.can import CanDriver, load_can_config
 from hal.emulators.can_motor import emulate_driver_buses
-from hal.errors import ConfigError, DriverIOError, DriverTimeoutError
+from hal.errors import DriverIOError, DriverTimeoutError
 from hal.types import DriverState
+from typedconfig import ConfigError
 
 
 def virtual_driver(robot, **kw):

@@ -22,8 +22,9 @@ from hal.drivers import can_errors as ce
 from hal.drivers.can import CanDriver, load_can_config
 from hal.drivers.mit_protocol import MOTOR_MODELS, MitReply, pack_reply
 from hal.emulators.can_motor import MotorFault, emulate_driver_buses
-from hal.errors import ConfigError, DriverIOError, DriverTimeoutError, TargetError
+from hal.errors import DriverIOError, DriverTimeoutError, TargetError
 from hal.types import DriverState
+from typedconfig import ConfigError
 
 FORGED_RAD = 2.038
 

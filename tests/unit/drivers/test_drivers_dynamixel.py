@@ -12,8 +12,9 @@ import yaml
 from hal.drivers import dynamixel_protocol as dx
 from hal.drivers.dynamixel import DynamixelDriver, load_dynamixel_config
 from hal.emulators.dynamixel_chain import EmulatedDynamixelChain
-from hal.errors import ConfigError, DriverIOError, ServoFaultError
+from hal.errors import DriverIOError, ServoFaultError
 from hal.types import DriverState
+from typedconfig import ConfigError
 
 
 @pytest.fixture

@@ -8,8 +8,9 @@ import pytest
 from hal.drivers import dynamixel_protocol as dx
 from hal.drivers.dynamixel import DynamixelDriver
 from hal.emulators.dynamixel_chain import EmulatedDynamixelChain
-from hal.errors import ConfigError, DriverIOError, ServoFaultError
+from hal.errors import DriverIOError, ServoFaultError
 from hal.types import DriverState
+from typedconfig import ConfigError
 
 
 @pytest.fixture

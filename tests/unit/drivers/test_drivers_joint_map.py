@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hal.drivers.joint_map import JointMap
-from hal.errors import ConfigError
+from typedconfig import ConfigError
 
 NAMES = ("a", "b", "c")
 

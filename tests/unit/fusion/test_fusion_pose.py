@@ -9,11 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hal.config import load_section
-from hal.errors import ConfigError
 from hal.rotations import quat_from_axis_angle, wrap_angle
 from offboard.fusion import FusionConfig, PoseFusion
 from offboard.mocap.base import MocapSample
+from typedconfig import ConfigError, load_section
 
 DT = 0.01  # mocap period of the tests (s)
 

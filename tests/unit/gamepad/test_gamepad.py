@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.errors import ConfigError
 from offboard.gamepad.evdev import EventSource, unpack_all
 from offboard.gamepad.mapping import GamepadTeleop, load_gamepad_map, normalise
 from tests.unit.gamepad.capture import (
@@ -25,6 +24,7 @@ from tests.unit.gamepad.capture import (
     EV_KEY,
     record,
 )
+from typedconfig import ConfigError
 
 STRIDE_MIN, STRIDE_MAX, SPINE_MAX = -0.08, 0.08, 0.3
 

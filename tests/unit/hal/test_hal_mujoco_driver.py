@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from hal.drivers.mujoco import MujocoDriver
-from hal.errors import ConfigError, DriverIOError, LifecycleError
+from hal.errors import DriverIOError, LifecycleError
 from hal.robot import RobotDescription
 from hal.types import DriverState
+from typedconfig import ConfigError
 
 PERIOD = 0.005
 

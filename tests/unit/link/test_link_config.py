@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from onboard.link import BATCH_BYTES, TRANSPORT_MAX_BYTES, LinkConfig, zenoh_config
-from onboard.protocol import MAX_MESSAGE_BYTES
+from wire.link import BATCH_BYTES, TRANSPORT_MAX_BYTES, LinkConfig, zenoh_config
+from wire.protocol import MAX_MESSAGE_BYTES
 
 
 def _get(key: str) -> object:

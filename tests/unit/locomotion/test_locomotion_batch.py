@@ -8,8 +8,8 @@ import pytest
 from hal.robot import load_robot
 from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
+from wire.command import LocomotionCommand
 
 KERNELS = ["python", *(["compiled"] if kernel.AVAILABLE else [])]
 COMMANDS = (

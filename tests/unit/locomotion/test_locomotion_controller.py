@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hal.robot import RobotDescription
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.controller import LocomotionController
+from wire.command import LocomotionCommand
 
 RATE = 200.0
 

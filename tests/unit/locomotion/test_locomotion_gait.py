@@ -14,7 +14,7 @@ from onboard.locomotion.config import GaitConfig, SpineConfig, load_locomotion_c
 from onboard.locomotion.gait import BodyShift, foot_offset, leg_phases
 from onboard.locomotion.kinematics import LEG_ORDER, LegKinematics
 from onboard.locomotion.spine import SpineOscillator
-from onboard.walk_metrics import support_margin
+from simulation.walk_metrics import support_margin
 
 
 def test_leg_phases_follow_eq_14() -> None:

@@ -7,9 +7,9 @@ import pytest
 
 from hal.robot import RobotDescription
 from onboard.locomotion import kernel
-from onboard.locomotion.command import STOP, LocomotionCommand
 from onboard.locomotion.controller import KERNEL_ENV, LocomotionController, resolve_kernel
 from onboard.locomotion.kinematics import LegKinematics
+from wire.command import STOP, LocomotionCommand
 
 RATE = 200.0
 TOLERANCE_RAD = 1e-9

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from hal.rotations import quat_from_axis_angle
 from offboard.mocap.base import (
     MocapSample,
@@ -17,6 +16,7 @@ from offboard.mocap.base import (
     make_source,
     make_source_from_mapping,
 )
+from typedconfig import ConfigError
 
 
 def sample(body: str = "salamander", t: float = 1.0, pos=(1.0, 2.0, 0.1), yaw: float = 0.0):

@@ -40,7 +40,7 @@ def test_configured_body_absent_from_the_frames_is_untracked():
 
 
 def test_numeric_options_must_be_strings_in_config():
-    from hal.errors import ConfigError
+    from typedconfig import ConfigError
 
     with pytest.raises(ConfigError, match=r"options.frequency: must be a string"):
         make_source("motioncapture", system="mock", options={"frequency": 100})

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from offboard.mocap.base import MocapSample, PushSource, make_source
 from offboard.mocap.replay import JsonlRecorder, read_jsonl
+from typedconfig import ConfigError
 
 
 def test_recorded_samples_replay_in_order_with_dropouts(tmp_path):

@@ -7,10 +7,9 @@ from dataclasses import dataclass
 
 import pytest
 
-from hal.config import load_section
-from hal.errors import ConfigError
-from onboard.locomotion.command import STOP, LocomotionCommand
 from onboard.modes import Mode, ModeConfig, ModeMachine, SafeStopRecovery
+from typedconfig import ConfigError, load_section
+from wire.command import STOP, LocomotionCommand
 
 WALK_CMD = LocomotionCommand(0.05, 0.04, 0.1)
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from onboard.protocol import Header, LogState, Mode, PeerClock, State
 from onboard.service import state_dict
 from salamander.commands.monitor import format_line
+from wire.protocol import Header, LogState, Mode, PeerClock, State
 
 
 def _state(**kw: object) -> State:

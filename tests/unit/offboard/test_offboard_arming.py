@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from hal.config import load_section
-from hal.errors import ConfigError
 from offboard.arming import ArmGate, StopRecovery
+from typedconfig import ConfigError, load_section
 
 
 def test_the_planner_waits_while_the_onboard_is_disarmed() -> None:

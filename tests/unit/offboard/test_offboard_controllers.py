@@ -23,7 +23,7 @@ from offboard.highlevel_config import PathConfig, PIConfig, PurePursuitConfig
 from offboard.observation import ObservationBuilder
 from offboard.path_manager import PathManager
 from offboard.paths import PATH_NAMES, Path2D, make_path, resample
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
+from wire.command import CommandLimits, LocomotionCommand
 
 CONTROLLERS = ("pi", "pure-pursuit")
 TRACK_WIDTH = 0.47  # m, of the toy model below

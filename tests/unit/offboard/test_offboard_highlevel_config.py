@@ -1,10 +1,9 @@
-"""High-level config sections load through hal.config: ranges and unknown keys are errors."""
+"""High-level config sections load through typedconfig: ranges and unknown keys are errors."""
 
 import pytest
 
-from hal.config import load_section
-from hal.errors import ConfigError
 from offboard.highlevel_config import HighLevelConfig, ObservationConfig, WindowConfig
+from typedconfig import ConfigError, load_section
 
 
 def test_defaults_load_from_an_empty_section():

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from offboard.highlevel_config import PathConfig
 from offboard.paths import PATH_NAMES, Path2D, make_path, resample
+from typedconfig import ConfigError
 
 
 @pytest.mark.parametrize("name", PATH_NAMES)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hal.errors import ConfigError
 from offboard.highlevel_config import RewardConfig
 from offboard.reward import Reward, reward_weights
+from typedconfig import ConfigError
 
 
 def test_reward_with_explicit_weights_matches_hand_computation():

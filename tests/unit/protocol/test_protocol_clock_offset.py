@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard.protocol.clock_offset import (
+from wire.protocol.clock_offset import (
     ArrivalOffset,
     ClockSyncConfig,
     OffsetFilter,

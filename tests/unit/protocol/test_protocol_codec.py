@@ -8,7 +8,7 @@ import struct
 
 import pytest
 
-from onboard.protocol import (
+from wire.protocol import (
     HEADER_SIZE,
     MAGIC,
     MAX_MESSAGE_BYTES,
@@ -42,8 +42,8 @@ from onboard.protocol import (
     encode,
     stop_flags,
 )
-from onboard.protocol.clock_offset import exchange
-from onboard.protocol.codec import (
+from wire.protocol.clock_offset import exchange
+from wire.protocol.codec import (
     HEADER,
     MAX_CLOCKS,
     MAX_DRIVER_BYTES,

@@ -14,8 +14,8 @@ import struct
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard.locomotion.command import CommandLimits
-from onboard.protocol import (
+from wire.command import CommandLimits
+from wire.protocol import (
     MAGIC,
     Command,
     CommandValidator,
@@ -24,7 +24,7 @@ from onboard.protocol import (
     ValidatorConfig,
     encode,
 )
-from onboard.protocol.codec import HEADER_SIZE
+from wire.protocol.codec import HEADER_SIZE
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000

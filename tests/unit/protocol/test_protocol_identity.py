@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from onboard.protocol import (
+from wire.protocol import (
     Command,
     CommandValidator,
     EStop,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from onboard.protocol import (
+from wire.protocol import (
     cmd_key,
     estop_key,
     heartbeat_key,

@@ -8,7 +8,7 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard.protocol import (
+from wire.protocol import (
     Command,
     Echo,
     EStop,
@@ -26,7 +26,7 @@ from onboard.protocol import (
     decode,
     encode,
 )
-from onboard.protocol.codec import MAX_ECHOES, MAX_FAULTS, MAX_JOINTS
+from wire.protocol.codec import MAX_ECHOES, MAX_FAULTS, MAX_JOINTS
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 non_negative = st.floats(min_value=0.0, allow_nan=False, allow_infinity=False)

@@ -6,10 +6,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.config import load_section
-from hal.errors import ConfigError
-from onboard.locomotion.command import CommandLimits
-from onboard.protocol import (
+from typedconfig import ConfigError, load_section
+from wire.command import CommandLimits
+from wire.protocol import (
     Command,
     CommandValidator,
     EStop,
@@ -33,7 +32,7 @@ from onboard.protocol import (
     WrongType,
     encode,
 )
-from onboard.protocol.clock_offset import OffsetEstimate
+from wire.protocol.clock_offset import OffsetEstimate
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000

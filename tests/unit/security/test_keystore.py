@@ -1,4 +1,4 @@
-"""`onboard.keystore`: the CA and identity files (real keys made with cryptography)."""
+"""`wire.keystore`: the CA and identity files (real keys made with cryptography)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from onboard.keystore import add_identity, init_keys
-from onboard.security import SecurityError, roster
+from wire.keystore import add_identity, init_keys
+from wire.security import SecurityError, roster
 
 
 def test_init_makes_a_ca_and_every_role_of_each_robot(tmp_path: Path) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from onboard.security import (
+from wire.security import (
     SecurityError,
     acl_config,
     common_name,

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from onboard.keystore import init_keys
-from onboard.link import LinkConfig, session_plan
-from onboard.security import SecurityConfig, SecurityError
+from wire.keystore import init_keys
+from wire.link import LinkConfig, session_plan
+from wire.security import SecurityConfig, SecurityError
 
 
 def test_every_session_turns_gossip_and_multicast_scouting_off() -> None:
@@ -54,8 +54,8 @@ def test_the_onboard_config_file_can_say_link_security(tmp_path: Path) -> None:
 
 
 def test_an_unknown_link_security_key_is_an_error_naming_it(tmp_path: Path) -> None:
-    from hal.errors import ConfigError
     from onboard.config import load_onboard_config
+    from typedconfig import ConfigError
 
     f = tmp_path / "onboard.yaml"
     f.write_text("link:\n  security:\n    keys: /etc/salamander/keys\n")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hal.types import Pose
-from onboard.sim_mocap import MocapMock, SimMocapConfig
+from simulation.mocap_stream import MocapMock, SimMocapConfig
 
 
 def test_the_world_offset_moves_the_reported_position_only() -> None:

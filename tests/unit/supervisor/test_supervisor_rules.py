@@ -6,9 +6,8 @@ import math
 
 import pytest
 
-from hal.config import load_section
-from hal.errors import ConfigError
 from offboard.supervisor import Supervisor, SupervisorConfig
+from typedconfig import ConfigError, load_section
 
 GOOD = {"pose_age_s": 0.01, "heartbeat_age_s": 0.05, "cross_track_m": 0.1, "path_completed": False}
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from onboard.log_reader import LogReadError, log_info, read_log
-from onboard.protocol import LogState
-from onboard.telemetry import LogError, RateLimitedCounts, Recorder, check_log_dir
+from wire.log_reader import LogReadError, log_info, read_log
+from wire.protocol import LogState
+from wire.telemetry import LogError, RateLimitedCounts, Recorder, check_log_dir
 
 
 def test_records_are_written_by_the_thread_and_read_back(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from offboard.planner_config import load_planner_config
 from offboard.training.backends import check_backend, policy_kwargs, torch_actor
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.export import export_actor, record_observations, torch_actions
-from onboard.locomotion.command import CommandLimits
+from wire.command import CommandLimits
 
 ACTIONS = ActionRanges()
 

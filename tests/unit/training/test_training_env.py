@@ -9,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hal.errors import ConfigError
 from offboard.planner_config import load_planner_config
 from offboard.training.env import (
     ActionRanges,
@@ -18,7 +17,8 @@ from offboard.training.env import (
     scale_action,
 )
 from offboard.training.randomization import SHIPPED, DomainRandomization
-from onboard.locomotion.command import CommandLimits
+from typedconfig import ConfigError
+from wire.command import CommandLimits
 
 SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=40)
 

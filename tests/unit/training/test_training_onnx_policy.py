@@ -18,7 +18,7 @@ from offboard.controllers.onnx_policy import (
 from offboard.planner_config import load_planner_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.export import export_actor, record_observations, torch_actions
-from onboard.locomotion.command import CommandLimits
+from wire.command import CommandLimits
 
 ACTIONS = ActionRanges()
 

@@ -8,7 +8,7 @@ import pytest
 from offboard.controllers.factory import controller_from_config
 from offboard.controllers.onnx_policy import POLICY_DIR, OnnxPolicy, SacIcPolicy, SacPolicy
 from offboard.planner_config import load_planner_config
-from onboard.locomotion.command import CommandLimits
+from wire.command import CommandLimits
 
 SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
 

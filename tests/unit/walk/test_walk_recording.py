@@ -7,15 +7,15 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard.lockstep import CCW_LEGS, LockstepRobot, WalkRecorder
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.kinematics import LEG_ORDER
-from onboard.walk_metrics import (
+from simulation.lockstep import CCW_LEGS, LockstepRobot, WalkRecorder
+from simulation.walk_metrics import (
     ordered_polygon_margins,
     polygon_margin,
     support_margin,
     support_margins,
 )
+from wire.command import LocomotionCommand
 
 coord = st.floats(-0.3, 0.3, allow_nan=False)
 sample = st.tuples(

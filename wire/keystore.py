@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from onboard.security import CA_CERT, CA_KEY, SecurityError, common_name, role_of
+from wire.security import CA_CERT, CA_KEY, SecurityError, common_name, role_of
 
 CA_NAME = "salamander-ca"
 DEFAULT_DAYS = 365

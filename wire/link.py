@@ -4,7 +4,7 @@ Loopback-only by default: peer mode, multicast and gossip scouting off, explicit
 so tests and the demo never reach beyond 127.0.0.1 and a session only ever uses the endpoints it
 is given. zenoh is imported here only, when a session is opened.
 
-With ``security.dir`` set the session is a secure one (:mod:`onboard.security`): mutual TLS as
+With ``security.dir`` set the session is a secure one (:mod:`wire.security`): mutual TLS as
 one identity of the keys directory, ``tls/`` endpoints, zenoh's ACL built from the directory's
 roster, and every sample published under the sender's name (``<key>/<identity>``); subscribers
 then receive the protocol key and the authenticated sender separately.
@@ -22,9 +22,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from hal.config import bounded, choice
-from onboard.protocol.codec import MAX_MESSAGE_BYTES
-from onboard.security import (
+from typedconfig.fields import ConfigError, bounded, choice
+from wire.protocol.codec import MAX_MESSAGE_BYTES
+from wire.security import (
     SecurityConfig,
     SecurityError,
     acl_config,
@@ -47,6 +47,10 @@ TRANSPORT_MAX_BYTES = MAX_MESSAGE_BYTES + ZENOH_FRAMING_BYTES
 #: few, large fragments that are cheap to discard: receiving a 100 MB sample cost the receiver
 #: 0.02 s of CPU with this batch size and 0.12 s with a 9 KiB one (zenoh 1.10.2, loopback).
 BATCH_BYTES = 65535
+
+
+class LinkError(OSError):
+    """The zenoh session could not be opened; names the endpoints and the likely cause."""
 
 
 @dataclass(frozen=True)
@@ -136,8 +140,6 @@ class Link:
     def __init__(self, cfg: LinkConfig, identity: str | None = None) -> None:
         import zenoh
 
-        from hal.errors import ConfigError, DriverIOError
-
         self.cfg = cfg
         try:
             plan = session_plan(cfg, identity)
@@ -155,7 +157,7 @@ class Link:
                 if self.identity is None
                 else "is the other side secure too, with a certificate from the same CA?"
             )
-            raise DriverIOError(
+            raise LinkError(
                 f"could not open the zenoh session (listen {plan.listen}, connect "
                 f"{plan.connect}): {exc}; {hint}"
             ) from exc

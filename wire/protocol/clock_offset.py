@@ -22,8 +22,8 @@ from __future__ import annotations
 from collections import OrderedDict, deque
 from dataclasses import dataclass
 
-from hal.config import bounded
-from onboard.protocol.messages import Echo
+from typedconfig.fields import bounded
+from wire.protocol.messages import Echo
 
 
 @dataclass(frozen=True)

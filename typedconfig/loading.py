@@ -1,8 +1,6 @@
-"""Typed, validated configuration sections loaded from YAML.
-
-A section is a frozen dataclass; a field's allowed range is declared with :func:`bounded`. Loading
-rejects unknown keys, wrong types and out-of-range values with a :class:`ConfigError` that names the
-file, the dotted key and what is allowed.
+"""Loading typed config sections from YAML: unknown keys, wrong types and out-of-range values are
+rejected with a :class:`~typedconfig.fields.ConfigError` that names the file, the key and what is
+allowed.
 """
 
 from __future__ import annotations
@@ -17,24 +15,9 @@ from typing import Any, TypeVar
 
 import yaml
 
-from hal.errors import ConfigError
+from typedconfig.fields import ConfigError
 
 T = TypeVar("T")
-
-
-def bounded(default: Any, lo: float | None = None, hi: float | None = None, **kw: Any) -> Any:
-    """A dataclass field with an inclusive allowed range [lo, hi] (either bound may be open)."""
-    if isinstance(default, list | dict):
-        value = default
-        kw["default_factory"] = lambda: type(value)(value)
-    else:
-        kw["default"] = default
-    return dataclasses.field(metadata={"lo": lo, "hi": hi}, **kw)
-
-
-def choice(default: str, options: tuple[str, ...]) -> Any:
-    """A string field whose value must be one of ``options``."""
-    return dataclasses.field(default=default, metadata={"choices": options})
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.config import bounded
 from hal.rotations import quat_from_yaw, quat_mul
 from hal.types import Pose
+from typedconfig import bounded
 
 
 @dataclass(frozen=True)

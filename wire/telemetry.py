@@ -11,7 +11,7 @@ The first write error (disk full, file-size limit, I/O error, permission) turns 
 for the rest of the run: it is counted, printed on stderr and reported through
 :meth:`Recorder.status` (the onboard puts it in State). The file is written without chunking and
 flushed every ``flush_s``, so a killed process leaves every record up to the last flush readable
-(:func:`onboard.log_reader.read_log` reads a file with no footer).
+(:func:`wire.log_reader.read_log` reads a file with no footer).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from onboard.log_reader import read_log
-from onboard.protocol.messages import LogState
+from wire.log_reader import read_log
+from wire.protocol.messages import LogState
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hal.config import bounded
+from typedconfig.fields import bounded
 
 
 @dataclass(frozen=True)

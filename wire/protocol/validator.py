@@ -2,13 +2,13 @@
 
 Pure: the receiver's clock is the argument ``now_ns`` (wall clock, ns since the Unix epoch).
 Senders stamp with their own wall clock; a validator given ``clock`` (session -> the estimate of
-that sender's clock, :mod:`onboard.protocol.clock_offset`) ages each message on the receiver's
+that sender's clock, :mod:`wire.protocol.clock_offset`) ages each message on the receiver's
 clock through that estimate. Without an estimate for a session the clocks are taken as equal.
 An e-stop request is the exception: once it decodes it is applied whatever its stamp or sequence
 (``EStopValidator``).
 
 On a secure link every ``accept`` also takes ``sender``, the authenticated identity the sample
-came from (:mod:`onboard.security`): sequence state and the command lease are then kept per
+came from (:mod:`wire.security`): sequence state and the command lease are then kept per
 (identity, session), so a session id copied by another identity is a different sender and never
 holds or takes the lease. ``sender=None`` (a plaintext link) keys by session alone.
 """
@@ -20,11 +20,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from hal.config import bounded
-from onboard.locomotion.command import CommandLimits, LocomotionCommand
-from onboard.protocol.clock_offset import OffsetEstimate
-from onboard.protocol.codec import decode
-from onboard.protocol.errors import (
+from typedconfig.fields import bounded
+from wire.command import CommandLimits, LocomotionCommand
+from wire.protocol.clock_offset import OffsetEstimate
+from wire.protocol.codec import decode
+from wire.protocol.errors import (
     FromFuture,
     LeaseHeld,
     NotPermitted,
@@ -35,7 +35,7 @@ from onboard.protocol.errors import (
     SeqJump,
     Stale,
 )
-from onboard.protocol.messages import Command, EStop, EStopAction, Header
+from wire.protocol.messages import Command, EStop, EStopAction, Header
 
 T = TypeVar("T")
 

@@ -3,8 +3,8 @@
 Stdlib and numpy only (no zenoh here); the wire format is documented in ``docs/protocol.md``.
 """
 
-from onboard.protocol.codec import HEADER_SIZE, MAX_MESSAGE_BYTES, decode, decode_header, encode
-from onboard.protocol.errors import (
+from wire.protocol.codec import HEADER_SIZE, MAX_MESSAGE_BYTES, decode, decode_header, encode
+from wire.protocol.errors import (
     REASONS,
     BadMagic,
     FromFuture,
@@ -23,7 +23,7 @@ from onboard.protocol.errors import (
     WrongType,
     WrongVersion,
 )
-from onboard.protocol.keys import (
+from wire.protocol.keys import (
     cmd_key,
     estop_key,
     heartbeat_key,
@@ -33,7 +33,7 @@ from onboard.protocol.keys import (
     state_key,
     validate_name,
 )
-from onboard.protocol.messages import (
+from wire.protocol.messages import (
     FLAG_STOP,
     MAGIC,
     PROTOCOL_VERSION,
@@ -55,8 +55,8 @@ from onboard.protocol.messages import (
     new_session_id,
     stop_flags,
 )
-from onboard.protocol.sender import Sender
-from onboard.protocol.validator import (
+from wire.protocol.sender import Sender
+from wire.protocol.validator import (
     CommandValidator,
     EStopValidator,
     MessageValidator,

@@ -2,7 +2,7 @@
 
 Little-endian ``struct`` layouts (``docs/protocol.md``): a 32-byte header, then a fixed-size
 payload, then explicit-length variable parts. Decoding checks size, magic, version, type,
-lengths, finiteness and ranges and raises one :class:`~onboard.protocol.errors.ProtocolError`
+lengths, finiteness and ranges and raises one :class:`~wire.protocol.errors.ProtocolError`
 subclass per reason. Encoding applies the same value checks, so nothing a receiver would refuse
 is sent.
 """
@@ -14,7 +14,7 @@ import struct
 from collections.abc import Callable
 from typing import Any, TypeVar, overload
 
-from onboard.protocol.errors import (
+from wire.protocol.errors import (
     BadMagic,
     Malformed,
     NonFinite,
@@ -24,7 +24,7 @@ from onboard.protocol.errors import (
     WrongType,
     WrongVersion,
 )
-from onboard.protocol.messages import (
+from wire.protocol.messages import (
     FLAG_STOP,
     KNOWN_FLAGS,
     MAGIC,

@@ -108,9 +108,9 @@ def run_mocap_sim(
     Returns (recorded data as keyword arguments of ``estimate_mocap_offset``, the SimMocap).
     """
     from calibration.procedures.mocap_offset import SimMocap, record_reference, record_walk
-    from onboard.lockstep import LockstepRobot
-    from onboard.locomotion.command import STOP, LocomotionCommand
     from onboard.locomotion.config import load_locomotion_config
+    from simulation.lockstep import LockstepRobot
+    from wire.command import STOP, LocomotionCommand
 
     cfg = load_locomotion_config(robot)
     with LockstepRobot(robot, 200.0, cfg) as sim:
@@ -145,9 +145,9 @@ def run_turning_sim(
     """Walk each (left, right, spine) command from the home pose and measure its turn
     (``step_hook``: the simulated driver's, e.g. a progress display)."""
     from calibration.procedures.turning import measure_turn, walk_turn
-    from onboard.lockstep import LockstepRobot
-    from onboard.locomotion.command import LocomotionCommand
     from onboard.locomotion.config import load_locomotion_config
+    from simulation.lockstep import LockstepRobot
+    from wire.command import LocomotionCommand
 
     cfg = load_locomotion_config(robot)
     rows = []

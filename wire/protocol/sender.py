@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from onboard.protocol.codec import encode
-from onboard.protocol.messages import Header, Message, new_session_id
+from wire.protocol.codec import encode
+from wire.protocol.messages import Header, Message, new_session_id
 
 
 class Sender:

@@ -1,12 +1,12 @@
 """The ``sim`` mocap source: MocapPose messages from zenoh (the onboard simulator's mock stream).
 
-Subscribes to ``mocap_key(robot_id, body)`` through :class:`onboard.link.Link`, validates each
-message (:class:`~onboard.protocol.MessageValidator`: decode, age, sequence) and pushes it as a
+Subscribes to ``mocap_key(robot_id, body)`` through :class:`wire.link.Link`, validates each
+message (:class:`~wire.protocol.MessageValidator`: decode, age, sequence) and pushes it as a
 :class:`~offboard.mocap.base.MocapSample`: ``t_capture`` is the sender's capture time (s, wall
 clock), ``t_receive`` the local monotonic clock, as fusion expects.
 
 The mocap server's clock is a clock of its own: a message's age is its delay beyond the fastest
-delivery of the last ``clock.window`` messages (:class:`~onboard.protocol.clock_offset.ArrivalOffset`),
+delivery of the last ``clock.window`` messages (:class:`~wire.protocol.clock_offset.ArrivalOffset`),
 so the server and this host need not agree on the time; a step of that minimum beyond
 ``clock.max_jump_s`` is counted (``clock_jumps``) and logged.
 """
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from offboard.mocap.base import MocapSample, PushSource, TrunkOffset, register_source
-from onboard.link import Link, LinkConfig
-from onboard.protocol import (
+from wire.link import Link, LinkConfig
+from wire.protocol import (
     MessageValidator,
     MocapPose,
     ProtocolError,
@@ -31,7 +31,7 @@ from onboard.protocol import (
     decode_header,
     mocap_key,
 )
-from onboard.protocol.clock_offset import ArrivalOffset, ClockSyncConfig, OffsetEstimate
+from wire.protocol.clock_offset import ArrivalOffset, ClockSyncConfig, OffsetEstimate
 
 log = logging.getLogger(__name__)
 
@@ -146,4 +146,4 @@ def sample_from_message(msg: MocapPose, body: str, t_receive: float) -> MocapSam
     )
 
 
-register_source("sim", "offboard.mocap.sim:SimSource")
+register_source("sim", "offboard.mocap.zenoh_stream:SimSource")

@@ -16,9 +16,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from hal.errors import ConfigError, DriverIOError
+from hal.errors import DriverIOError
 from hal.robot import RobotDescription
 from hal.types import Pose
+from typedconfig import ConfigError
 
 #: A scale factor given as a fixed value or as a (low, high) range sampled uniformly on each reset.
 Scale = float | tuple[float, float]

@@ -15,8 +15,8 @@ import threading
 import time
 from collections.abc import Callable
 
-from onboard.link import Link
-from onboard.protocol import (
+from wire.link import Link
+from wire.protocol import (
     Heartbeat,
     Message,
     MessageValidator,
@@ -25,7 +25,7 @@ from onboard.protocol import (
     Sender,
     heartbeat_key,
 )
-from onboard.protocol.clock_offset import OffsetEstimate, PeerClocks
+from wire.protocol.clock_offset import OffsetEstimate, PeerClocks
 
 HEARTBEAT_PERIOD_S = 0.05
 

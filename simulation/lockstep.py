@@ -14,16 +14,16 @@ import numpy as np
 
 from hal.robot import RobotDescription, load_robot
 from hal.types import Pose
-from onboard.locomotion.command import LocomotionCommand
 from onboard.locomotion.config import LocomotionConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.locomotion.kinematics import LEG_ORDER
-from onboard.walk_metrics import (
+from simulation.walk_metrics import (
     ordered_polygon_margins,
     polygon_margin,
     support_margin,
     support_margins,
 )
+from wire.command import LocomotionCommand
 
 CCW_LEGS = ("LF", "LH", "RH", "RF")
 

@@ -1,6 +1,6 @@
 """Protocol messages: frozen dataclasses with SI units, each carrying a :class:`Header`.
 
-The wire layout of every message is in ``docs/protocol.md``; :mod:`onboard.protocol.codec`
+The wire layout of every message is in ``docs/protocol.md``; :mod:`wire.protocol.codec`
 implements it.
 """
 
@@ -11,8 +11,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
 
-from onboard.locomotion.command import STOP as STOP_COMMAND
-from onboard.locomotion.command import LocomotionCommand
+from wire.command import STOP as STOP_COMMAND
+from wire.command import LocomotionCommand
 
 MAGIC = b"SLMD"
 PROTOCOL_VERSION = 2

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from onboard.protocol.keys import PREFIX, validate_name
+from wire.protocol.keys import PREFIX, validate_name
 
 #: Roles in the order of the role table in docs/security.md.
 ROLES = ("robot", "planner", "operator", "observer", "router")
