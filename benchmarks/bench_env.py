@@ -19,7 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import SalamanderPathEnv
 from offboard.training.randomization import SHIPPED
 
@@ -49,7 +49,7 @@ def bare_mj_step(sim_seconds: float) -> dict[str, float]:
 
 def bench_env(steps: int, integral: bool) -> dict[str, float]:
     """Env steps per second with random actions (resets included), shipped randomization."""
-    env = SalamanderPathEnv(load_planner_config(), integral=integral, randomize=SHIPPED, seed=0)
+    env = SalamanderPathEnv(load_simulated_config(), integral=integral, randomize=SHIPPED, seed=0)
     rng = np.random.default_rng(0)
     try:
         env.reset(seed=0)
@@ -89,7 +89,7 @@ def bench_vec_env(steps: int, n_envs: int, sim_seconds_bare: float) -> dict[str,
     from offboard.training.overlap import OverlappedVecEnv
     from offboard.training.train import TrainOptions, _make_env
 
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     opts = TrainOptions(envs=n_envs)
     venv = OverlappedVecEnv(SubprocVecEnv([_make_env(cfg, opts, r) for r in range(n_envs)]))
     rng = np.random.default_rng(0)
@@ -148,7 +148,7 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 6) -> dic
     the same threads, alternating in chunks so a load change hits both alike."""
     from offboard.training.vec_env import BatchedPathVecEnv
 
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     period = cfg.loop.control_period_s
     venv = BatchedPathVecEnv(
         [lambda r=r: SalamanderPathEnv(cfg, True, SHIPPED, r) for r in range(n_envs)], threads
@@ -188,7 +188,7 @@ def main() -> int:
     from offboard.training.vec_env import default_threads, default_vec_envs
 
     n_envs = default_envs() if args.envs is None else args.envs
-    period = load_planner_config().loop.control_period_s
+    period = load_simulated_config().loop.control_period_s
     env = bench_env(args.steps, integral=True)
     bare = bare_mj_step(args.steps * period)
     out = {

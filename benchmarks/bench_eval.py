@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.common import merge
 from offboard.evaluation import evaluate
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 
 
 def main() -> None:
@@ -25,7 +25,7 @@ def main() -> None:
     ap.add_argument("--controllers", nargs="+", default=["pi", "pure-pursuit"])
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     rows = {}
     for path in a.paths:
         for ctrl in a.controllers:

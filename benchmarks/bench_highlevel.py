@@ -23,9 +23,8 @@ import numpy as np
 
 from offboard.controllers import ControlInput, make_controller
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import ObservationConfig, WindowConfig
-from offboard.observation import ObservationBuilder
-from offboard.path_manager import PathManager
+from offboard.observation import ObservationBuilder, ObservationConfig
+from offboard.path_manager import PathManager, WindowConfig
 from offboard.paths import make_path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))

@@ -34,24 +34,23 @@ def _port() -> int:
 
 def bench(steps: int, controller_name: str, path_name: str) -> dict:
     """Time ``steps`` service steps; percentiles in µs."""
+    from offboard.service_config import controller_section
+
     from hal.robot import load_robot
     from offboard.controllers import make_controller
     from offboard.mocap.base import MocapSample, PushSource
     from offboard.paths import make_path
     from offboard.service import OffboardService
-    from offboard.service_config import controller_section, load_service_config
     from onboard.locomotion.config import load_locomotion_config
     from wire.clock import LockstepClock
     from wire.link import Link, LinkConfig
     from wire.protocol import Heartbeat, Role, Sender, cmd_key, heartbeat_key
 
-    cfg = load_service_config()
-    hl = cfg.planner.highlevel
+    cfg = load_simulated_config()
+    hl = cfg.highlevel
     path = make_path(path_name, hl.path.spacing, hl.path)
     limits = load_locomotion_config(load_robot("salamander")).limits
-    controller = make_controller(
-        controller_name, controller_section(cfg.planner, controller_name), limits
-    )
+    controller = make_controller(controller_name, controller_section(cfg, controller_name), limits)
     ep = f"tcp/127.0.0.1:{_port()}"
     received = [0]
     with Link(LinkConfig(listen=[ep])) as onboard, Link(LinkConfig(connect=[ep])) as link:
@@ -66,7 +65,7 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
             link,
             path,
             controller,
-            LockstepClock(cfg.planner.loop.control_period_s),
+            LockstepClock(cfg.loop.control_period_s),
             robot_id="bench",
             source=source,
             monotonic=lambda: t_fake[0],

@@ -59,11 +59,11 @@ def sustained_bar(eval_csv: Path) -> dict:
 
 def produced_policies(run_dir: Path) -> dict:
     """The run's final and best policies on the straight path, with the bar verdict."""
-    from offboard.planner_config import load_planner_config
+    from offboard.simulated_config import load_simulated_config
     from offboard.training.callbacks import passes_bar
     from offboard.training.train import _evaluator
 
-    evaluate = _evaluator(load_planner_config(), ("straight",))
+    evaluate = _evaluator(load_simulated_config(), ("straight",))
     out = {}
     for name in ("policy.onnx", "best.onnx"):
         if (run_dir / name).exists():
@@ -95,7 +95,7 @@ def main() -> int:
         run_dir = Path(args.from_run)
         command = f"python benchmarks/bench_train.py --from-run {args.from_run}"
     else:
-        from offboard.planner_config import load_planner_config
+        from offboard.simulated_config import load_simulated_config
         from offboard.training.train import TrainOptions, train
 
         run_dir = Path(args.out)
@@ -104,7 +104,7 @@ def main() -> int:
             f"--eval-every {args.eval_every} --eval-paths straight --out {args.out}"
         )
         train(
-            load_planner_config(),
+            load_simulated_config(),
             TrainOptions(
                 algo="sac-ic",
                 steps=args.steps,

@@ -26,7 +26,7 @@ BACKEND = choose_gl_backend()
 from benchmarks.common import merge  # noqa: E402
 from offboard.evaluation import evaluate  # noqa: E402
 from offboard.paths import make_path  # noqa: E402
-from offboard.planner_config import load_planner_config  # noqa: E402
+from offboard.simulated_config import load_simulated_config  # noqa: E402
 from simulation.video import VideoWriter  # noqa: E402
 
 
@@ -39,7 +39,7 @@ def main() -> None:
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
     w, h = (int(v) for v in a.size.split("x"))
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     path = make_path("straight", cfg.highlevel.path.spacing, cfg.highlevel.path)
     plain, filmed, render, frames = [], [], [], 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,5 +1,7 @@
 """Writing calibration files: validated, atomic (temp file + ``os.replace``), diffed, previous kept.
 
+The file's schema and reader are :mod:`hal.calibration` (the onboard and the offboard read it).
+
 A write never leaves a half-written file: the new text is validated by loading it back, written
 to a temporary file in the same directory, flushed to disk and renamed over the old one. The old
 file is kept beside it as ``<name>.yaml.prev`` (replaced atomically too) so a bad calibration can
@@ -8,20 +10,74 @@ be undone with one ``mv``.
 
 from __future__ import annotations
 
+import dataclasses
+import datetime
 import difflib
 import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 
-from calibration.schema import CalibrationFile, from_dict, load_calibration, to_dict
+from hal.calibration import SECTIONS, CalibrationFile, from_dict, load_calibration
 
 HEADER = (
     "# Calibration of one robot, written by `salamander calibrate` (docs/calibration.md).\n"
     "# Edit only by re-running the procedure; the previous version is kept as <name>.prev.\n"
 )
+
+
+def tool_version() -> str:
+    """Version of the installed stack, recorded in every file written."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("salamander-stack")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def now_iso() -> str:
+    """The current UTC time as an ISO 8601 string (seconds)."""
+    return datetime.datetime.now(datetime.UTC).replace(microsecond=0).isoformat()
+
+
+def to_dict(cal: CalibrationFile) -> dict[str, Any]:
+    """Plain mapping for YAML (sections that are None are left out)."""
+
+    def plain(obj: Any) -> Any:
+        if dataclasses.is_dataclass(obj):
+            return {
+                f.name: plain(getattr(obj, f.name))
+                for f in dataclasses.fields(obj)
+                if getattr(obj, f.name) is not None
+            }
+        if isinstance(obj, dict):
+            return {str(k): plain(v) for k, v in obj.items()}
+        if isinstance(obj, list | tuple):
+            return [plain(v) for v in obj]
+        if isinstance(obj, float):
+            return float(f"{obj:.9g}")
+        return obj
+
+    return plain(cal)
+
+
+def with_section(
+    current: CalibrationFile | None, robot_id: str, name: str, section: Any
+) -> CalibrationFile:
+    """``current`` (or a new file) with section ``name`` replaced and the header refreshed."""
+    if name not in SECTIONS:
+        raise ValueError(f"unknown calibration section {name!r}; sections: {', '.join(SECTIONS)}")
+    base = current or CalibrationFile(robot_id=robot_id, date=now_iso())
+    if base.robot_id != robot_id:
+        raise ValueError(
+            f"calibration file is for robot {base.robot_id!r}, not {robot_id!r}; "
+            "pass the matching --robot or another --out"
+        )
+    return dataclasses.replace(base, date=now_iso(), tool_version=tool_version(), **{name: section})
 
 
 @dataclass(frozen=True)

@@ -2,37 +2,39 @@
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING, Any
 
 from hal.errors import UnknownDriverError
+from typedconfig.registry import Entry, Registry
 
 if TYPE_CHECKING:
     from hal.driver import Driver
 
-# name -> "module:Class"; vendor libraries are imported only when a driver is created.
-DRIVERS: dict[str, str] = {
-    "mujoco": "hal.drivers.mujoco:MujocoDriver",
-    "can": "hal.drivers.can:CanDriver",
-    "dynamixel": "hal.drivers.dynamixel:DynamixelDriver",
-}
+# Vendor libraries are imported only when a driver is created; the extra installs them.
+DRIVERS: Registry[type[Driver]] = Registry(
+    "driver",
+    {
+        "mujoco": Entry("hal.drivers.mujoco:MujocoDriver"),
+        "can": Entry("hal.drivers.can:CanDriver", extra="can"),
+        "dynamixel": Entry("hal.drivers.dynamixel:DynamixelDriver", extra="serial"),
+    },
+    error=UnknownDriverError,
+)
 
 
-def register_driver(name: str, target: str) -> None:
+def register_driver(name: str, target: str, extra: str | None = None) -> None:
     """Register a driver class by ``"module:Class"`` path under ``name``."""
-    DRIVERS[name] = target
+    DRIVERS.register(name, target, extra=extra)
+
+
+def driver_names() -> tuple[str, ...]:
+    """The registered driver names, sorted."""
+    return DRIVERS.names()
 
 
 def driver_class(name: str) -> type[Driver]:
     """Import and return the driver class registered as ``name``."""
-    try:
-        target = DRIVERS[name]
-    except KeyError:
-        known = ", ".join(sorted(DRIVERS))
-        raise UnknownDriverError(f"unknown driver {name!r}; known drivers: {known}") from None
-    module_name, _, cls_name = target.partition(":")
-    module = importlib.import_module(module_name)
-    return getattr(module, cls_name)
+    return DRIVERS.get(name)
 
 
 def create_driver(name: str, **kwargs: Any) -> Driver:

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from offboard.closed_loop import HighLevelLoop
+from offboard.controllers import controller_from_config
 from offboard.controllers.base import ControlInput, Controller
-from offboard.controllers.factory import controller_from_config
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
-from offboard.planner_config import PlannerConfig
+from offboard.simulated_config import SimulatedOffboardConfig
 from offboard.tracker import PathTracker
 from simulation.lockstep import LockstepRobot, StartPose
 from simulation.mocap_stream import MocapMock
@@ -49,7 +49,7 @@ def run_episode(
     sim: LockstepRobot,
     path: Path2D,
     controller: Controller,
-    cfg: PlannerConfig,
+    cfg: SimulatedOffboardConfig,
     seed: int = 0,
     start: StartPose | None = None,
     seconds_max: float | None = None,
@@ -68,7 +68,7 @@ def run_episode(
         tracker,
         MocapMock(cfg.sim_mocap, rng),
         cfg.loop.control_period_s,
-        cfg.loop.corridor_m,
+        cfg.offboard.supervisor.corridor_m,
     )
     if start is None:
         sp = path.start_pose
@@ -128,7 +128,7 @@ def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> S
 def evaluate(
     path_spec: str,
     controller_name: str,
-    cfg: PlannerConfig,
+    cfg: SimulatedOffboardConfig,
     seed: int = 0,
     seconds_max: float | None = None,
     start_offset_m: float = 0.0,

@@ -10,9 +10,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from offboard.highlevel_config import ObservationConfig
+from typedconfig import bounded, choice
 
 OBSERVATION_VERSION = 2
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Observation scaling and the integral compensation of SAC-IC (eq. 4-5).
+
+    The sums are in metre-steps (one term per control step); each axis is clipped to its bound
+    against windup. When the window advances more than ``ic_reset_advance`` points in one update,
+    the sums are reset (``ic_reset_mode: reset``) or multiplied by ``ic_decay`` (``decay``).
+    """
+
+    integral: bool = False
+    position_scale: float = bounded(2.0, 1e-6, 1e6)
+    ic_scale: float = bounded(2.0, 1e-6, 1e6)
+    ic_bound_x: float = bounded(0.5, 0.0, 1e6)
+    ic_bound_y: float = bounded(0.5, 0.0, 1e6)
+    ic_reset_advance: int = bounded(3, 0, 1000)
+    ic_reset_mode: str = choice("reset", ("reset", "decay"))
+    ic_decay: float = bounded(0.5, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

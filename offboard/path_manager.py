@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import WindowConfig
 from offboard.paths import Path2D
+from typedconfig import bounded
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """Sliding window (eq. 2-3): n points; advance within ``advance_distance`` (m) of the first."""
+
+    # With spacing 0.1 m the first point sits 0.08-0.18 m ahead and the last ~0.5 m ahead.
+    n: int = bounded(5, 1, 64)
+    advance_distance: float = bounded(0.08, 0.0, 5.0)
 
 
 class PathManager:

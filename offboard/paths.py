@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import bisect
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import PathConfig
-from typedconfig import ConfigError
+from typedconfig import ConfigError, bounded
 
 PATH_NAMES = ("straight", "sine", "circle", "figure-8")
 
@@ -25,6 +25,19 @@ _DENSE_STEP_M = 0.002
 _DUPLICATE_M = 1e-9
 # Projections onto more segments than this use numpy; fewer are faster in plain Python.
 _NUMPY_MIN_SEGMENTS = 48
+
+
+@dataclass(frozen=True)
+class PathConfig:
+    """Discretization spacing and the shape parameters of the named paths (m)."""
+
+    spacing: float = bounded(0.1, 0.01, 1.0)
+    straight_length: float = bounded(3.0, 0.1, 100.0)
+    sine_amplitude: float = bounded(0.25, 0.0, 10.0)
+    sine_wavelength: float = bounded(2.5, 0.1, 100.0)
+    sine_length: float = bounded(5.0, 0.1, 100.0)
+    circle_radius: float = bounded(1.0, 0.05, 100.0)
+    figure8_radius: float = bounded(0.8, 0.05, 100.0)
 
 
 class Projection(NamedTuple):

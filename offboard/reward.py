@@ -5,10 +5,25 @@ w (``lateral_weight``) is 1 in the paper.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from offboard.highlevel_config import RewardConfig
-from typedconfig import ConfigError
+from typedconfig import ConfigError, bounded
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Eq. 7 weights k_i: an explicit list (``weights``) or ``k1 * decay**(i-1)`` when it is empty.
+
+    ``lateral_weight`` w multiplies the y terms, r = -sum k_i (x_i^2 + w y_i^2); w = 1 is the paper's
+    eq. 7 (docs/training.md says why the shipped policies use more).
+    """
+
+    weights: list[float] = field(default_factory=list, metadata={"lo": 0.0, "hi": None})
+    k1: float = bounded(1.0, 1e-9, 1e6)
+    decay: float = bounded(0.7, 1e-6, 1.0)
+    lateral_weight: float = bounded(1.0, 1e-6, 1e6)
 
 
 def reward_weights(cfg: RewardConfig, n_points: int, source: str = "reward") -> np.ndarray:

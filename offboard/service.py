@@ -9,6 +9,7 @@ validated there. Rules and the message flow: ``docs/demo.md``; stop rules: ``doc
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -21,13 +22,13 @@ import numpy as np
 
 from offboard.arming import CAUSE as ARM_CAUSE
 from offboard.arming import ArmGate
+from offboard.config import OffboardConfig
 from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
 from offboard.fusion import PoseFusion
 from offboard.geometry import Pose2D
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.mocap.base import MocapSample, MocapSource
 from offboard.paths import Path2D
-from offboard.service_config import ServiceConfig
 from offboard.supervisor import Supervisor, Verdict
 from offboard.tracker import PathTracker, TrackingStep
 from wire.clock import RealClock
@@ -121,7 +122,7 @@ class OffboardService:
 
     def __init__(
         self,
-        cfg: ServiceConfig,
+        cfg: OffboardConfig,
         link: Link,
         path: Path2D,
         controller: Controller,
@@ -139,16 +140,16 @@ class OffboardService:
         self.path = path
         self.controller = controller
         off = cfg.offboard
-        self.period = cfg.planner.loop.control_period_s
+        self.period = cfg.loop.control_period_s
         self.tick_period = self.period / off.commands_per_period
         self.clock = clock if clock is not None else RealClock(self.tick_period)
         self.robot_id = robot_id
         self.recorder = recorder
-        self.seconds_max = cfg.planner.loop.seconds_max if seconds_max is None else seconds_max
+        self.seconds_max = cfg.loop.seconds_max if seconds_max is None else seconds_max
         self._mono = monotonic
         want_ic = getattr(controller, "integral", None)
         self.tracker = PathTracker(
-            path, cfg.planner.highlevel, want_ic if isinstance(want_ic, bool) else None
+            path, cfg.highlevel, want_ic if isinstance(want_ic, bool) else None
         )
         self.fusion = PoseFusion(off.fusion)
         self.supervisor = Supervisor(off.supervisor)
@@ -192,20 +193,15 @@ class OffboardService:
 
     # set-up --------------------------------------------------------------------------------
     def _default_source(self) -> MocapSource:
-        from offboard.mocap.base import make_source_from_mapping
-        from offboard.mocap.zenoh_stream import SimSource, SimSourceConfig
+        mocap = self.cfg.offboard.mocap
+        if mocap.source == "sim":
+            from offboard.mocap.zenoh_stream import SimSource
 
-        mocap = dict(self.cfg.offboard.mocap)
-        if mocap.get("source") == "sim":
-            from typedconfig import load_section
-
-            raw = dict(mocap.get("sim") or {})
-            raw.setdefault("robot_id", self.robot_id)
-            sim_cfg = load_section(
-                raw, SimSourceConfig, self.cfg.source, "offboard.mocap.zenoh_stream"
-            )
-            return SimSource(sim_cfg, self.link, self._mono)
-        return make_source_from_mapping(mocap, self.cfg.source)
+            settings = mocap.resolved()
+            if settings.robot_id is None:
+                settings = dataclasses.replace(settings, robot_id=self.robot_id)
+            return SimSource(settings, self.link, self._mono)
+        return mocap.make()
 
     def _subscribe(self) -> None:
         self.link.subscribe(state_key(self.robot_id), self._on_state)

@@ -7,15 +7,18 @@ reward (eq. 7) for one path, so every user gets the same observation from the sa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import HighLevelConfig
 from offboard.observation import ObservationBuilder
 from offboard.path_manager import PathManager
 from offboard.paths import Path2D
 from offboard.reward import Reward
+
+if TYPE_CHECKING:
+    from offboard.config import HighLevelConfig
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import dataclasses
 import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from onboard.modes import ModeConfig
 from onboard.stand_ramp import StandRampConfig
@@ -21,6 +21,9 @@ from wire.link import DEFAULT_ENDPOINT, LinkConfig
 from wire.protocol.clock_offset import ClockSyncConfig
 from wire.protocol.keys import validate_name
 from wire.protocol.validator import ValidatorConfig
+
+if TYPE_CHECKING:
+    from hal.robot import RobotDescription
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "onboard.yaml"
 DRIVER_NAMES = ("mujoco", "can", "dynamixel")
@@ -78,6 +81,9 @@ class OnboardConfig:
 
     robot: str = "salamander"  # robot description name or path to robot.yaml
     robot_id: str | None = None  # None: robot.yaml's robot_id
+    # Joint calibration of the bus drivers; None: calibration/robots/<robot.yaml robot_id>.yaml
+    # when it exists.
+    calibration: str | None = None
     loop: LoopConfig = field(default_factory=LoopConfig)
     modes: ModeConfig = field(default_factory=ModeConfig)
     stand: StandRampConfig = field(default_factory=StandRampConfig)
@@ -124,6 +130,26 @@ def check_config(cfg: OnboardConfig, source: str) -> OnboardConfig:
     return cfg
 
 
+def driver_kwargs(cfg: OnboardConfig, robot: RobotDescription) -> dict[str, Any]:
+    """The driver's constructor arguments: the config's, and a bus driver's joint calibration.
+
+    The joints section of the robot's calibration file (``calibration``, by default
+    ``calibration/robots/<robot_id>.yaml`` when it exists) becomes the bus driver's offsets and
+    directions. The simulated robot has no servo offsets to correct: the mujoco driver gets none
+    (a file given explicitly is still validated). Raises ConfigError naming the file and the key.
+    """
+    from hal.calibration import joint_mapping, read_calibration
+
+    kwargs = dict(cfg.driver.kwargs)
+    simulated = cfg.driver.name == "mujoco"
+    if simulated and cfg.calibration is None:
+        return kwargs
+    mapping = joint_mapping(read_calibration(robot.robot_id, robot.joint_names, cfg.calibration))
+    if mapping and not simulated:
+        kwargs["calibration"] = mapping
+    return kwargs
+
+
 def check_driver_kwargs(driver: DriverConfig, source: str) -> None:
     """Refuse keyword arguments the driver's constructor does not name (it would ignore them)."""
     from hal.registry import driver_class
@@ -136,8 +162,8 @@ def check_driver_kwargs(driver: DriverConfig, source: str) -> None:
         for name, p in inspect.signature(klass.__init__).parameters.items()
         if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
     }
-    # The service passes these itself.
-    allowed = sorted(params - {"self", "robot", "period"})
+    # The service passes these itself; the calibration comes from the calibration file.
+    allowed = sorted(params - {"self", "robot", "period", "calibration"})
     for key in driver.kwargs:
         if key not in allowed:
             raise ConfigError(

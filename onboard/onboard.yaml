@@ -3,6 +3,8 @@
 
 robot: salamander          # robot description name (hal/description/<name>) or path to robot.yaml
 robot_id: null             # zenoh keys live under salamander/<robot_id>/...; null: robot.yaml's
+calibration: null          # bus drivers' joint offsets (docs/calibration.md); null: the file
+                           # calibration/robots/<robot.yaml robot_id>.yaml when it exists
 
 loop:
   rate_hz: 200.0           # control loop, absolute deadlines [10, 1000]

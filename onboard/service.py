@@ -25,7 +25,7 @@ from hal.driver import Driver
 from hal.errors import HalError
 from hal.robot import RobotDescription
 from hal.types import DriverState
-from onboard.config import OnboardConfig
+from onboard.config import OnboardConfig, driver_kwargs
 from onboard.locomotion.controller import LocomotionController
 from onboard.modes import ModeDecision, ModeEvent, ModeMachine
 from onboard.stand_ramp import StandRamp
@@ -765,7 +765,7 @@ def build_driver(
     from typedconfig import ConfigError
     from wire.clock import LockstepClock, RealClock
 
-    kwargs = dict(cfg.driver.kwargs)
+    kwargs = driver_kwargs(cfg, robot)
     name = cfg.driver.name
     if name == "mujoco":
         mode = clock_mode or kwargs.get("mode", "realtime")

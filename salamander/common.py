@@ -356,23 +356,9 @@ def calibration_mapping(robot_id: str, joint_names: tuple[str, ...], path: str |
 
     The default file is used when it exists; an explicitly given one must exist.
     """
-    from pathlib import Path
+    from hal.calibration import joint_mapping, read_calibration
 
-    from calibration.schema import default_path, load_calibration
-    from typedconfig import ConfigError
-
-    file = Path(path) if path is not None else default_path(robot_id)
-    if not file.is_file():
-        if path is not None:
-            raise ConfigError(str(file), "", "calibration file not found (check --calibration)")
-        return {}
-    cal = load_calibration(file, joint_names)
-    if cal.joints is None:
-        return {}
-    return {
-        name: {"direction": j.direction, "offset": j.offset_rad}
-        for name, j in cal.joints.joints.items()
-    }
+    return joint_mapping(read_calibration(robot_id, joint_names, path))
 
 
 def bus_driver_from_args(

@@ -1,6 +1,9 @@
 """Loading typed config sections from YAML: unknown keys, wrong types and out-of-range values are
 rejected with a :class:`~typedconfig.fields.ConfigError` that names the file, the key and what is
 allowed.
+
+A section dataclass with a classmethod ``from_config(value, source, key)`` validates itself (used
+for sections whose keys depend on a registry, such as ``{source: NAME, NAME: {...}}``).
 """
 
 from __future__ import annotations
@@ -58,6 +61,9 @@ def _coerce(value: Any, tp: Any, source: str, key: str, meta: Mapping[str, Any])
             except ConfigError as exc:
                 errors.append(exc.problem)
         raise ConfigError(source, key, " or ".join(errors))
+    if dataclasses.is_dataclass(tp) and hasattr(tp, "from_config"):
+        # A section whose shape depends on a registry (e.g. a named plug-in and its settings).
+        return tp.from_config(value, source, key)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise ConfigError(source, key, f"must be a mapping, got {type(value).__name__}")

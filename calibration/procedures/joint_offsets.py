@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.errors import CalibrationRefusedError
-from calibration.schema import JointCalibration, JointsSection
+from hal.calibration import JointCalibration, JointsSection
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.errors import CalibrationRefusedError
-from calibration.schema import MocapSection
+from hal.calibration import MocapSection
 from hal.rotations import (
     quat_from_yaw,
     quat_mul,

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.errors import CalibrationRefusedError
-from calibration.schema import TurningModel, TurningSection, TurnRow
+from hal.calibration import TurningModel, TurningSection, TurnRow
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 The file carries its interface as metadata (table in docs/training.md): observation layout and
 version, window size and point spacing, integral-compensation settings, action ranges and control
-period. At load they are checked against the planner config, and a mismatch is refused naming the
+period. At load they are checked against the offboard config, and a mismatch is refused naming the
 field and both values, so a policy never runs on an observation it was not trained on.
 """
 
@@ -175,11 +175,11 @@ class OnnxPolicy(Controller):
         self, cfg: Any = None, limits: CommandLimits | None = None, path: str | Path | None = None
     ) -> None:
         if cfg is None:
-            from offboard.planner_config import load_planner_config
+            from offboard.config import load_offboard_config
 
-            cfg = load_planner_config()
+            cfg = load_offboard_config()
         if not hasattr(cfg, "highlevel") or not hasattr(cfg, "loop"):
-            raise TypeError(f"OnnxPolicy needs the PlannerConfig, got {type(cfg).__name__}")
+            raise TypeError(f"OnnxPolicy needs the OffboardConfig, got {type(cfg).__name__}")
         limits = limits if limits is not None else CommandLimits()
         super().__init__(cfg, limits)
         if path is None:

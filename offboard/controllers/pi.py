@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from hal.rotations import wrap_angle
 from offboard.controllers.base import (
@@ -11,8 +12,29 @@ from offboard.controllers.base import (
     differential_command,
     local_projection,
 )
-from offboard.highlevel_config import PIConfig
+from offboard.controllers.pure_pursuit import NOMINAL_STRIDE_M
+from typedconfig import bounded
 from wire.command import CommandLimits, LocomotionCommand
+
+
+@dataclass(frozen=True)
+class PIConfig:
+    """PI on cross-track error e (m, left +) and heading error h (rad): u = -(kp e + ki ∫e dt + kh h).
+
+    u is the turn signal as a stride difference (m, right minus left: + turns left). The default
+    gains place the kinematic closed loop at a spatial natural frequency of ~4 rad/m, damping ~0.8.
+    """
+
+    kp: float = bounded(0.45, 0.0, 100.0)
+    ki: float = bounded(0.01, 0.0, 100.0)
+    kh: float = bounded(0.18, 0.0, 100.0)
+    integral_max: float = bounded(1.0, 0.0, 1e6)  # bound of ∫e dt (m s), anti-windup
+    turn_max: float = bounded(0.04, 0.0, 0.4)  # bound of |u| (m)
+    base_stride: float = bounded(NOMINAL_STRIDE_M, -0.2, 0.2)
+    # phi = spine_gain * u (rad/m). Off by default: which way a spine offset turns the robot, and
+    # how much, is robot-specific (wire/command.py: + turns this robot right) and is
+    # to be measured in simulation; a gain < 0 then adds to the stride turn.
+    spine_gain: float = bounded(0.0, -100.0, 100.0)
 
 
 class PIController(Controller):

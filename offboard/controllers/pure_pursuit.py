@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from offboard.controllers.base import (
     ControlInput,
@@ -10,8 +11,31 @@ from offboard.controllers.base import (
     differential_command,
     local_projection,
 )
-from offboard.highlevel_config import PurePursuitConfig
+from typedconfig import bounded
 from wire.command import CommandLimits, LocomotionCommand
+
+# Effective track width of the feet (m) and nominal stride (m): the differential-drive model that
+# turns a path curvature into a stride difference (see PurePursuitConfig.stride_per_curvature).
+TRACK_WIDTH_M = 0.47
+NOMINAL_STRIDE_M = 0.06
+
+
+@dataclass(frozen=True)
+class PurePursuitConfig:
+    """Pure pursuit: look-ahead ``lookahead`` (m) along the path; κ = 2 y_L / L²; gains per curvature.
+
+    Differential-drive approximation: strides l_l, l_r at step rate f give v = f (l_l + l_r)/2 and
+    ω = f (l_r - l_l)/W, so κ = ω/v = Δl / (W l) with l the mean stride: Δl = κ W l. The default
+    ``stride_per_curvature`` is W l = 0.47 * 0.06 m².
+    """
+
+    lookahead: float = bounded(0.3, 0.01, 10.0)
+    stride_per_curvature: float = bounded(TRACK_WIDTH_M * NOMINAL_STRIDE_M, 0.0, 1.0)  # m per 1/m
+    spine_per_curvature: float = bounded(0.0, -10.0, 10.0)  # rad per 1/m; off: see PIConfig
+    curvature_max: float = bounded(4.0, 0.0, 100.0)  # 1/m
+    base_stride: float = bounded(NOMINAL_STRIDE_M, -0.2, 0.2)
+    # base stride / (1 + slowdown |κ|): shorter strides on sharp curves; 0 disables it.
+    slowdown: float = bounded(0.0, 0.0, 100.0)
 
 
 class PurePursuitController(Controller):

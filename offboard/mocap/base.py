@@ -1,14 +1,13 @@
 """The mocap source interface: newest sample per body, kept under a lock by a background reader.
 
 Every source (Qualisys, libmotioncapture systems, replay, the simulator's stream) implements
-:class:`MocapSource`; sources are created by name with :func:`make_source`, which imports the
-vendor library only when that source is asked for.
+:class:`MocapSource`; sources are created by name with :func:`make_source` (or a :class:`MocapConfig`
+section), which imports the vendor library only when that source is asked for.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import threading
 from abc import ABC, abstractmethod
@@ -22,6 +21,7 @@ import numpy as np
 from hal.errors import HalError
 from hal.rotations import quat_mul, quat_normalize, quat_rotate, yaw_from_quat
 from typedconfig import ConfigError, bounded, load_section
+from typedconfig.registry import Entry, Registry
 
 
 class MocapError(HalError):
@@ -107,6 +107,9 @@ class MocapSource(ABC):
     """
 
     config_class: ClassVar[type[Any]]
+    #: Whether the source tracks a rigid body on the robot, whose calibrated offset to the trunk
+    #: frame (the calibration file's mocap section) applies; False for a stream of the trunk frame.
+    rigid_body: ClassVar[bool] = True
 
     def __init__(self, body: str, trunk_offset: TrunkOffset | None = None) -> None:
         self.body = body
@@ -262,57 +265,113 @@ class PushSource(MocapSource):
 
 
 # registry ------------------------------------------------------------------------------------
-# name -> "module:Class"; vendor libraries load only when a source of that kind is made.
-SOURCES: dict[str, str] = {
-    "push": "offboard.mocap.base:PushSource",
-    "qualisys": "offboard.mocap.qualisys:QualisysSource",
-    "motioncapture": "offboard.mocap.motioncapture_source:MotionCaptureSource",
-    "replay": "offboard.mocap.replay:ReplaySource",
-    "sim": "offboard.mocap.zenoh_stream:SimSource",
-}
+# Vendor libraries load only when a source of that kind is made; the extra installs them.
+SOURCES: Registry[type[MocapSource]] = Registry(
+    "mocap source",
+    {
+        "push": Entry("offboard.mocap.base:PushSource", "offboard.mocap.base:PushConfig"),
+        "qualisys": Entry(
+            "offboard.mocap.qualisys:QualisysSource",
+            "offboard.mocap.qualisys:QualisysConfig",
+            extra="mocap",
+        ),
+        "motioncapture": Entry(
+            "offboard.mocap.motioncapture_source:MotionCaptureSource",
+            "offboard.mocap.motioncapture_source:MotionCaptureConfig",
+            extra="mocap",
+        ),
+        "replay": Entry("offboard.mocap.replay:ReplaySource", "offboard.mocap.replay:ReplayConfig"),
+        "sim": Entry(
+            "offboard.mocap.zenoh_stream:SimSource", "offboard.mocap.zenoh_stream:SimSourceConfig"
+        ),
+    },
+)
 
 
-def register_source(name: str, target: str) -> None:
-    """Register a source class by ``"module:Class"`` path under ``name`` (e.g. the ``sim`` source)."""
-    SOURCES[name] = target
+def _config_error(config_source: str, key: str) -> Callable[[str], ConfigError]:
+    return lambda message: ConfigError(config_source, key, message)
+
+
+def register_source(
+    name: str, target: str, config: str | type | None = None, extra: str | None = None
+) -> None:
+    """Register a source class (``"module:Class"``) and its config class under ``name``."""
+    SOURCES.register(name, target, config, extra)
 
 
 def source_class(name: str, config_source: str = "mocap config") -> type[MocapSource]:
     """Import and return the source class registered as ``name``."""
-    try:
-        target = SOURCES[name]
-    except KeyError:
-        known = ", ".join(sorted(SOURCES))
-        raise ConfigError(
-            config_source, "source", f"unknown mocap source {name!r}; known sources: {known}"
-        ) from None
-    module_name, _, cls_name = target.partition(":")
-    return getattr(importlib.import_module(module_name), cls_name)
+    return SOURCES.get(name, _config_error(config_source, "source"))
+
+
+def source_config_class(name: str, config_source: str = "mocap config") -> type[Any]:
+    """The config dataclass of source ``name`` (declared by its entry, else its ``config_class``)."""
+    error = _config_error(config_source, "source")
+    return SOURCES.config_class(name, error) or SOURCES.get(name, error).config_class
 
 
 def make_source(name: str, config_source: str = "mocap config", **cfg: Any) -> MocapSource:
     """Create (not start) the source ``name`` from config keys, validated against its config class."""
-    cls = source_class(name, config_source)
-    config = load_section(cfg, cls.config_class, config_source, f"mocap.{name}")
-    return cls(config)
+    config = load_section(
+        cfg, source_config_class(name, config_source), config_source, f"mocap.{name}"
+    )
+    return source_class(name, config_source)(config)
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Which source the robot's pose comes from and that source's settings.
+
+    In YAML ``{source: NAME, NAME: {...keys...}}``: the keys are validated against the config
+    class of the source registered as NAME; ``settings`` is None when the file gives none (the
+    source's defaults).
+    """
+
+    source: str = "sim"
+    settings: Any = None
+
+    @classmethod
+    def from_config(cls, data: Any, config_source: str, key: str = "mocap") -> MocapConfig:
+        """Validate ``{source: NAME, NAME: {...}}`` (the typedconfig hook of this section)."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(config_source, key, f"must be a mapping, got {type(data).__name__}")
+        if "source" not in data:
+            raise ConfigError(
+                config_source,
+                f"{key}.source",
+                f"required key is missing; one of {', '.join(SOURCES.names())}",
+            )
+        name = data["source"]
+        if not isinstance(name, str):
+            raise ConfigError(config_source, f"{key}.source", f"must be a string, got {name!r}")
+        extra = set(data) - {"source", name}
+        if extra:
+            raise ConfigError(
+                config_source,
+                f"{key}.{sorted(extra)[0]}",
+                f"unknown key; allowed keys: source, {name}",
+            )
+        config_cls = source_config_class(name, config_source)
+        raw = data.get(name)
+        settings = (
+            None if raw is None else load_section(raw, config_cls, config_source, f"{key}.{name}")
+        )
+        return cls(name, settings)
+
+    def resolved(self) -> Any:
+        """The source's settings, or its config class's defaults when none were given."""
+        if self.settings is not None:
+            return self.settings
+        return source_config_class(self.source)()
+
+    def make(self) -> MocapSource:
+        """Create (not start) the configured source."""
+        return source_class(self.source)(self.resolved())
 
 
 def make_source_from_mapping(data: Mapping[str, Any], config_source: str) -> MocapSource:
     """Create a source from a mapping ``{"source": NAME, NAME: {...keys...}}`` (a YAML section)."""
-    if "source" not in data:
-        raise ConfigError(
-            config_source,
-            "mocap.source",
-            f"required key is missing; one of {', '.join(sorted(SOURCES))}",
-        )
-    name = data["source"]
-    extra = set(data) - {"source", name}
-    if extra:
-        raise ConfigError(
-            config_source, f"mocap.{sorted(extra)[0]}", f"unknown key; allowed keys: source, {name}"
-        )
-    section = data.get(name) or {}
-    return make_source(str(name), config_source, **section)
+    return MocapConfig.from_config(data, config_source).make()
 
 
 def finite_pose(position: np.ndarray, quaternion: np.ndarray) -> bool:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from offboard.mocap.base import MocapSample, PushSource, TrunkOffset, register_source
+from offboard.mocap.base import MocapSample, PushSource, TrunkOffset
 from wire.link import Link, LinkConfig
 from wire.protocol import (
     MessageValidator,
@@ -43,9 +43,12 @@ def _arrival_clock() -> ClockSyncConfig:
 
 @dataclass(frozen=True)
 class SimSourceConfig:
-    """Robot id and body of the stream (key ``salamander/<robot_id>/mocap/<body>``), validation."""
+    """Robot id and body of the stream (key ``salamander/<robot_id>/mocap/<body>``), validation.
 
-    robot_id: str = "salamander"
+    ``robot_id`` None: the offboard's own robot id (``--robot-id`` or robot.yaml's).
+    """
+
+    robot_id: str | None = None
     body: str = "trunk"
     trunk_offset: TrunkOffset | None = None
     # Mocap frames may carry the mock's latency; their send stamp is what the age check sees.
@@ -59,6 +62,8 @@ class SimSource(PushSource):
     """MocapPose samples from zenoh; uses the caller's :class:`Link` or opens its own."""
 
     config_class = SimSourceConfig
+    # The stream is the simulated trunk frame itself: no rigid-body offset to apply.
+    rigid_body = False
 
     def __init__(
         self,
@@ -69,6 +74,8 @@ class SimSource(PushSource):
         from offboard.mocap.base import PushConfig
 
         self.sim_config = config or SimSourceConfig()
+        if self.sim_config.robot_id is None:
+            raise ValueError("SimSourceConfig.robot_id is None: give the robot id of the stream")
         super().__init__(PushConfig(self.sim_config.body, self.sim_config.trunk_offset))
         self.key = mocap_key(self.sim_config.robot_id, self.sim_config.body)
         self.arrival = ArrivalOffset(self.sim_config.clock)
@@ -144,6 +151,3 @@ def sample_from_message(msg: MocapPose, body: str, t_receive: float) -> MocapSam
         np.array(msg.position, dtype=float),
         np.array(msg.quaternion, dtype=float),
     )
-
-
-register_source("sim", "offboard.mocap.zenoh_stream:SimSource")

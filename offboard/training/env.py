@@ -18,7 +18,7 @@ import numpy as np
 from offboard.closed_loop import HighLevelLoop
 from offboard.evaluation import start_beside
 from offboard.paths import Path2D, make_path
-from offboard.planner_config import PlannerConfig
+from offboard.simulated_config import SimulatedOffboardConfig
 from offboard.tracker import PathTracker
 from offboard.training.randomization import (
     NOMINAL,
@@ -114,7 +114,7 @@ class SalamanderPathEnv(gym.Env):
 
     def __init__(
         self,
-        cfg: PlannerConfig | None = None,
+        cfg: SimulatedOffboardConfig | None = None,
         integral: bool = True,
         randomize: DomainRandomization = NOMINAL,
         seed: int = 0,
@@ -124,9 +124,9 @@ class SalamanderPathEnv(gym.Env):
         robot: str = "salamander",
     ) -> None:
         if cfg is None:
-            from offboard.planner_config import load_planner_config
+            from offboard.simulated_config import load_simulated_config
 
-            cfg = load_planner_config()
+            cfg = load_simulated_config()
         self.cfg = cfg
         self.integral = bool(integral)
         self.randomization = randomize
@@ -177,7 +177,12 @@ class SalamanderPathEnv(gym.Env):
         tracker = PathTracker(path, hl, self.integral)
         apply_dynamics(self.sim.driver, self.randomization, self._rng)
         self.loop = HighLevelLoop(
-            self.sim, path, tracker, mocap, loop_cfg.control_period_s, loop_cfg.corridor_m
+            self.sim,
+            path,
+            tracker,
+            mocap,
+            loop_cfg.control_period_s,
+            self.cfg.offboard.supervisor.corridor_m,
         )
         self.loop.reset(self._start(path))
         self.steps = 0

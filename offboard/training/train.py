@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from offboard.planner_config import PlannerConfig
+from offboard.simulated_config import SimulatedOffboardConfig
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED, DomainRandomization
 from typedconfig import ConfigError
@@ -96,7 +96,7 @@ def default_envs() -> int:
 
 
 def _make_env(
-    cfg: PlannerConfig, opts: TrainOptions, rank: int, monitor: bool = True
+    cfg: SimulatedOffboardConfig, opts: TrainOptions, rank: int, monitor: bool = True
 ):  # -> Callable[[], gym.Env]
     def build():
         from stable_baselines3.common.monitor import Monitor
@@ -119,7 +119,7 @@ def _make_env(
 MONITOR_KEYS = ("reason",)
 
 
-def _vec_env(cfg: PlannerConfig, opts: TrainOptions):  # -> VecEnv
+def _vec_env(cfg: SimulatedOffboardConfig, opts: TrainOptions):  # -> VecEnv
     """The training's VecEnv: env processes (default), one batched env in the learner's
     process, or plain envs stepped in the learner."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
@@ -163,7 +163,7 @@ def _checked_scenarios(hl: Any, names: tuple[str, ...]) -> dict[str, tuple[Any, 
     return scenarios
 
 
-def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
+def _evaluator(cfg: SimulatedOffboardConfig, names: tuple[str, ...]):
     """A function: ONNX file -> {scenario: `salamander eval` summary} on the nominal robot."""
     from offboard.controllers.onnx_policy import OnnxPolicy
     from offboard.evaluation import run_episode, start_beside
@@ -182,7 +182,7 @@ def _evaluator(cfg: PlannerConfig, names: tuple[str, ...]):
     return evaluate
 
 
-def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
+def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
     """Train (or resume) SAC / SAC-IC and export the policies to ONNX."""
     import torch
 

@@ -180,9 +180,9 @@ def _confirm(args: argparse.Namespace) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Run the chosen procedure, print result and diff, write the file atomically."""
     from calibration.errors import CalibrationRefusedError
-    from calibration.schema import default_path, now_iso, with_section
     from calibration.store import diff as text_diff
-    from calibration.store import read_existing, render, write_calibration
+    from calibration.store import now_iso, read_existing, render, with_section, write_calibration
+    from hal.calibration import default_path
     from hal.robot import load_robot
 
     robot = load_robot(args.robot)

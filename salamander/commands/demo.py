@@ -287,14 +287,14 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     from hal.robot import load_robot
     from offboard.controllers import UnknownControllerError, controller_class
     from offboard.paths import make_path
-    from offboard.service_config import load_service_config
+    from offboard.simulated_config import load_simulated_config
     from typedconfig import ConfigError
 
     # Bad config, path or controller: exit 2 here, before any child starts.
     film = _start_film(args)  # before MuJoCo is imported: it picks the OpenGL back end
-    cfg = load_service_config(args.config)
+    cfg = load_simulated_config(args.config)
     robot = load_robot(args.robot)
-    hl = cfg.planner.highlevel
+    hl = cfg.highlevel
     target = make_path(args.path, hl.path.spacing, hl.path)
     if film is not None:
         film = film(target.points)
@@ -322,9 +322,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     children: list[Child] = []
     with tempfile.TemporaryDirectory(prefix="salamander-demo-") as tmp:
         tmpdir = Path(tmp)
-        onboard_cfg = onboard_config_file(
-            args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir
-        )
+        onboard_cfg = onboard_config_file(args.onboard_config, cfg.sim_mocap, args.seed, tmpdir)
         viewer: list[str] = []
         if args.viewer:  # the onboard child draws the target path on the floor
             path_csv = tmpdir / "path.csv"
@@ -498,7 +496,7 @@ def _plot(cfg: Any, path_spec: str, trajectory: Path, result: dict[str, Any], ou
     from offboard.metrics import TrackingMetrics
     from offboard.paths import make_path
 
-    hl = cfg.planner.highlevel
+    hl = cfg.highlevel
     path = make_path(path_spec, hl.path.spacing, hl.path)
     xy = (
         np.loadtxt(trajectory, delimiter=",", skiprows=1, ndmin=2)

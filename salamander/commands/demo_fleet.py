@@ -47,9 +47,9 @@ def lane_y(ids: list[str], robot_id: str) -> float:
 def lane_path(args: argparse.Namespace, ids: list[str], robot_id: str, tmpdir: Path) -> str:
     """A waypoint file of ``args.path`` shifted into ``robot_id``'s lane."""
     from offboard.paths import make_path
-    from offboard.service_config import load_service_config
+    from offboard.simulated_config import load_simulated_config
 
-    hl = load_service_config(args.config).planner.highlevel
+    hl = load_simulated_config(args.config).highlevel
     points = make_path(args.path, hl.path.spacing, hl.path).points
     out = tmpdir / f"path-{robot_id}.csv"
     y = lane_y(ids, robot_id)
@@ -116,9 +116,9 @@ def start_fleet(
     """Router and onboards up and ready; the fleet and each robot's onboard child."""
     import yaml
 
-    from offboard.service_config import load_service_config
+    from offboard.simulated_config import load_simulated_config
 
-    cfg = load_service_config(args.config)
+    cfg = load_simulated_config(args.config)
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -130,7 +130,7 @@ def start_fleet(
     onboards: dict[str, Child] = {}
     log = ["--log", args.log] if args.log else []
     for rid in ids:
-        conf = onboard_config_file(args.onboard_config, cfg.planner.sim_mocap, args.seed, tmpdir)
+        conf = onboard_config_file(args.onboard_config, cfg.sim_mocap, args.seed, tmpdir)
         path = tmpdir / f"onboard-{rid}.yaml"
         data = yaml.safe_load(conf.read_text())
         # Behind the router the onboard is a client: it listens nowhere.
@@ -269,9 +269,9 @@ def _plot_runs(
     from offboard.evaluation import EpisodeResult, plot_runs
     from offboard.metrics import TrackingMetrics
     from offboard.paths import make_path
-    from offboard.service_config import load_service_config
+    from offboard.simulated_config import load_simulated_config
 
-    hl = load_service_config(args.config).planner.highlevel
+    hl = load_simulated_config(args.config).highlevel
     fields = TrackingMetrics.__dataclass_fields__
     runs = []
     for rid in ids:

@@ -65,9 +65,9 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from offboard.paths import make_path
-    from offboard.planner_config import load_planner_config
+    from offboard.simulated_config import load_simulated_config
 
-    cfg = load_planner_config(args.config)
+    cfg = load_simulated_config(args.config)
     hl = cfg.highlevel
     path = make_path(args.path, hl.path.spacing, hl.path)
     hook = view_hooks(args, path.points)

@@ -7,6 +7,7 @@ no onboard, interrupted), 2 on a bad config or bad flags.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import signal
 import sys
@@ -31,8 +32,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config",
         default=None,
-        help="planner config YAML with an optional offboard: section "
-        "(default: offboard/planner.yaml)",
+        help="offboard config YAML (default: offboard/planner.yaml; keys: docs/configuration.md)",
+    )
+    parser.add_argument(
+        "--calibration",
+        default=None,
+        metavar="FILE",
+        help="the robot's calibration file, whose mocap section is the rigid body's trunk offset "
+        "(overrides the config's calibration key; default: calibration/robots/<robot_id>.yaml "
+        "when it exists; not used by the simulator's stream)",
     )
     add_robot_id_arg(parser)
     add_robot_args(parser)
@@ -92,28 +100,31 @@ def _progress_thread(service: Any, every_s: float) -> threading.Event:
 def run(args: argparse.Namespace) -> int:
     """Build the service from config and flags, run it, print the metrics."""
     from hal.robot import load_robot
-    from offboard.controllers import UnknownControllerError
-    from offboard.controllers.factory import controller_from_config
+    from offboard.config import DEFAULT_CONFIG, with_calibration
+    from offboard.controllers import UnknownControllerError, controller_from_config
     from offboard.paths import make_path
     from offboard.service import OffboardService, log_path
-    from offboard.service_config import load_service_config
+    from offboard.simulated_config import load_simulated_config
     from onboard.locomotion.config import load_locomotion_config
     from typedconfig import ConfigError
     from wire.link import Link
     from wire.protocol.keys import validate_name
 
-    cfg = load_service_config(args.config)
+    cfg = load_simulated_config(args.config)
+    if args.calibration is not None:
+        cfg = dataclasses.replace(cfg, calibration=args.calibration)
     robot = load_robot(args.robot)
+    cfg = with_calibration(cfg, robot.robot_id, args.config or str(DEFAULT_CONFIG))
     robot_id = args.robot_id or robot.robot_id
     try:
         validate_name(robot_id)
     except ValueError as exc:
         raise ConfigError("--robot-id", "", str(exc)) from None
     limits = load_locomotion_config(robot).limits
-    hl = cfg.planner.highlevel
+    hl = cfg.highlevel
     path = make_path(args.path, hl.path.spacing, hl.path)
     try:
-        controller = controller_from_config(args.controller, cfg.planner, limits)
+        controller = controller_from_config(args.controller, cfg, limits)
     except UnknownControllerError as exc:
         raise ConfigError("--controller", "", str(exc)) from None
     link_cfg = link_config_from_args(args, cfg.offboard.link)

@@ -73,8 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--calibration",
         default=None,
         metavar="FILE",
-        help="joint calibration for a bus driver (default: calibration/robots/<robot_id>.yaml "
-        "when it exists; not used by the simulated robot)",
+        help="joint calibration for a bus driver (overrides the config's calibration key; "
+        "default: calibration/robots/<robot_id>.yaml when it exists; not used by the simulated "
+        "robot)",
     )
     parser.add_argument(
         "--seconds",
@@ -92,26 +93,6 @@ def _error(text: str) -> int:
 def _security_text(session: object) -> str:
     identity = getattr(session, "identity", None)
     return "plaintext" if identity is None else f"mutual TLS as {identity}"
-
-
-def _with_calibration(cfg, robot, path: str | None):
-    """Give a bus driver the joint offsets and directions of the robot's calibration file.
-
-    Calibration is data (calibration/robots/<robot_id>.yaml); the CLI reads it because the
-    onboard package sits below calibration and must not import it. The simulated robot has no
-    servo offsets to correct, so the mujoco driver gets none (a given file is still validated).
-    """
-    import dataclasses
-
-    from salamander.common import calibration_mapping
-
-    if cfg.driver.name == "mujoco" and path is None:
-        return cfg
-    mapping = calibration_mapping(robot.robot_id, robot.joint_names, path)
-    if not mapping or cfg.driver.name == "mujoco":
-        return cfg
-    kwargs = {**cfg.driver.kwargs, "calibration": mapping}
-    return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
 
 def _with_viewer(cfg, path_csv: str | None):
@@ -158,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
         if args.driver is not None and args.driver != cfg.driver.name:
             # The config's kwargs belong to its driver; another driver starts from its defaults.
             changes["driver"] = DriverConfig(name=args.driver)
+        if args.calibration is not None:
+            changes["calibration"] = args.calibration
         if args.log is not None:
             changes["telemetry"] = dataclasses.replace(cfg.telemetry, log_dir=args.log)
         link = link_config_from_args(args, cfg.link, robot_id=args.robot_id or cfg.robot_id)
@@ -169,7 +152,6 @@ def run(args: argparse.Namespace) -> int:
         if cfg.telemetry.log_dir is not None:
             check_log_dir(cfg.telemetry.log_dir)
         robot = load_robot(cfg.robot)
-        cfg = _with_calibration(cfg, robot, args.calibration)
         if args.viewer:
             cfg = _with_viewer(cfg, args.viewer_path)
         driver, clock = build_driver(cfg, robot, args.clock_mode)

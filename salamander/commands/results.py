@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
-    from offboard.controllers.factory import controller_from_config
+    from offboard.controllers import controller_from_config
     from offboard.evaluation import run_episode, start_beside
     from offboard.paths import make_path
     from simulation.lockstep import LockstepRobot
@@ -189,10 +189,10 @@ def training_offsets(policies: Path = ROOT / "policies", last: int = 5) -> list[
 def run(args: argparse.Namespace) -> int:
     """Run every episode, write the markdown and the plots."""
     from offboard.evaluation import plot_runs
-    from offboard.planner_config import load_planner_config
+    from offboard.simulated_config import load_simulated_config
 
     t0 = time.perf_counter()
-    base = load_planner_config(args.config)
+    base = load_simulated_config(args.config)
     seeds = 1 if args.quick else max(1, args.seeds)
     noisy = replace(base, sim_mocap=replace(base.sim_mocap, noise_m=args.mocap_noise))
     figs = Path(args.figures)

@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import fields, replace
     from pathlib import Path
 
-    from offboard.planner_config import load_planner_config
+    from offboard.simulated_config import load_simulated_config
     from offboard.training.env import EpisodeConfig
     from offboard.training.randomization import NOMINAL, SHIPPED
     from offboard.training.train import (
@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         episode = replace(episode, **{name: value})
-    cfg = load_planner_config(args.config)
+    cfg = load_simulated_config(args.config)
     opts = TrainOptions(
         episode=episode,
         algo=args.algo,

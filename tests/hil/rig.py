@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from offboard.planner_config import DEFAULT_CONFIG as PLANNER_DEFAULT
+from offboard.config import DEFAULT_CONFIG as PLANNER_DEFAULT
 from onboard.config import load_onboard_config
 from salamander.commands.demo import READY_LINE, Child, free_port
 from typedconfig import read_yaml

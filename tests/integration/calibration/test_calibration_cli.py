@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from calibration.schema import load_calibration
 from calibration.store import previous_path
+from hal.calibration import load_calibration
 from hal.robot import load_robot
 from salamander.cli import main
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from offboard.planner_config import DEFAULT_CONFIG
-from offboard.service_config import load_service_config
+from offboard.config import DEFAULT_CONFIG
+from offboard.mocap.base import MocapConfig
+from offboard.simulated_config import load_simulated_config
 from salamander.cli import main
 from typedconfig import ConfigError, read_yaml
 
@@ -22,15 +23,15 @@ def _config(tmp_path: Path, offboard: dict) -> Path:
 
 
 def test_the_shipped_planner_file_loads_with_default_offboard_settings() -> None:
-    cfg = load_service_config()
-    assert cfg.offboard.mocap == {"source": "sim"}
-    assert cfg.offboard.supervisor.corridor_m == cfg.planner.loop.corridor_m
+    cfg = load_simulated_config()
+    assert cfg.offboard.mocap == MocapConfig("sim")
+    assert cfg.offboard.supervisor.corridor_m == 0.5
 
 
 def test_an_unknown_offboard_key_names_the_file_and_the_key(tmp_path: Path) -> None:
     p = _config(tmp_path, {"bogus": 1})
     with pytest.raises(ConfigError) as err:
-        load_service_config(p)
+        load_simulated_config(p)
     assert err.value.key == "offboard.bogus"
     assert str(p) in str(err.value)
 
@@ -40,30 +41,30 @@ def test_an_out_of_range_value_names_the_allowed_range(tmp_path: Path) -> None:
     with pytest.raises(
         ConfigError, match=r"offboard.supervisor.mocap_timeout.*allowed \[0.001, 10.0\]"
     ):
-        load_service_config(p)
+        load_simulated_config(p)
 
 
 def test_a_wrong_type_in_the_sim_source_is_refused(tmp_path: Path) -> None:
     p = _config(tmp_path, {"mocap": {"source": "sim", "sim": {"body": 3}}})
     with pytest.raises(ConfigError, match=r"offboard\.mocap\.sim\.body"):
-        load_service_config(p)
+        load_simulated_config(p)
 
 
-def test_an_explicit_supervisor_corridor_wins_over_the_loop_corridor(tmp_path: Path) -> None:
+def test_the_corridor_is_set_once_in_the_supervisor_section(tmp_path: Path) -> None:
     p = _config(tmp_path, {"supervisor": {"corridor_m": 0.2}})
-    assert load_service_config(p).offboard.supervisor.corridor_m == 0.2
+    assert load_simulated_config(p).offboard.supervisor.corridor_m == 0.2
 
 
 def test_supervisor_causes_recover_automatically_unless_configured_arm(tmp_path: Path) -> None:
-    assert load_service_config().offboard.recovery.pose == "auto"
+    assert load_simulated_config().offboard.recovery.pose == "auto"
     p = _config(tmp_path, {"recovery": {"pose": "arm"}})
-    assert load_service_config(p).offboard.recovery.pose == "arm"
+    assert load_simulated_config(p).offboard.recovery.pose == "arm"
 
 
 def test_an_unknown_recovery_choice_names_the_key_and_the_choices(tmp_path: Path) -> None:
     p = _config(tmp_path, {"recovery": {"heartbeat": "manual"}})
     with pytest.raises(ConfigError, match=r"offboard\.recovery\.heartbeat.*auto.*arm"):
-        load_service_config(p)
+        load_simulated_config(p)
 
 
 @pytest.mark.parametrize("command", ["offboard", "demo"])

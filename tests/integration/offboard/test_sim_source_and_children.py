@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from offboard.mocap.base import SOURCES
+from offboard.mocap.base import source_class
 from offboard.mocap.zenoh_stream import SimSource, SimSourceConfig
 from salamander.commands.demo import READY_LINE, Child, free_port
 from wire.link import Link, LinkConfig
@@ -32,7 +32,7 @@ def _wait(pred, timeout: float = 5.0) -> bool:
 
 
 def test_the_sim_source_is_registered() -> None:
-    assert SOURCES["sim"] == "offboard.mocap.zenoh_stream:SimSource"
+    assert source_class("sim") is SimSource
 
 
 def test_the_sim_source_turns_mocap_messages_into_samples(publisher) -> None:

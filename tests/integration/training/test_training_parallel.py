@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import EpisodeConfig
 from offboard.training.eval_worker import EvalWorker, InlineEval
 from offboard.training.overlap import OverlappedVecEnv
@@ -20,7 +20,7 @@ SHIPPED_POLICY = Path(__file__).resolve().parents[3] / "policies" / "sac-ic.onnx
 
 
 def test_env_processes_give_the_transitions_of_single_envs_with_the_same_seeds() -> None:
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     opts = TrainOptions(seed=3, episode=EpisodeConfig(path_length_m=[0.3, 0.4], max_steps=25))
     n = 2
     fns = [_make_env(cfg, opts, rank) for rank in range(n)]
@@ -68,7 +68,7 @@ def test_the_update_hook_runs_after_the_actions_are_sent_and_before_the_results(
 
 
 def test_the_evaluation_worker_returns_the_in_process_results_in_order() -> None:
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     build = functools.partial(_evaluator, cfg, ("straight",))
     worker = EvalWorker(build)
     try:

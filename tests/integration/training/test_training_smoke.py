@@ -15,7 +15,7 @@ import pytest
 from offboard.controllers.onnx_policy import OnnxPolicy
 from offboard.evaluation import run_episode
 from offboard.paths import make_path
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.train import TrainOptions, train
 from simulation.lockstep import LockstepRobot
@@ -27,7 +27,7 @@ SMOKE_STEPS = 2000  # "a few thousand": 1800 SAC updates after learning_starts (
 
 @pytest.mark.smoke
 def test_smoke_train_export_load_and_run_one_episode(tmp_path):
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     opts = TrainOptions(
         algo="sac-ic",
         steps=SMOKE_STEPS,
@@ -90,7 +90,7 @@ def tiny_run(out, **options) -> dict:
 
 @pytest.mark.smoke
 def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     base = tiny_run(tmp_path, algo="sac")
     train(cfg, TrainOptions(steps=300, envs=1, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, envs=1, **base))
@@ -136,7 +136,7 @@ def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, mes
 
 @pytest.mark.smoke
 def test_the_sbx_backend_trains_exports_resumes_and_refuses_the_other_backend(tmp_path):
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     base = tiny_run(tmp_path, algo="sac-ic", envs=1, backend="sbx")
     train(cfg, TrainOptions(steps=300, **base))
     res = train(cfg, TrainOptions(steps=200, resume=True, **base))

@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from calibration.schema import CalibrationFile, JointCalibration, JointsSection, load_calibration
 from calibration.store import previous_path, write_calibration
+from hal.calibration import CalibrationFile, JointCalibration, JointsSection, load_calibration
 from typedconfig import ConfigError
 
 DATE = "2025-01-31T12:00:00+00:00"

@@ -17,7 +17,7 @@ from calibration.procedures.turning import (
     predict_radius,
     spine_for_radius,
 )
-from calibration.schema import TurnRow
+from hal.calibration import TurnRow
 
 
 @settings(max_examples=50, deadline=None)

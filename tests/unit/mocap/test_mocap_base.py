@@ -76,7 +76,7 @@ def test_trunk_offset_with_non_unit_quaternion_is_a_config_error():
 
 
 def test_unknown_source_name_lists_the_known_ones():
-    with pytest.raises(ConfigError, match=r"known sources: .*motioncapture.*qualisys"):
+    with pytest.raises(ConfigError, match=r"known mocap sources: .*motioncapture.*qualisys"):
         make_source("optitrak")
 
 

@@ -18,11 +18,12 @@ from offboard.controllers import (
     register_controller,
 )
 from offboard.controllers.base import differential_command
+from offboard.controllers.pi import PIConfig
+from offboard.controllers.pure_pursuit import PurePursuitConfig
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import PathConfig, PIConfig, PurePursuitConfig
 from offboard.observation import ObservationBuilder
 from offboard.path_manager import PathManager
-from offboard.paths import PATH_NAMES, Path2D, make_path, resample
+from offboard.paths import PATH_NAMES, Path2D, PathConfig, make_path, resample
 from wire.command import CommandLimits, LocomotionCommand
 
 CONTROLLERS = ("pi", "pure-pursuit")
@@ -51,7 +52,7 @@ def test_registry_builds_controllers_with_their_config_class(name):
 
 
 def test_unknown_controller_lists_the_registered_names():
-    with pytest.raises(UnknownControllerError, match=r"registered: .*pi.*pure-pursuit"):
+    with pytest.raises(UnknownControllerError, match=r"known controllers: .*pi.*pure-pursuit"):
         make_controller("mpc")
 
 

@@ -8,8 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from offboard.highlevel_config import ObservationConfig
-from offboard.observation import OBSERVATION_VERSION, ObservationBuilder
+from offboard.observation import OBSERVATION_VERSION, ObservationBuilder, ObservationConfig
 
 WINDOW = np.array([[0.1, 0.02], [0.2, 0.03], [0.3, 0.05]])
 

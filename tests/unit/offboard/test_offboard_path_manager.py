@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from offboard.geometry import Pose2D
-from offboard.highlevel_config import WindowConfig
-from offboard.path_manager import PathManager
+from offboard.path_manager import PathManager, WindowConfig
 from offboard.paths import PATH_NAMES, make_path
 
 

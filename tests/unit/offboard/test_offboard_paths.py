@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from offboard.highlevel_config import PathConfig
-from offboard.paths import PATH_NAMES, Path2D, make_path, resample
+from offboard.paths import PATH_NAMES, Path2D, PathConfig, make_path, resample
 from typedconfig import ConfigError
 
 

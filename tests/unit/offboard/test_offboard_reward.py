@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from offboard.highlevel_config import RewardConfig
-from offboard.reward import Reward, reward_weights
+from offboard.reward import Reward, RewardConfig, reward_weights
 from typedconfig import ConfigError
 
 

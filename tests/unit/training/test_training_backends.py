@@ -7,7 +7,7 @@ import onnx
 import pytest
 
 from offboard.controllers.onnx_policy import OnnxPolicy
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.backends import check_backend, policy_kwargs, torch_actor
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.export import export_actor, record_observations, torch_actions
@@ -42,7 +42,7 @@ def perturbed(state, seed: int):
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     """A fresh Table I sbx model, its exported ONNX, an SB3 model's export and recorded obs."""
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     env = SalamanderPathEnv(
         cfg, integral=True, seed=1, episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30)
     )

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import (
     ActionRanges,
     EpisodeConfig,
@@ -26,7 +26,7 @@ SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=40)
 @pytest.fixture(scope="module")
 def env():
     e = SalamanderPathEnv(
-        load_planner_config(), integral=True, randomize=SHIPPED, seed=3, episode=SHORT
+        load_simulated_config(), integral=True, randomize=SHIPPED, seed=3, episode=SHORT
     )
     yield e
     e.close()
@@ -39,7 +39,7 @@ def test_env_passes_the_gymnasium_env_checker(env):
 
 
 def test_observation_has_the_integral_terms_only_for_sac_ic():
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     e = SalamanderPathEnv(cfg, integral=False, episode=SHORT)
     try:
         obs, _ = e.reset(seed=0)
@@ -109,7 +109,7 @@ def test_rewards_are_eq7_of_the_window_and_never_positive(env):
 
 
 def test_same_seed_gives_the_same_episode():
-    cfg = load_planner_config()
+    cfg = load_simulated_config()
     runs = []
     for _ in range(2):
         e = SalamanderPathEnv(cfg, integral=True, randomize=SHIPPED, seed=5, episode=SHORT)
@@ -125,7 +125,7 @@ def test_same_seed_gives_the_same_episode():
 def test_spine_offset_randomization_gives_all_spine_servos_one_residual_per_episode():
     from offboard.training.randomization import apply_dynamics
 
-    e = SalamanderPathEnv(load_planner_config(), integral=True, randomize=SHIPPED, seed=5)
+    e = SalamanderPathEnv(load_simulated_config(), integral=True, randomize=SHIPPED, seed=5)
     try:
         drv = e.sim.driver
         spine = [drv.joint_names.index(j) for j in drv.robot.spec.spine]
@@ -145,7 +145,7 @@ def test_spine_offset_randomization_gives_all_spine_servos_one_residual_per_epis
 def test_nominal_randomization_leaves_the_servos_calibrated():
     from offboard.training.randomization import NOMINAL, apply_dynamics
 
-    e = SalamanderPathEnv(load_planner_config(), integral=False, seed=5)
+    e = SalamanderPathEnv(load_simulated_config(), integral=False, seed=5)
     try:
         apply_dynamics(e.sim.driver, NOMINAL, np.random.default_rng(0))
         assert not e.sim.driver._offset.any()

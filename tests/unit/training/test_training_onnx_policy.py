@@ -9,13 +9,13 @@ import numpy as np
 import onnx
 import pytest
 
-from offboard.controllers.factory import controller_from_config
+from offboard.controllers import controller_from_config
 from offboard.controllers.onnx_policy import (
     OnnxPolicy,
     PolicyMismatchError,
     read_metadata,
 )
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.export import export_actor, record_observations, torch_actions
 from wire.command import CommandLimits
@@ -25,7 +25,7 @@ ACTIONS = ActionRanges()
 
 @pytest.fixture(scope="module")
 def cfg():
-    return load_planner_config()
+    return load_simulated_config()
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from offboard.controllers.factory import controller_from_config
+from offboard.controllers import controller_from_config
 from offboard.controllers.onnx_policy import POLICY_DIR, OnnxPolicy, SacIcPolicy, SacPolicy
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from wire.command import CommandLimits
 
 SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
@@ -16,7 +16,7 @@ SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cls, integral):
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
-    ctrl = controller_from_config(name, load_planner_config(), CommandLimits())
+    ctrl = controller_from_config(name, load_simulated_config(), CommandLimits())
     assert isinstance(ctrl, cls)
     assert ctrl.integral is integral
 
@@ -24,7 +24,7 @@ def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cl
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_commands_stay_inside_the_limits(name, cls, integral):
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
-    ctrl: OnnxPolicy = cls(load_planner_config(), CommandLimits())
+    ctrl: OnnxPolicy = cls(load_simulated_config(), CommandLimits())
     obs = np.random.default_rng(0).normal(0, 2, (64, 12 if integral else 10))
     a = ctrl.actions(obs)
     assert a.shape == (64, 3)

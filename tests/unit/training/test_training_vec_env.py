@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from offboard.planner_config import load_planner_config
+from offboard.simulated_config import load_simulated_config
 from offboard.training.env import EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED
 from offboard.training.vec_env import BatchedPathVecEnv, _lanes
@@ -18,7 +18,7 @@ STEPS = 15
 
 def make(seed: int) -> SalamanderPathEnv:
     return SalamanderPathEnv(
-        load_planner_config(), integral=True, randomize=SHIPPED, seed=seed, episode=SHORT
+        load_simulated_config(), integral=True, randomize=SHIPPED, seed=seed, episode=SHORT
     )
 
 

@@ -5,15 +5,14 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from calibration.schema import (
+from calibration.store import to_dict, with_section
+from hal.calibration import (
     CalibrationFile,
     JointCalibration,
     JointsSection,
     default_path,
     from_dict,
     load_calibration,
-    to_dict,
-    with_section,
 )
 from hal.robot import load_robot
 from typedconfig import ConfigError

@@ -1,5 +1,8 @@
-"""Schema of the per-robot calibration file ``calibration/robots/<robot_id>.yaml``.
+"""The per-robot calibration file ``calibration/robots/<robot_id>.yaml``: its schema and its reader.
 
+Calibration is data, read where it is used: the onboard gives its bus driver the ``joints``
+section (:func:`joint_mapping`), the offboard turns the ``mocap`` section into the trunk offset of
+its mocap source. The procedures that measure it and the writer live in ``calibration/``.
 Every section records the procedure that produced it and when. Loading goes through
 :mod:`typedconfig`, so an unknown key, a wrong type or an out-of-range value is a
 :class:`~typedconfig.ConfigError` naming the file and the dotted key.
@@ -28,22 +31,8 @@ from typing import Any
 from typedconfig import ConfigError, bounded, load_section, read_yaml
 
 SCHEMA_VERSION = 1
-CALIBRATION_DIR = Path(__file__).resolve().parent / "robots"
-
-
-def tool_version() -> str:
-    """Version of the installed stack, recorded in every file written."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("salamander-stack")
-    except PackageNotFoundError:
-        return "unknown"
-
-
-def now_iso() -> str:
-    """The current UTC time as an ISO 8601 string (seconds)."""
-    return datetime.datetime.now(datetime.UTC).replace(microsecond=0).isoformat()
+#: Where the calibration procedures write the files (data of the ``calibration`` package).
+CALIBRATION_DIR = Path(__file__).resolve().parents[1] / "calibration" / "robots"
 
 
 def _check_date(value: str) -> None:
@@ -209,37 +198,33 @@ def load_calibration(
     return from_dict(read_yaml(path), str(path), joint_names)
 
 
-def to_dict(cal: CalibrationFile) -> dict[str, Any]:
-    """Plain mapping for YAML (sections that are None are left out)."""
+def read_calibration(
+    robot_id: str, joint_names: tuple[str, ...] | None = None, path: str | Path | None = None
+) -> CalibrationFile | None:
+    """The robot's calibration: ``path``, else the default file when it exists (None without one).
 
-    def plain(obj: Any) -> Any:
-        if dataclasses.is_dataclass(obj):
-            return {
-                f.name: plain(getattr(obj, f.name))
-                for f in dataclasses.fields(obj)
-                if getattr(obj, f.name) is not None
-            }
-        if isinstance(obj, dict):
-            return {str(k): plain(v) for k, v in obj.items()}
-        if isinstance(obj, list | tuple):
-            return [plain(v) for v in obj]
-        if isinstance(obj, float):
-            return float(f"{obj:.9g}")
-        return obj
-
-    return plain(cal)
-
-
-def with_section(
-    current: CalibrationFile | None, robot_id: str, name: str, section: Any
-) -> CalibrationFile:
-    """``current`` (or a new file) with section ``name`` replaced and the header refreshed."""
-    if name not in SECTIONS:
-        raise ValueError(f"unknown calibration section {name!r}; sections: {', '.join(SECTIONS)}")
-    base = current or CalibrationFile(robot_id=robot_id, date=now_iso())
-    if base.robot_id != robot_id:
-        raise ValueError(
-            f"calibration file is for robot {base.robot_id!r}, not {robot_id!r}; "
-            "pass the matching --robot or another --out"
+    An explicitly given file must exist; errors name the file and the key.
+    """
+    file = Path(path) if path is not None else default_path(robot_id)
+    if not file.is_file():
+        if path is not None:
+            raise ConfigError(str(file), "", "calibration file not found (check the path)")
+        return None
+    cal = load_calibration(file, joint_names)
+    if cal.robot_id != robot_id:
+        raise ConfigError(
+            str(file),
+            "robot_id",
+            f"the file calibrates robot {cal.robot_id!r}, not {robot_id!r}; give that robot's file",
         )
-    return dataclasses.replace(base, date=now_iso(), tool_version=tool_version(), **{name: section})
+    return cal
+
+
+def joint_mapping(cal: CalibrationFile | None) -> dict[str, dict[str, float]]:
+    """``{joint: {"direction", "offset"}}`` for a bus driver ({} without a joints section)."""
+    if cal is None or cal.joints is None:
+        return {}
+    return {
+        name: {"direction": j.direction, "offset": j.offset_rad}
+        for name, j in cal.joints.joints.items()
+    }
