@@ -34,13 +34,12 @@ def _port() -> int:
 
 def bench(steps: int, controller_name: str, path_name: str) -> dict:
     """Time ``steps`` service steps; percentiles in µs."""
-    from offboard.service_config import controller_section
-
     from hal.robot import load_robot
-    from offboard.controllers import make_controller
+    from offboard.controllers import controller_from_config
     from offboard.mocap.base import MocapSample, PushSource
     from offboard.paths import make_path
     from offboard.service import OffboardService
+    from offboard.simulated_config import load_simulated_config
     from onboard.locomotion.config import load_locomotion_config
     from wire.clock import LockstepClock
     from wire.link import Link, LinkConfig
@@ -50,7 +49,7 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
     hl = cfg.highlevel
     path = make_path(path_name, hl.path.spacing, hl.path)
     limits = load_locomotion_config(load_robot("salamander")).limits
-    controller = make_controller(controller_name, controller_section(cfg, controller_name), limits)
+    controller = controller_from_config(controller_name, cfg, limits)
     ep = f"tcp/127.0.0.1:{_port()}"
     received = [0]
     with Link(LinkConfig(listen=[ep])) as onboard, Link(LinkConfig(connect=[ep])) as link:

@@ -6,8 +6,13 @@ import dataclasses
 
 import pytest
 
-from calibration.store import previous_path, write_calibration
-from hal.calibration import CalibrationFile, JointCalibration, JointsSection, load_calibration
+from calibration.store import previous_path, with_section, write_calibration
+from hal.calibration import (
+    CalibrationFile,
+    JointCalibration,
+    JointsSection,
+    load_calibration,
+)
 from typedconfig import ConfigError
 
 DATE = "2025-01-31T12:00:00+00:00"
@@ -55,3 +60,12 @@ def test_data_that_would_not_load_is_refused_and_the_old_file_kept(tmp_path):
         write_calibration(path, bad, joint_names=("spine_1",))
     assert path.read_text() == before
     assert not previous_path(path).exists()
+
+
+def test_with_section_keeps_other_sections_and_refuses_another_robot():
+    cal = _cal(0.01)
+    section = JointsSection("p", DATE, {"spine_2": JointCalibration(0.02, 1)})
+    new = with_section(cal, "salamander", "joints", section)
+    assert new.joints is section
+    with pytest.raises(ValueError, match="is for robot"):
+        with_section(cal, "other", "joints", section)

@@ -1,18 +1,19 @@
-"""The calibration file schema: validated on load, errors name the file and the key."""
+"""The calibration file's schema and reader: validated on load, errors name the file and the key."""
 
 from __future__ import annotations
 
 import pytest
 import yaml
 
-from calibration.store import to_dict, with_section
+from calibration.store import to_dict
 from hal.calibration import (
     CalibrationFile,
     JointCalibration,
-    JointsSection,
     default_path,
     from_dict,
+    joint_mapping,
     load_calibration,
+    read_calibration,
 )
 from hal.robot import load_robot
 from typedconfig import ConfigError
@@ -91,18 +92,33 @@ def test_mocap_quaternion_must_be_unit():
         from_dict(data, "mem")
 
 
-def test_with_section_keeps_other_sections_and_refuses_another_robot():
-    cal = from_dict(_valid(), "mem")
-    section = JointsSection("p", DATE, {"spine_2": JointCalibration(0.02, 1)})
-    new = with_section(cal, "salamander", "joints", section)
-    assert new.joints is section
-    with pytest.raises(ValueError, match="is for robot"):
-        with_section(cal, "other", "joints", section)
-
-
 def test_the_committed_calibration_file_loads():
     robot = load_robot()
     cal = load_calibration(default_path(robot.robot_id), robot.joint_names)
     assert isinstance(cal, CalibrationFile)
     assert set(cal.joints.joints) == set(robot.joint_names)
     assert cal.turning is not None and len(cal.turning.rows) >= 4
+
+
+def test_the_robots_default_file_is_read_when_no_path_is_given():
+    robot = load_robot()
+    cal = read_calibration(robot.robot_id, robot.joint_names)
+    assert cal is not None and cal.robot_id == robot.robot_id
+
+
+def test_a_robot_without_a_file_has_no_calibration():
+    assert read_calibration("no-such-robot") is None
+
+
+def test_an_explicit_file_must_exist_and_is_named(tmp_path):
+    missing = tmp_path / "none.yaml"
+    with pytest.raises(ConfigError, match="calibration file not found") as err:
+        read_calibration("salamander", path=missing)
+    assert str(missing) in str(err.value)
+
+
+def test_the_joint_mapping_gives_a_driver_offset_and_direction_per_joint():
+    data = _valid()
+    data["joints"]["joints"] = {"spine_2": {"offset_rad": 0.02, "direction": -1}}
+    assert joint_mapping(from_dict(data, "mem")) == {"spine_2": {"direction": -1, "offset": 0.02}}
+    assert joint_mapping(None) == {}

@@ -32,3 +32,10 @@ def test_mujoco_is_registered_and_created_by_name() -> None:
     assert isinstance(drv, MujocoDriver)
     assert drv.name == "mujoco"
     drv.close()
+
+
+def test_the_bus_drivers_name_the_extra_that_installs_their_libraries() -> None:
+    from hal.registry import DRIVERS
+
+    assert DRIVERS.entry("can").extra == "can"
+    assert DRIVERS.entry("dynamixel").extra == "serial"

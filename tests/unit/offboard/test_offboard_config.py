@@ -141,7 +141,9 @@ def test_a_registered_controller_gets_the_section_of_the_config_class_it_declare
 )
 def test_a_key_of_the_earlier_layout_says_where_it_lives_now(tmp_path, section, key, new):
     p = _file(tmp_path, {section: {key: {} if section == "highlevel" else 0.5}})
-    with pytest.raises(ConfigError, match=f"{section}.{key}: this key has moved: write it as {new}"):
+    with pytest.raises(
+        ConfigError, match=f"{section}.{key}: this key has moved: write it as {new}"
+    ):
         load_offboard_config(p)
 
 
