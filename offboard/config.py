@@ -152,7 +152,7 @@ def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> 
     calibration file has a ``mocap`` section. An offset given in the mocap settings as well is
     refused: the calibration file is its one source.
     """
-    from hal.calibration import read_calibration
+    from hal.calibration import default_path, read_calibration
 
     mocap = cfg.offboard.mocap
     if not getattr(source_class(mocap.source, source), "rigid_body", True):
@@ -161,7 +161,7 @@ def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> 
     if cal is None or cal.mocap is None:
         return cfg
     settings = mocap.resolved()
-    where = cfg.calibration or "the robot's calibration file"
+    where = cfg.calibration or str(default_path(robot_id))
     if getattr(settings, "trunk_offset", None) is not None:
         raise ConfigError(
             source,

@@ -165,6 +165,13 @@ def check_driver_kwargs(driver: DriverConfig, source: str) -> None:
     # The service passes these itself; the calibration comes from the calibration file.
     allowed = sorted(params - {"self", "robot", "period", "calibration"})
     for key in driver.kwargs:
+        if key == "calibration":
+            raise ConfigError(
+                source,
+                "driver.kwargs.calibration",
+                "the joint calibration is read from the robot's calibration file: give its path "
+                "as the top-level calibration key (docs/calibration.md)",
+            )
         if key not in allowed:
             raise ConfigError(
                 source,

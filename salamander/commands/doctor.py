@@ -208,9 +208,11 @@ def run_checks(args: argparse.Namespace) -> list[Check]:
     checks.append(desc_check)
     if robot is None:
         return checks
+    # The file the onboard would read: the flag, else the onboard config's calibration key.
+    cal_path = args.calibration or (cfg.calibration if cfg is not None else None)
     cal_check, mapping = _guarded(
         "calibration file",
-        lambda: calibration_mapping(robot.robot_id, robot.joint_names, args.calibration),
+        lambda: calibration_mapping(robot.robot_id, robot.joint_names, cal_path),
     )
     if mapping == {}:
         cal_check = Check(

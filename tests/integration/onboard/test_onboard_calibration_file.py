@@ -75,3 +75,11 @@ def test_a_calibration_file_with_an_unknown_joint_is_refused(tmp_path: Path) -> 
     )
     assert out.returncode == 2
     assert str(file) in out.stderr and "spine_9" in out.stderr
+
+
+def test_a_calibration_in_the_driver_kwargs_says_to_use_the_calibration_key(tmp_path: Path) -> None:
+    conf = tmp_path / "onboard.yaml"
+    conf.write_text("driver: {name: can, kwargs: {calibration: {}}}\n")
+    with pytest.raises(ConfigError, match=r"driver\.kwargs\.calibration: .*calibration key") as e:
+        load_onboard_config(conf)
+    assert str(conf) in str(e.value)
