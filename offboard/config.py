@@ -149,16 +149,18 @@ def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> 
     """``cfg`` with its mocap source's trunk offset read from the robot's calibration file.
 
     Applies to rigid-body sources (the simulator's stream is the trunk frame itself) when the
-    calibration file has a ``mocap`` section. An offset given in the mocap settings as well is
+    calibration file has a ``mocap`` section; a file named by ``cfg.calibration`` is validated
+    whatever the source. An offset given in the mocap settings as well is
     refused: the calibration file is its one source.
     """
     from hal.calibration import default_path, read_calibration
 
     mocap = cfg.offboard.mocap
-    if not getattr(source_class(mocap.source, source), "rigid_body", True):
+    rigid_body = getattr(source_class(mocap.source, source), "rigid_body", True)
+    if not rigid_body and cfg.calibration is None:
         return cfg
-    cal = read_calibration(robot_id, path=cfg.calibration)
-    if cal is None or cal.mocap is None:
+    cal = read_calibration(robot_id, path=cfg.calibration)  # a given file is always validated
+    if not rigid_body or cal is None or cal.mocap is None:
         return cfg
     settings = mocap.resolved()
     where = cfg.calibration or str(default_path(robot_id))

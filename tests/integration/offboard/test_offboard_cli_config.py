@@ -90,3 +90,12 @@ def test_a_bad_endpoint_flag_exits_2(capsys) -> None:
     rc = main(["offboard", "--path", "sine", "--controller", "pi", "--zenoh-connect", "nonsense"])
     assert rc == 2
     assert "nonsense" in capsys.readouterr().err
+
+
+def test_a_missing_calibration_file_exits_2_naming_it(capsys) -> None:
+    rc = main(
+        ["offboard", "--path", "sine", "--controller", "pi", "--calibration", "/nonexistent.yaml"]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "/nonexistent.yaml" in err and "calibration file not found" in err
