@@ -165,3 +165,17 @@ def test_the_robot_tree_refuses_the_simulated_mocap_section_and_names_its_loader
     with pytest.raises(ConfigError, match=r"sim_mocap: a section of the simulated runs"):
         load_offboard_config(p)
     assert load_simulated_config(p).sim_mocap.noise_m == 0.01
+
+
+@pytest.mark.parametrize("name", ["pi", "pure-pursuit"])
+def test_a_controller_entry_declares_the_config_class_its_controller_is_built_with(name):
+    from offboard.controllers import CONTROLLERS, controller_class
+
+    assert CONTROLLERS.config_class(name) is controller_class(name).config_class
+
+
+@pytest.mark.parametrize("name", ["push", "qualisys", "motioncapture", "replay", "sim"])
+def test_a_mocap_source_entry_declares_the_config_class_its_source_is_built_with(name):
+    from offboard.mocap.base import SOURCES, source_class
+
+    assert SOURCES.config_class(name) is source_class(name).config_class
