@@ -40,6 +40,8 @@ def measure(seconds: float) -> dict[str, object]:
     from hal.robot import load_robot
     from onboard.config import OnboardLinkConfig, load_onboard_config
     from onboard.service import OnboardService, build_driver
+    from simulation.mocap_stream import MocapStreamConfig
+    from simulation.onboard_extras import simulated_robot_extras
     from wire.link import Link, LinkConfig
     from wire.protocol import Command, EStop, EStopAction, Mode, Sender, cmd_key, estop_key
 
@@ -53,7 +55,8 @@ def measure(seconds: float) -> dict[str, object]:
     )
     robot = load_robot(cfg.robot)
     driver, clock = build_driver(cfg, robot, "realtime")
-    svc = OnboardService(cfg, driver, robot, clock, Link(cfg.link))
+    extras = simulated_robot_extras(driver, MocapStreamConfig())  # as `salamander onboard`
+    svc = OnboardService(cfg, driver, robot, clock, Link(cfg.link), **extras)
     stop = threading.Event()
     modes: set[str] = set()
 

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from onboard.modes import ModeConfig
 from onboard.stand_ramp import StandRampConfig
-from simulation.mocap_stream import SimMocapConfig
-from typedconfig import ConfigError, bounded, choice, load_file
+from typedconfig import ConfigError, bounded, choice, load_section, read_yaml
 from wire.link import DEFAULT_ENDPOINT, LinkConfig
 from wire.protocol.clock_offset import ClockSyncConfig
 from wire.protocol.keys import validate_name
@@ -43,15 +43,6 @@ class OnboardLinkConfig(LinkConfig):
     """The onboard's zenoh session: listens on loopback port 7447 unless configured."""
 
     listen: list[str] = field(default_factory=lambda: [DEFAULT_ENDPOINT])
-
-
-@dataclass(frozen=True)
-class OnboardMocapConfig(SimMocapConfig):
-    """The simulated mocap stream (mujoco driver only): degradation, body name, on/off, seed."""
-
-    body: str = "trunk"
-    enabled: bool = True
-    seed: int = bounded(0, 0, 2**32 - 1)
 
 
 @dataclass(frozen=True)
@@ -84,7 +75,6 @@ class OnboardConfig:
     validator: ValidatorConfig = field(default_factory=ValidatorConfig)
     clock: ClockSyncConfig = field(default_factory=ClockSyncConfig)
     link: OnboardLinkConfig = field(default_factory=OnboardLinkConfig)
-    sim_mocap: OnboardMocapConfig = field(default_factory=OnboardMocapConfig)
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
     driver: DriverConfig = field(default_factory=DriverConfig)
 
@@ -101,10 +91,6 @@ def check_config(cfg: OnboardConfig, source: str) -> OnboardConfig:
             validate_name(cfg.robot_id)
         except ValueError as exc:
             raise ConfigError(source, "robot_id", str(exc)) from None
-    try:
-        validate_name(cfg.sim_mocap.body, "mocap body name")
-    except ValueError as exc:
-        raise ConfigError(source, "sim_mocap.body", str(exc)) from None
     for key in ("state_rate_hz", "heartbeat_rate_hz"):
         value = getattr(cfg.loop, key)
         if value > cfg.loop.rate_hz:
@@ -147,10 +133,17 @@ def check_driver_kwargs(driver: DriverConfig, source: str) -> None:
             )
 
 
-def load_onboard_config(path: str | Path | None = None) -> OnboardConfig:
-    """Load and check the onboard config (the shipped default when ``path`` is None)."""
+def load_onboard_config(
+    path: str | Path | None = None, attached: Collection[str] = ()
+) -> OnboardConfig:
+    """Load and check the onboard config (the shipped default when ``path`` is None).
+
+    ``attached`` names top-level sections of the file that belong to components run beside the
+    service (their own loaders read them); any other key the config does not know is an error.
+    """
     p = Path(path) if path is not None else DEFAULT_CONFIG
-    return check_config(load_file(p, OnboardConfig), str(p))
+    data = {k: v for k, v in read_yaml(p).items() if k not in attached}
+    return check_config(load_section(data, OnboardConfig, str(p)), str(p))
 
 
 def with_changes(cfg: OnboardConfig, **sections: Any) -> OnboardConfig:

@@ -44,15 +44,10 @@ link:
   connect: []
   multicast_scouting: false
 
-sim_mocap:                 # mujoco driver only: the simulated trunk pose as a mocap stream
-  enabled: true
-  body: trunk
-  rate_hz: 100.0
-  noise_m: 0.0
-  noise_rad: 0.0
-  latency_s: 0.0
-  dropout_prob: 0.0
-  seed: 0
+# sim_mocap:               # `salamander onboard --driver mujoco` only: the simulated trunk pose
+#   enabled: true           # as a mocap stream (simulation/mocap_stream.py; docs/onboard.md
+#   body: trunk             # lists its keys). Read by that component, not by the robot's service.
+#   rate_hz: 100.0
 
 telemetry:
   log_dir: null            # a directory: one MCAP file per run; null: no log

@@ -1,9 +1,9 @@
 """The onboard service: a fixed-rate loop from the newest valid command to the servos.
 
 Each tick (``tick(now)``): take the newest command accepted by the zenoh callback, run the mode
-machine (watchdog, e-stop and fault latches), the locomotion controller and the HAL, then publish
-State and Heartbeat at their rates and, with the ``mujoco`` driver, the simulated trunk pose as a
-mocap stream. The zenoh callbacks only decode and validate (under a lock); nothing they receive
+machine (watchdog, e-stop and fault latches), the locomotion controller and the HAL, tick the
+attached components (e.g. a simulated robot's mocap stream, which the CLI attaches), then publish
+State and Heartbeat at their rates. The zenoh callbacks only decode and validate (under a lock); nothing they receive
 acts on the robot until the next tick. The clock is injected: ``RealClock`` on the robot,
 ``LockstepClock`` in tests. Reference: ``docs/onboard.md``.
 """
@@ -15,9 +15,10 @@ import logging
 import threading
 import time
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -29,7 +30,6 @@ from onboard.config import OnboardConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.modes import ModeDecision, ModeEvent, ModeMachine
 from onboard.stand_ramp import StandRamp
-from simulation.mocap_stream import MocapMock
 from wire.clock import LoopClock
 from wire.link import Link
 from wire.protocol import (
@@ -41,7 +41,6 @@ from wire.protocol import (
     Heartbeat,
     LogState,
     MessageValidator,
-    MocapPose,
     Mode,
     PeerClock,
     ProtocolError,
@@ -53,7 +52,6 @@ from wire.protocol import (
     cmd_key,
     estop_key,
     heartbeat_key,
-    mocap_key,
     state_key,
 )
 from wire.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
@@ -96,6 +94,30 @@ class LoopStats:
     overruns: int
 
 
+@dataclass(frozen=True)
+class ServiceOutputs:
+    """What an attached component may use of the service: its robot id, a publisher on its link,
+    its sender (``send(publish, msg)`` seals with the service's session and sequence), its log
+    and its wall clock."""
+
+    robot_id: str
+    publisher: Callable[[str], Callable[[bytes], None]]
+    send: Callable[[Callable[[bytes], None], Any], None]
+    record: Callable[[str, dict[str, Any]], None]
+    wall_ns: Callable[[], int]
+
+
+class Attachment(Protocol):
+    """A component run beside the loop: started with the service, ticked after each period's
+    sensing (on the loop thread, so it needs no lock of its own)."""
+
+    def start(self, out: ServiceOutputs) -> None:
+        """Declare keys on the service's link."""
+
+    def tick(self, now: float) -> None:
+        """One control period at loop time ``now`` (s)."""
+
+
 class OnboardService:
     """The onboard loop for one robot: command -> modes -> controller -> driver -> state."""
 
@@ -108,8 +130,14 @@ class OnboardService:
         link: Link,
         recorder: Recorder | None = None,
         live: Any | None = None,
+        attachments: Sequence[Attachment] = (),
+        sim_time: Callable[[], float] | None = None,
     ) -> None:
-        """``live``: a :class:`onboard.foxglove_live.LiveServer` fed by the recorder's thread."""
+        """``live``: a :class:`onboard.foxglove_live.LiveServer` fed by the recorder's thread.
+
+        ``attachments`` are started with the service and ticked every period after sensing.
+        ``sim_time`` gives State's ``sim_time_s`` (a simulated robot's clock; None on hardware).
+        """
         self.cfg = cfg
         self.driver = driver
         self.robot = robot
@@ -159,10 +187,8 @@ class OnboardService:
                 live=live,
             )
         self.recorder = recorder
-        self._mocap: MocapMock | None = None
-        if cfg.sim_mocap.enabled and hasattr(driver, "trunk_pose"):
-            self._mocap = MocapMock(cfg.sim_mocap, np.random.default_rng(cfg.sim_mocap.seed))
-        self._mocap_last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self.attachments = tuple(attachments)
+        self._sim_time = sim_time
 
         rate = cfg.loop.rate_hz
         self._state_every = max(1, round(rate / cfg.loop.state_rate_hz))
@@ -193,7 +219,6 @@ class OnboardService:
         self._holding = False
         self._publish_state: Any = None
         self._publish_heartbeat: Any = None
-        self._publish_mocap: Any = None
         self._started = False
         self._stopping = False
         self._closed = False
@@ -218,8 +243,11 @@ class OnboardService:
         rid = self.robot_id
         self._publish_state = self.link.publisher(state_key(rid))
         self._publish_heartbeat = self.link.publisher(heartbeat_key(rid, "onboard"), urgent=True)
-        if self._mocap is not None:
-            self._publish_mocap = self.link.publisher(mocap_key(rid, self.cfg.sim_mocap.body))
+        outputs = ServiceOutputs(
+            rid, self.link.publisher, self._send, self._record, self.clock.wall_ns
+        )
+        for attachment in self.attachments:
+            attachment.start(outputs)
         self.link.subscribe_from(cmd_key(rid), self._on_command)
         self.link.subscribe_from(estop_key(rid), self._on_estop)
         self.link.subscribe_from(heartbeat_key(rid, "offboard"), self._on_heartbeat)
@@ -472,8 +500,8 @@ class OnboardService:
             self._on_mode_event(decision.event)
         self._actuate(now, decision)
         self._sense()
-        if self._mocap is not None:
-            self._mocap_tick()
+        for attachment in self.attachments:
+            attachment.tick(now)
         # A mode change goes out at once: an e-stop is confirmed within the tick that applies it.
         if self.ticks % self._state_every == 0 or decision.event is not None:
             self._send_state(now, decision, cmd, cmd_t)
@@ -624,7 +652,7 @@ class OnboardService:
         self, now: float, mode: Mode, reason: str, cmd: Command | None, cmd_t: float | None
     ) -> State:
         stats = self.loop_stats()
-        sim_time = getattr(self.driver, "sim_time", None)
+        sim_time = None if self._sim_time is None else self._sim_time()
         faults = [_clip_text(f, 255) for f in self.faults[-MAX_FAULTS_REPORTED:]]
         if self.insecure_notice is not None:
             faults = [*faults[-(MAX_FAULTS_REPORTED - 1) :], _clip_text(self.insecure_notice, 255)]
@@ -673,34 +701,6 @@ class OnboardService:
             buses = self.driver.bus_stats()
             if buses:
                 self._record("/bus", {name: dataclasses.asdict(b) for name, b in buses.items()})
-
-    def _mocap_tick(self) -> None:
-        pose = self.driver.trunk_pose()  # type: ignore[attr-defined]
-        mock = self._mocap
-        mock.capture(pose.t, pose)  # type: ignore[union-attr]
-        frames = mock.ready(pose.t)  # type: ignore[union-attr]
-        if not frames:
-            return
-        wall = self.clock.wall_ns()
-        body = self.cfg.sim_mocap.body
-        for f in frames:
-            if f.tracked:
-                self._mocap_last = (tuple(map(float, f.position)), tuple(map(float, f.quaternion)))
-            position, quaternion = self._mocap_last or ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
-            capture_ns = max(wall - round((pose.t - f.t_capture) * 1e9), 0)
-            msg = MocapPose(body, position, quaternion, capture_ns, f.tracked)  # type: ignore[arg-type]
-            self._send(self._publish_mocap, msg)
-            self._record(
-                "/pose",
-                {
-                    "body": body,
-                    "t_sim": f.t_capture,
-                    "position": position,
-                    "quaternion": quaternion,
-                    "capture_ns": capture_ns,
-                    "tracked": f.tracked,
-                },
-            )
 
     def _record(self, channel: str, message: dict[str, Any]) -> None:
         if self.recorder is not None:

@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from onboard.config import OnboardConfig
+    from simulation.mocap_stream import MocapStreamConfig
     from wire.link import LinkConfig
 
 
@@ -522,3 +526,27 @@ def view_hooks(args: argparse.Namespace, path_xy: object) -> object | None:
     except RenderError as exc:
         raise UsageError(str(exc)) from None
     return Hooks(hooks)
+
+
+@dataclass(frozen=True)
+class OnboardFile:
+    """An onboard config file: the robot service's config and the simulated mocap stream's
+    ``sim_mocap`` section (used only when the driver is mujoco)."""
+
+    onboard: OnboardConfig
+    sim_mocap: MocapStreamConfig
+
+
+def load_onboard_file(path: str | Path | None = None) -> OnboardFile:
+    """Load and check an onboard config file (the shipped default when ``path`` is None).
+
+    Raises ConfigError naming the file and the dotted key.
+    """
+    from onboard.config import DEFAULT_CONFIG, load_onboard_config
+    from simulation.mocap_stream import SECTION, load_stream_config
+    from typedconfig import read_yaml
+
+    p = Path(path) if path is not None else DEFAULT_CONFIG
+    return OnboardFile(
+        load_onboard_config(p, attached=(SECTION,)), load_stream_config(read_yaml(p), str(p))
+    )

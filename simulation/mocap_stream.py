@@ -1,20 +1,26 @@
-"""A mocap mock from the simulated trunk pose: rate, noise, latency and dropouts (pure).
+"""The simulated mocap: a mock of the trunk pose (rate, noise, latency, dropouts) and its stream.
 
-Used by the onboard service (publishing the ``sim`` mocap stream), `salamander eval` and training,
-so all three see the same kind of measurement. Time is an argument; randomness is an injected
-``numpy.random.Generator``.
+:class:`MocapMock` is pure (time is an argument, randomness an injected
+``numpy.random.Generator``); `salamander eval` and training use it directly. :class:`MocapStream`
+publishes it the way a motion-capture system would, beside the onboard service of a simulated
+robot (`salamander onboard --driver mujoco` attaches it), so the offboard's ``sim`` mocap source
+sees the same kind of measurement as eval and training.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from hal.rotations import quat_from_yaw, quat_mul
 from hal.types import Pose
-from typedconfig import bounded
+from typedconfig import ConfigError, bounded, load_section
+from wire.protocol import MocapPose, mocap_key
+from wire.protocol.keys import validate_name
 
 
 @dataclass(frozen=True)
@@ -81,3 +87,84 @@ class MocapMock:
         while self._queue and self._queue[0][0] <= t + 1e-12:
             out.append(self._queue.popleft()[1])
         return out
+
+
+#: The onboard config file's section of the simulated mocap stream (docs/onboard.md).
+SECTION = "sim_mocap"
+
+
+@dataclass(frozen=True)
+class MocapStreamConfig(SimMocapConfig):
+    """The simulated robot's mocap stream: degradation, body name, on/off and seed."""
+
+    body: str = "trunk"
+    enabled: bool = True
+    seed: int = bounded(0, 0, 2**32 - 1)
+
+
+def load_stream_config(data: Mapping[str, Any], source: str) -> MocapStreamConfig:
+    """The ``sim_mocap`` section of an onboard config file (``data``: the whole file's mapping).
+
+    Raises ConfigError naming ``source`` and the dotted key.
+    """
+    cfg = load_section(data.get(SECTION) or {}, MocapStreamConfig, source, SECTION)
+    try:
+        validate_name(cfg.body, "mocap body name")
+    except ValueError as exc:
+        raise ConfigError(source, f"{SECTION}.body", str(exc)) from None
+    return cfg
+
+
+class MocapStream:
+    """Publishes a simulated body pose as mocap stream ``salamander/<id>/mocap/<body>``.
+
+    Attached to the onboard service (:class:`onboard.service.Attachment`): ticked after each
+    control period's sensing, so the stream follows the simulation step by step in lockstep and
+    in real time alike. Frames go out sealed by the service's sender and are recorded as
+    ``/pose`` in its log. An untracked frame repeats the last tracked pose with ``tracked`` false.
+    """
+
+    def __init__(self, cfg: MocapStreamConfig, true_pose: Callable[[], Pose]) -> None:
+        """``true_pose``: the simulated body's pose now (``t`` on the simulation clock)."""
+        self.cfg = cfg
+        self._true_pose = true_pose
+        self._mock = MocapMock(cfg, np.random.default_rng(cfg.seed))
+        self._last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self._out: Any = None
+        self._publish: Callable[[bytes], None] | None = None
+
+    def start(self, out: Any) -> None:
+        """Declare the mocap key on the service's link (``out``: its ServiceOutputs)."""
+        self._out = out
+        self._publish = out.publisher(mocap_key(out.robot_id, self.cfg.body))
+
+    def tick(self, _now: float) -> None:
+        """Capture the true pose if a frame is due; publish the frames whose latency has passed."""
+        out = self._out
+        if out is None:
+            raise RuntimeError("MocapStream.tick() before start(): attach it to a started service")
+        pose = self._true_pose()
+        self._mock.capture(pose.t, pose)
+        frames = self._mock.ready(pose.t)
+        if not frames:
+            return
+        wall = out.wall_ns()
+        body = self.cfg.body
+        for f in frames:
+            if f.tracked:
+                self._last = (tuple(map(float, f.position)), tuple(map(float, f.quaternion)))
+            position, quaternion = self._last or ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+            capture_ns = max(wall - round((pose.t - f.t_capture) * 1e9), 0)
+            msg = MocapPose(body, position, quaternion, capture_ns, f.tracked)  # type: ignore[arg-type]
+            out.send(self._publish, msg)
+            out.record(
+                "/pose",
+                {
+                    "body": body,
+                    "t_sim": f.t_capture,
+                    "position": position,
+                    "quaternion": quaternion,
+                    "capture_ns": capture_ns,
+                    "tracked": f.tracked,
+                },
+            )

@@ -257,7 +257,8 @@ def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: 
 
     import yaml
 
-    from onboard.config import DEFAULT_CONFIG, load_onboard_config
+    from onboard.config import DEFAULT_CONFIG
+    from salamander.common import load_onboard_file
     from typedconfig import read_yaml
 
     data = read_yaml(base if base is not None else DEFAULT_CONFIG)
@@ -267,7 +268,7 @@ def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: 
     data["sim_mocap"] = mock
     out = directory / "onboard.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
-    load_onboard_config(out)  # a bad base file fails here, naming the key, not in the child
+    load_onboard_file(out)  # a bad base file fails here, naming the key, not in the child
     return out
 
 
@@ -468,13 +469,13 @@ def _film_from_log(
 ) -> dict[str, Any]:
     """Replay the offboard log of this run in lockstep simulation through the video writer."""
     from offboard.replay import load_run, replay
-    from onboard.config import load_onboard_config
+    from salamander.common import load_onboard_file
 
     logs = [p for p in log_dir.glob("offboard-*.mcap") if p.stat().st_mtime >= since]
     try:
         if not logs:
             raise DemoError(f"no offboard log in {log_dir} to film from")
-        cfg = load_onboard_config(onboard_cfg)
+        cfg = load_onboard_file(onboard_cfg).onboard
         run = load_run(max(logs, key=lambda p: p.stat().st_mtime))
         replay(run, args.robot, cfg.loop.rate_hz, cfg.modes, film, cfg.stand.ramp_s)
     finally:

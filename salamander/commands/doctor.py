@@ -191,11 +191,15 @@ def run_checks(args: argparse.Namespace) -> list[Check]:
     """Every check, in bring-up order."""
     from hal import bringup
     from hal.robot import load_robot
-    from onboard.config import load_onboard_config
-    from salamander.common import bus_driver_from_args, calibration_mapping, robot_id_from_args
+    from salamander.common import (
+        bus_driver_from_args,
+        calibration_mapping,
+        load_onboard_file,
+        robot_id_from_args,
+    )
 
     checks: list[Check] = []
-    cfg_check, cfg = _guarded("onboard config", lambda: load_onboard_config(args.config))
+    cfg_check, cfg = _guarded("onboard config", lambda: load_onboard_file(args.config).onboard)
     checks.append(cfg_check)
     robot_name = args.robot if args.robot != "salamander" or cfg is None else cfg.robot
     desc_check, robot = _guarded(

@@ -25,6 +25,7 @@ from salamander.common import (
     bounded_float,
     check_exposure,
     link_config_from_args,
+    load_onboard_file,
     start_foxglove,
 )
 
@@ -132,23 +133,28 @@ def _with_viewer(cfg, path_csv: str | None):
     return dataclasses.replace(cfg, driver=dataclasses.replace(cfg.driver, kwargs=kwargs))
 
 
+def _simulation_extras(cfg, driver, sim_mocap) -> dict:
+    """The simulated robot's clock and mocap stream, attached beside the service (mujoco only)."""
+    if cfg.driver.name != "mujoco":
+        return {}
+    from simulation.onboard_extras import simulated_robot_extras
+
+    return simulated_robot_extras(driver, sim_mocap)
+
+
 def run(args: argparse.Namespace) -> int:
     """Load the config, build the driver and the link, run the loop."""
     from hal.errors import HalError
     from hal.robot import load_robot
-    from onboard.config import (
-        DriverConfig,
-        OnboardLinkConfig,
-        check_config,
-        load_onboard_config,
-    )
+    from onboard.config import DriverConfig, OnboardLinkConfig, check_config
     from onboard.service import OnboardService, build_driver
     from typedconfig import ConfigError
     from wire.link import Link, LinkError
     from wire.telemetry import LogError, check_log_dir
 
     try:
-        cfg = load_onboard_config(args.config)
+        config_file = load_onboard_file(args.config)
+        cfg = config_file.onboard
         source = args.config or "onboard.yaml"
         changes: dict[str, object] = {}
         if args.robot is not None:
@@ -173,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
         if args.viewer:
             cfg = _with_viewer(cfg, args.viewer_path)
         driver, clock = build_driver(cfg, robot, args.clock_mode)
+        extras = _simulation_extras(cfg, driver, config_file.sim_mocap)
     except ConfigError as exc:
         return _error(str(exc))
     except HalError as exc:  # an unknown robot, an unknown driver
@@ -193,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
             live.close()
         return _error(str(exc))
     try:
-        service = OnboardService(cfg, driver, robot, clock, session, live=live)
+        service = OnboardService(cfg, driver, robot, clock, session, live=live, **extras)
     except LogError as exc:
         session.close()
         driver.close()

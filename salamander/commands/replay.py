@@ -60,10 +60,10 @@ def run(args: argparse.Namespace) -> int:
         return 2
     hook = view_hooks(args, logged.mocap[:, 1:3])
     from offboard.replay import plot_replay, replay
-    from onboard.config import load_onboard_config
+    from salamander.common import load_onboard_file
     from salamander.progress import table
 
-    onboard = load_onboard_config(args.onboard_config)
+    onboard = load_onboard_file(args.onboard_config).onboard
     try:
         result = replay(logged, args.robot, args.rate, onboard.modes, hook, onboard.stand.ramp_s)
     finally:

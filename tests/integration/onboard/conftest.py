@@ -23,6 +23,8 @@ from hal.robot import RobotDescription, load_robot
 from onboard.config import OnboardConfig, OnboardLinkConfig, load_onboard_config
 from onboard.modes import ModeDecision
 from onboard.service import OnboardService, build_driver
+from simulation.mocap_stream import MocapStreamConfig
+from simulation.onboard_extras import simulated_robot_extras
 from wire.clock import LockstepClock
 from wire.link import Link, LinkConfig
 from wire.protocol import (
@@ -80,7 +82,7 @@ class Harness:
             lambda _k, p: self.heartbeats.append(decode(p, Heartbeat)),
         )
         peer.subscribe(
-            mocap_key(ROBOT_ID, svc.cfg.sim_mocap.body),
+            mocap_key(ROBOT_ID, MocapStreamConfig().body),
             lambda _k, p: self.poses.append(decode(p, MocapPose)),
         )
         self.publish_cmd = peer.publisher(cmd_key(ROBOT_ID))
@@ -192,11 +194,19 @@ def no_leaks() -> Iterator[list[Link]]:
 
 @pytest.fixture
 def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[..., Harness]]:
-    """Factory: ``harness(**config sections)`` -> a started, connected Harness."""
+    """Factory: ``harness(**config sections)`` -> a started, connected Harness.
+
+    With the mujoco driver the service gets the simulated robot's clock and mocap stream, as
+    `salamander onboard` gives it (``simulated_extras=False``: the bare service).
+    """
     made: list[Harness] = []
 
     def make(
-        driver: Driver | None = None, arm: bool = True, stand_up: bool = True, **sections: Any
+        driver: Driver | None = None,
+        arm: bool = True,
+        stand_up: bool = True,
+        simulated_extras: bool = True,
+        **sections: Any,
     ) -> Harness:
         cfg = lockstep_config(**sections)
         if driver is None:
@@ -205,7 +215,11 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
         svc_link = Link(cfg.link)
         peer = Link(LinkConfig(connect=list(cfg.link.listen)))
         no_leaks.extend([svc_link, peer])
-        svc = OnboardService(cfg, driver, robot, clock, svc_link)
+        # Like `salamander onboard --driver mujoco`: the simulated robot's clock and mocap stream.
+        extras = {}
+        if simulated_extras and driver.name == "mujoco":
+            extras = simulated_robot_extras(driver, MocapStreamConfig())
+        svc = OnboardService(cfg, driver, robot, clock, svc_link, **extras)
         h = Harness(svc, clock, peer)
         made.append(h)
         svc.start()

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.integration.onboard.conftest import free_port
+from tests.integration.onboard.conftest import free_port, wait_until
 
 REPO = Path(__file__).resolve().parents[3]
 START_TIMEOUT_S = 60.0  # a cold start imports MuJoCo and zenoh; generous for a loaded machine
@@ -187,3 +187,26 @@ def test_lockstep_seconds_runs_and_exits_0() -> None:
     out = salamander("onboard", "--lockstep", "--seconds", "0.5", "--zenoh-listen", port)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "onboard ready"
+
+
+def test_the_simulated_robot_publishes_its_trunk_pose_as_a_mocap_stream(onboard) -> None:
+    from wire.link import Link, LinkConfig
+    from wire.protocol import MocapPose, decode, mocap_key
+
+    _ob, ep = onboard
+    poses: list[MocapPose] = []
+    with Link(LinkConfig(connect=[ep])) as link:
+        link.subscribe(
+            mocap_key("clitest", "trunk"), lambda _k, p: poses.append(decode(p, MocapPose))
+        )
+        assert wait_until(lambda: len(poses) >= 5)
+    assert poses[-1].body == "trunk" and poses[-1].tracked
+    assert 0.05 < poses[-1].position[2] < 0.2  # the standing trunk's height
+
+
+def test_a_bad_sim_mocap_section_exits_2_naming_the_key(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sim_mocap:\n  rate_hz: 0\n")
+    out = salamander("onboard", "--config", str(bad))
+    assert out.returncode == 2
+    assert str(bad) in out.stderr and "sim_mocap.rate_hz" in out.stderr

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from simulation.mocap_stream import MocapStreamConfig
 from tests.integration.onboard.conftest import Harness, wait_until
 from wire.protocol import FLAG_STOP, MAGIC, EStop, EStopAction, Mode, Sender
 from wire.telemetry import read_log
@@ -228,7 +229,7 @@ def test_state_heartbeat_and_mocap_are_published_at_their_rates(harness) -> None
     h.tick(200)  # 1 s
     expect_states = round(cfg.loop.state_rate_hz)
     expect_beats = round(cfg.loop.heartbeat_rate_hz)
-    expect_poses = round(cfg.sim_mocap.rate_hz)
+    expect_poses = round(MocapStreamConfig().rate_hz)
 
     def states() -> list:
         return [s for s in h.states if s.sim_time_s > sim_start + 1e-9]
@@ -279,3 +280,11 @@ def test_run_until_ticks_then_closes_everything(harness) -> None:
     assert h.svc.ticks >= 99
     assert h.driver.state.value == "closed"
     assert h.svc.link._closed
+
+
+def test_the_bare_service_publishes_no_mocap_and_no_simulated_time(harness) -> None:
+    h = harness(simulated_extras=False)
+    h.tick(200)
+    assert wait_until(lambda: len(h.states) >= 10)
+    assert h.poses == []
+    assert all(s.sim_time_s is None for s in h.states)
