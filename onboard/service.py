@@ -333,55 +333,70 @@ class OnboardService:
                 exc.problem,
             )
 
-    def _on_command(self, _key: str, payload: bytes, sender: str | None = None) -> None:
+    def _receive(
+        self,
+        key: str,
+        payload: bytes,
+        sender: str | None,
+        take: Callable[[bytes, int, str | None], dict[str, Any] | None],
+    ) -> None:
+        """Every zenoh callback's step: ``take(payload, now_ns, sender)`` validates and applies the
+        message under the lock; a ProtocolError it raises is counted, logged and recorded as a
+        rejection of ``key``; the record it returns goes to the log as ``/<key>``."""
         now_ns = self.clock.wall_ns()
         with self._lock:
             try:
-                if sender is not None and not may_command(sender, self.robot_id):
-                    raise NotPermitted(f"{sender} may not command robot {self.robot_id}")
-                cmd = self.command_validator.accept(payload, now_ns, sender)
+                record = take(payload, now_ns, sender)
             except ProtocolError as exc:
-                self._reject("cmd", exc)
+                self._reject(key, exc)
                 return
-            self._command = cmd
-            self._command_t = self.clock.now()
-        h = cmd.header
-        self._record(
-            "/cmd",
-            {
-                "session": f"{h.session:016x}",
-                "seq": h.seq,
-                "stamp_ns": h.stamp_ns,
-                "left_m": cmd.left_m,
-                "right_m": cmd.right_m,
-                "spine_rad": cmd.spine_rad,
-                "stop": cmd.stop,
-            },
-        )
+        if record is not None:
+            self._record(f"/{key}", record)
+
+    def _on_command(self, _key: str, payload: bytes, sender: str | None = None) -> None:
+        self._receive("cmd", payload, sender, self._take_command)
 
     def _on_estop(self, _key: str, payload: bytes, sender: str | None = None) -> None:
-        now_ns = self.clock.wall_ns()
+        self._receive("estop", payload, sender, self._take_estop)
+
+    def _on_heartbeat(self, _key: str, payload: bytes, sender: str | None = None) -> None:
+        self._receive("heartbeat", payload, sender, self._take_heartbeat)
+
+    def _take_command(self, payload: bytes, now_ns: int, sender: str | None) -> dict[str, Any]:
+        # Caller holds _lock.
+        if sender is not None and not may_command(sender, self.robot_id):
+            raise NotPermitted(f"{sender} may not command robot {self.robot_id}")
+        cmd = self.command_validator.accept(payload, now_ns, sender)
+        self._command = cmd
+        self._command_t = self.clock.now()
+        h = cmd.header
+        return {
+            "session": f"{h.session:016x}",
+            "seq": h.seq,
+            "stamp_ns": h.stamp_ns,
+            "left_m": cmd.left_m,
+            "right_m": cmd.right_m,
+            "spine_rad": cmd.spine_rad,
+            "stop": cmd.stop,
+        }
+
+    def _take_estop(self, payload: bytes, now_ns: int, sender: str | None) -> dict[str, Any]:
+        # Caller holds _lock.
         operator = sender is None or is_operator(sender)
-        with self._lock:
-            try:
-                msg = self.estop_validator.accept(payload, now_ns, sender, may_release=operator)
-            except ProtocolError as exc:
-                self._reject("estop", exc)
-                return
-            if msg.action is EStopAction.ESTOP:
-                self._estop_requested = True
-            elif msg.action is EStopAction.RESET:
-                self._reset_requested = True
-            else:
-                self._arm_requested = True
-            override = self.estop_validator.last_override
-            if override is not None:
-                self._log_override(override)
-        record = {"action": msg.action.name, "seq": msg.header.seq}
+        msg = self.estop_validator.accept(payload, now_ns, sender, may_release=operator)
+        if msg.action is EStopAction.ESTOP:
+            self._estop_requested = True
+        elif msg.action is EStopAction.RESET:
+            self._reset_requested = True
+        else:
+            self._arm_requested = True
+        record: dict[str, Any] = {"action": msg.action.name, "seq": msg.header.seq}
+        override = self.estop_validator.last_override
         if override is not None:
+            self._log_override(override)
             record["override"] = override.reason
             record["problem"] = override.problem
-        self._record("/estop", record)
+        return record
 
     def _log_override(self, exc: ProtocolError) -> None:
         # Caller holds _lock. Applied anyway: stopping never waits for a clock or a sequence.
@@ -397,29 +412,20 @@ class OnboardService:
                 exc.problem,
             )
 
-    def _on_heartbeat(self, _key: str, payload: bytes, sender: str | None = None) -> None:
-        now_ns = self.clock.wall_ns()
-        with self._lock:
-            try:
-                hb = self.heartbeat_validator.accept(payload, now_ns, sender)
-                if sender is not None:
-                    # Clock estimates are per session: only its owner may feed one.
-                    self.session_owners.claim(hb.header.session, sender)
-            except ProtocolError as exc:
-                self._reject("heartbeat", exc)
-                return
-            self._clock_exchange(hb, now_ns)
-            try:
-                # Aged only after feeding the exchange, so a jumped clock is still measured.
-                self._age_heartbeat(hb, now_ns)
-            except ProtocolError as exc:
-                self._reject("heartbeat", exc)
-                return
-            beats = self._heartbeat_t
-            beats.pop(hb.header.session, None)
-            beats[hb.header.session] = self.clock.now()
-            while len(beats) > self.cfg.validator.max_sessions:
-                beats.pop(next(iter(beats)))
+    def _take_heartbeat(self, payload: bytes, now_ns: int, sender: str | None) -> None:
+        # Caller holds _lock.
+        hb = self.heartbeat_validator.accept(payload, now_ns, sender)
+        if sender is not None:
+            # Clock estimates are per session: only its owner may feed one.
+            self.session_owners.claim(hb.header.session, sender)
+        self._clock_exchange(hb, now_ns)
+        # Aged only after feeding the exchange, so a jumped clock is still measured.
+        self._age_heartbeat(hb, now_ns)
+        beats = self._heartbeat_t
+        beats.pop(hb.header.session, None)
+        beats[hb.header.session] = self.clock.now()
+        while len(beats) > self.cfg.validator.max_sessions:
+            beats.pop(next(iter(beats)))
 
     def _clock_exchange(self, hb: Heartbeat, now_ns: int) -> None:
         # Caller holds _lock. Echo this peer next time; close the exchange it echoes of ours.
