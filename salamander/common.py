@@ -550,3 +550,25 @@ def load_onboard_file(path: str | Path | None = None) -> OnboardFile:
     return OnboardFile(
         load_onboard_config(p, attached=(SECTION,)), load_stream_config(read_yaml(p), str(p))
     )
+
+
+def add_json_arg(
+    parser: argparse.ArgumentParser, help: str = "print one JSON object on stdout"
+) -> None:
+    """--json: print machine-readable output (``help`` says what it holds)."""
+    parser.add_argument("--json", action="store_true", help=help)
+
+
+def add_log_arg(parser: argparse.ArgumentParser, help: str) -> None:
+    """--log DIR: the directory of the MCAP log(s) (``help`` says which)."""
+    parser.add_argument("--log", default=None, metavar="DIR", help=help)
+
+
+def add_seconds_max_arg(parser: argparse.ArgumentParser, what: str = "seconds of walking") -> None:
+    """--seconds-max: give up on the path after this long (default: the planner config's)."""
+    parser.add_argument(
+        "--seconds-max",
+        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
+        default=None,
+        help=f"give up after this many {what} (default: the planner config's loop.seconds_max)",
+    )

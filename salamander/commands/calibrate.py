@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from salamander.common import add_robot_args, bounded_float
+from salamander.common import add_json_arg, add_robot_args, bounded_float
 
 DEFAULT_TURNS = "0.07,0.05,0;0.08,0.03,0;0.06,0.06,0.15;0.06,0.06,0.25;0.05,0.07,0;0.06,0.06,-0.2"
 
@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.add_argument(
             "--dry-run", action="store_true", help="print the result and the diff, write nothing"
         )
-        p.add_argument("--json", action="store_true", help="also print the result as one JSON line")
+        add_json_arg(p, "also print the result as one JSON line")
 
     j = sub.add_parser(
         "joints",

@@ -30,8 +30,11 @@ from typing import Any
 
 from salamander.common import (
     add_foxglove_args,
+    add_json_arg,
+    add_log_arg,
     add_path_controller_args,
     add_robot_args,
+    add_seconds_max_arg,
     add_view_args,
     bounded_float,
 )
@@ -56,12 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="onboard config YAML to start from (default: onboard/onboard.yaml)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the mocap noise (default 0)")
-    parser.add_argument(
-        "--seconds-max",
-        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
-        default=None,
-        help="give up after this many seconds of walking (default: config)",
-    )
+    add_seconds_max_arg(parser)
     parser.add_argument(
         "--ready-timeout",
         type=bounded_float("--ready-timeout", 0.0, 600.0, lo_open=True),
@@ -69,15 +67,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="seconds to wait for 'onboard ready' (default 60)",
     )
     add_robot_args(parser)
-    parser.add_argument(
-        "--log", default=None, metavar="DIR", help="both processes record MCAP logs into DIR"
-    )
+    add_log_arg(parser, "both processes record MCAP logs into DIR")
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw the target path and the trajectory"
     )
     add_foxglove_args(parser)  # the offboard child serves
     add_view_args(parser)
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_arg(parser)
     parser.add_argument(
         "--robots",
         type=int,

@@ -23,6 +23,7 @@ from typing import Any
 from hal.bringup import FAIL, NA, OK, WARN, Check
 from salamander.common import (
     add_bus_args,
+    add_json_arg,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
@@ -56,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2.0,
         help="seconds to wait for a peer's answer (endpoint connect, State), default 2",
     )
-    parser.add_argument("--json", action="store_true", help="print the checks as JSON")
+    add_json_arg(parser, "print the checks as JSON")
 
 
 def _guarded(name: str, fn: Any) -> tuple[Check, Any]:

@@ -14,6 +14,8 @@ import json
 import sys
 import time
 
+from salamander.common import add_json_arg
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander log`."""
@@ -26,10 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "to its last flush). Exit 2 if FILE is missing or not an MCAP log.",
     )
     info.add_argument("file", metavar="FILE", help="an .mcap file written by a salamander service")
-    info.add_argument(
-        "--json",
-        action="store_true",
-        help="one JSON object: path, complete, messages, channels {name: count}, first_ns, "
+    add_json_arg(
+        info,
+        "one JSON object: path, complete, messages, channels {name: count}, first_ns, "
         "last_ns, span_s",
     )
 

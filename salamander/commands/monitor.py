@@ -8,15 +8,20 @@ import queue
 import sys
 import time
 
-from salamander.common import add_client_args, bounded_float, client_link_config, robot_id_from_args
+from salamander.common import (
+    add_client_args,
+    add_json_arg,
+    bounded_float,
+    client_link_config,
+    robot_id_from_args,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander monitor`."""
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        help="one JSON object per state: t (onboard send time, s since the epoch), mode, "
+    add_json_arg(
+        parser,
+        "one JSON object per state: t (onboard send time, s since the epoch), mode, "
         "mode_reason, cmd_seq, cmd_age_s, measured, applied, clamp_count, rejections, "
         "period_p50_s/p99_s/max_s, overruns, faults, driver, sim_time_s, armed, log_state "
         "(OFF, RECORDING, FAILED), log_records, log_dropped, log_faults, clocks (per peer "

@@ -15,9 +15,12 @@ from typing import Any
 
 from salamander.common import (
     add_foxglove_args,
+    add_json_arg,
+    add_log_arg,
     add_path_controller_args,
     add_robot_args,
     add_robot_id_arg,
+    add_seconds_max_arg,
     add_zenoh_args,
     bounded_float,
     link_config_from_args,
@@ -37,20 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_robot_id_arg(parser)
     add_robot_args(parser)
     add_zenoh_args(parser, role="planner")
-    parser.add_argument(
-        "--log",
-        default=None,
-        metavar="DIR",
-        help="record poses, observations, commands, state and mode changes "
+    add_log_arg(
+        parser,
+        "record poses, observations, commands, state and mode changes "
         "to DIR/offboard-<time>-<pid>.mcap",
     )
     add_foxglove_args(parser)
-    parser.add_argument(
-        "--seconds-max",
-        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
-        default=None,
-        help="give up after this many seconds of walking (default: config loop.seconds_max)",
-    )
+    add_seconds_max_arg(parser)
     parser.add_argument(
         "--arm",
         action="store_true",
@@ -58,9 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "again after an e-stop: the planner then waits for an operator's arm. Plaintext links "
         "only: on a secure link only an operator identity may arm",
     )
-    parser.add_argument(
-        "--json", action="store_true", help="print the metrics as one JSON object on stdout"
-    )
+    add_json_arg(parser, "print the metrics as one JSON object on stdout")
     parser.add_argument(
         "--progress",
         type=bounded_float("--progress", 0.05, 3600.0),

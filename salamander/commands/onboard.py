@@ -20,6 +20,7 @@ from salamander.common import (
     add_driver_args,
     add_foxglove_args,
     add_insecure_arg,
+    add_log_arg,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
@@ -53,9 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_robot_id_arg(parser)
     add_zenoh_args(parser, role="robot")
     add_insecure_arg(parser, "said in the log and in State's faults")
-    parser.add_argument(
-        "--log", default=None, metavar="DIR", help="write an MCAP log to DIR (overrides config)"
-    )
+    add_log_arg(parser, "write an MCAP log to DIR (overrides config)")
     add_foxglove_args(parser)
     parser.add_argument(
         "--viewer",

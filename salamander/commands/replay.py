@@ -15,7 +15,7 @@ import argparse
 import json
 import sys
 
-from salamander.common import add_rate_arg, add_robot_args, add_view_args, view_hooks
+from salamander.common import add_json_arg, add_rate_arg, add_robot_args, add_view_args, view_hooks
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,10 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_robot_args(parser)
     add_rate_arg(parser)
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        help="one JSON object: rms_difference_m, max_difference_m, final_difference_m, "
+    add_json_arg(
+        parser,
+        "one JSON object: rms_difference_m, max_difference_m, final_difference_m, "
         "logged_distance_m, drift_per_m, logged/sim/difference yaw rates (rad/s), duration_s, "
         "samples, commands, time_base, log (and video: file, frames, size, fps, render_s)",
     )

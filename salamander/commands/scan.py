@@ -20,7 +20,7 @@ import argparse
 import json
 from typing import Any
 
-from salamander.common import add_bus_args, bounded_float, bus_driver_from_args
+from salamander.common import add_bus_args, add_json_arg, bounded_float, bus_driver_from_args
 
 DEFAULT_CAN_IDS = "1-127"
 EXIT_MISSING = 1
@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.05,
         help="can: seconds to collect replies on each channel (default 0.05)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_arg(parser, "print one JSON object")
 
 
 def summarize(robot: Any, found: list[Any]) -> dict[str, Any]:

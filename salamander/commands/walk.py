@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from salamander.common import UsageError, add_rate_arg, add_robot_args, bounded_float
+from salamander.common import UsageError, add_json_arg, add_rate_arg, add_robot_args, bounded_float
 from salamander.progress import Progress, bar_text, clock_text, eta_text, table
 
 #: Physical contacts are costlier to read than positions: sample them at 50 Hz.
@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_rate_arg(parser)
     add_robot_args(parser)
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_arg(parser)
     parser.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer")
 
 
