@@ -40,7 +40,8 @@ def _summary(values: list[float], scale: float, unit: str) -> dict[str, float]:
 
 def main() -> None:
     """Start the onboard, run the trials, store the figures."""
-    from salamander.commands.demo import READY_LINE, Child, free_port
+    from salamander.commands.onboard import READY_LINE
+    from simulation.processes import Child, free_port
     from wire.clock_exchange import ClockExchange
     from wire.link import Link, LinkConfig
     from wire.protocol import ProtocolError, Role, Sender, State, decode, state_key

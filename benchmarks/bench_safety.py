@@ -71,7 +71,8 @@ class Bench:
 
     def __init__(self, tmp: Path) -> None:
         from onboard.config import load_onboard_config
-        from salamander.commands.demo import READY_LINE, Child, free_port
+        from salamander.commands.onboard import READY_LINE
+        from simulation.processes import Child, free_port
         from wire.link import Link, LinkConfig
         from wire.protocol import Sender, State, decode, state_key
 

@@ -13,21 +13,16 @@ with the onboard's counters, or with --json one JSON object (cpu share of each p
 from __future__ import annotations
 
 import argparse
-import collections
-import contextlib
-import ctypes
 import json
 import os
-import signal
 import socket
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
+from salamander.commands.onboard import READY_LINE
 from salamander.common import (
     add_foxglove_args,
     add_json_arg,
@@ -39,9 +34,7 @@ from salamander.common import (
     bounded_float,
 )
 from salamander.progress import Progress, table, tracking_rows
-
-READY_LINE = "onboard ready"
-PR_SET_PDEATHSIG = 1
+from simulation.processes import Child, ChildError, child_failed, cpu_seconds, cpu_share, free_port
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,112 +84,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-# child processes -----------------------------------------------------------------------------
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the parent dies, so a killed demo leaves no orphan."""
-    with contextlib.suppress(OSError, AttributeError):
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
-class Child:
-    """A `salamander` subcommand in its own process group, with stdout lines and a stderr tail."""
-
-    def __init__(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> None:
-        self.name = name
-        self.argv = [sys.executable, "-m", "salamander", *argv]
-        self._err = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop()
-        self.lines: collections.deque[str] = collections.deque(maxlen=10000)
-        self._cond = threading.Condition()
-        self.proc = subprocess.Popen(
-            self.argv,
-            stdout=subprocess.PIPE,
-            stderr=self._err,
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,
-            preexec_fn=_die_with_parent,
-            env=env,
-            text=True,
-        )
-        self._reader = threading.Thread(target=self._read, name=f"{name}-stdout", daemon=True)
-        self._reader.start()
-
-    @property
-    def pid(self) -> int:
-        """Process id (also the process-group id)."""
-        return self.proc.pid
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            with self._cond:
-                self.lines.append(line.rstrip("\n"))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
-
-    def wait_for_line(self, text: str, timeout: float) -> bool:
-        """True once a stdout line contains ``text``; False on timeout or if the child exits."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                if any(text in line for line in self.lines):
-                    return True
-                left = deadline - time.monotonic()
-                if left <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
-                    return False
-                self._cond.wait(min(left, 0.1))
-
-    def last_line_starting(self, prefix: str) -> str | None:
-        """The newest stdout line that starts with ``prefix`` (None before one)."""
-        with self._cond:
-            for line in reversed(self.lines):
-                if line.startswith(prefix):
-                    return line
-        return None
-
-    def stdout_text(self) -> str:
-        """Everything printed so far (after the child exits: all of it)."""
-        if self.proc.poll() is not None:
-            self._reader.join(timeout=5.0)
-        with self._cond:
-            return "\n".join(self.lines)
-
-    def stderr_tail(self, n: int = 20) -> str:
-        """The last ``n`` lines the child wrote to stderr."""
-        self._err.seek(0)
-        text = self._err.read().decode(errors="replace")
-        return "\n".join(text.splitlines()[-n:])
-
-    def signal(self, sig: int) -> None:
-        """Send ``sig`` to the child's process group (no-op once it is gone)."""
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(self.proc.pid, sig)
-
-    def stop(self, timeout: float = 10.0) -> int | None:
-        """SIGINT, wait ``timeout``, then SIGKILL; reaps the child and returns its exit status."""
-        if self.proc.poll() is None:
-            self.signal(signal.SIGINT)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                self.proc.wait(timeout)
-        # Kill the whole group even if the leader exited: nothing of it may outlive the demo.
-        self.signal(signal.SIGKILL)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            self.proc.wait(5.0)
-        self._reader.join(timeout=5.0)
-        if self.proc.stdout is not None:
-            self.proc.stdout.close()
-        self._err.close()
-        return self.proc.returncode
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def demo_endpoint() -> tuple[str, bool]:
     """The documented default endpoint when it is free, else a free port; (endpoint, default?)."""
     from salamander.common import default_endpoint
@@ -237,16 +124,6 @@ def progress_text(p: dict[str, Any]) -> str:
     )
 
 
-def cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time (s) of ``pid`` from /proc/<pid>/stat; None once it is gone."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = text[text.rindex(")") + 2 :].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: Path) -> Path:
     """An onboard config: ``base`` (default onboard.yaml) with the planner's sim_mocap and seed."""
     import dataclasses
@@ -268,19 +145,8 @@ def onboard_config_file(base: str | None, sim_mocap: Any, seed: int, directory: 
     return out
 
 
-class DemoError(RuntimeError):
-    """A child process failed; the message includes its stderr tail."""
-
-
-def _fail(child: Child, what: str) -> DemoError:
-    return DemoError(
-        f"{child.name} {what} (exit status {child.proc.poll()}); last lines of its stderr:\n"
-        f"{child.stderr_tail()}"
-    )
-
-
 def run_demo(args: argparse.Namespace) -> dict[str, Any]:
-    """Run both processes to the end of the path; the summary dict (raises DemoError)."""
+    """Run both processes to the end of the path; the summary dict (raises ChildError)."""
     from hal.robot import load_robot
     from offboard.controllers import UnknownControllerError, controller_class
     from offboard.paths import make_path
@@ -354,7 +220,9 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             )
             children.append(onboard)
             if not onboard.wait_for_line(READY_LINE, args.ready_timeout):
-                raise _fail(onboard, f"did not print {READY_LINE!r} within {args.ready_timeout} s")
+                raise child_failed(
+                    onboard, f"did not print {READY_LINE!r} within {args.ready_timeout} s"
+                )
             for line in watch_lines(endpoint, is_default, robot_id):
                 say(line)
             off_argv = [
@@ -395,7 +263,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             try:
                 while offboard.proc.poll() is None:
                     if onboard.proc.poll() is not None:
-                        raise _fail(onboard, "exited while the offboard was running")
+                        raise child_failed(onboard, "exited while the offboard was running")
                     for c in children:  # the last reading before the offboard exits
                         cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
                     latest = offboard.last_line_starting("progress ")
@@ -408,15 +276,15 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             status = offboard.proc.returncode
             lines = [ln for ln in offboard.stdout_text().splitlines() if ln.startswith("{")]
             if status not in (0, 1) or not lines:
-                raise _fail(offboard, "ended without printing its metrics")
+                raise child_failed(offboard, "ended without printing its metrics")
             result = json.loads(lines[-1])
             if onboard.proc.poll() is not None:
-                raise _fail(onboard, "exited before the end of the run")
+                raise child_failed(onboard, "exited before the end of the run")
         finally:
             for c in reversed(children):
                 c.stop()
         result["cpu_share"] = {
-            name: _share(cpu0.get(name), cpu1.get(name)) for name in ("onboard", "offboard")
+            name: cpu_share(cpu0.get(name), cpu1.get(name)) for name in ("onboard", "offboard")
         }
         if args.plot:
             _plot(cfg, args.path, trajectory, result, args.plot)
@@ -470,22 +338,13 @@ def _film_from_log(
     logs = [p for p in log_dir.glob("offboard-*.mcap") if p.stat().st_mtime >= since]
     try:
         if not logs:
-            raise DemoError(f"no offboard log in {log_dir} to film from")
+            raise ChildError(f"no offboard log in {log_dir} to film from")
         cfg = load_onboard_file(onboard_cfg).onboard
         run = load_run(max(logs, key=lambda p: p.stat().st_mtime))
         replay(run, args.robot, cfg.loop.rate_hz, cfg.modes, film, cfg.stand.ramp_s)
     finally:
         film.close()
     return film.summary()
-
-
-def _share(
-    a: tuple[float | None, float] | None, b: tuple[float | None, float] | None
-) -> float | None:
-    """CPU seconds per wall second between two readings (1.0 = one core busy)."""
-    if a is None or b is None or a[0] is None or b[0] is None or b[1] <= a[1]:
-        return None
-    return (b[0] - a[0]) / (b[1] - a[1])
 
 
 def _plot(cfg: Any, path_spec: str, trajectory: Path, result: dict[str, Any], out: str) -> None:
@@ -514,7 +373,7 @@ def run(args: argparse.Namespace) -> int:
         return _run_fleet(args)
     try:
         out = run_demo(args)
-    except DemoError as exc:
+    except ChildError as exc:
         print(f"salamander demo: error: {exc}", file=sys.stderr)
         return 1
     if args.json:
@@ -560,7 +419,7 @@ def _run_fleet(args: argparse.Namespace) -> int:
         )
     try:
         out = run_fleet(args)
-    except DemoError as exc:
+    except ChildError as exc:
         print(f"salamander demo: error: {exc}", file=sys.stderr)
         return 1
     print_fleet(out, args.json)

@@ -23,16 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from salamander.commands.demo import (
-    READY_LINE,
-    Child,
-    DemoError,
-    _fail,
-    _share,
-    cpu_seconds,
-    free_port,
-    onboard_config_file,
-)
+from salamander.commands.demo import onboard_config_file
+from salamander.commands.onboard import READY_LINE
+from simulation.processes import Child, ChildError, child_failed, cpu_seconds, cpu_share, free_port
 
 ROUTER_READY = "router ready"
 #: lateral distance between the robots' worlds and paths, m
@@ -126,7 +119,7 @@ def start_fleet(
     router = fleet.start("router", ["router", "--listen", endpoint])
     if not router.wait_for_line(ROUTER_READY, args.ready_timeout):
         fleet.stop()
-        raise _fail(router, f"did not print {ROUTER_READY!r} within {args.ready_timeout} s")
+        raise child_failed(router, f"did not print {ROUTER_READY!r} within {args.ready_timeout} s")
     onboards: dict[str, Child] = {}
     log = ["--log", args.log] if args.log else []
     for rid in ids:
@@ -154,7 +147,7 @@ def start_fleet(
     for child in onboards.values():
         if not child.wait_for_line(READY_LINE, args.ready_timeout):
             fleet.stop()
-            raise _fail(child, f"did not print {READY_LINE!r} within {args.ready_timeout} s")
+            raise child_failed(child, f"did not print {READY_LINE!r} within {args.ready_timeout} s")
     return fleet, onboards
 
 
@@ -194,7 +187,7 @@ def start_planners(
         for rid, child in arms.items():
             child.proc.wait(60.0)
             if child.proc.returncode != 0:
-                raise _fail(child, f"could not arm robot {rid}")
+                raise child_failed(child, f"could not arm robot {rid}")
     return planners
 
 
@@ -207,7 +200,7 @@ def collect(
     while any(p.proc.poll() is None for p in planners.values()):
         for rid, child in onboards.items():
             if child.proc.poll() is not None and planners[rid].proc.poll() is None:
-                raise _fail(child, "exited while its offboard was running")
+                raise child_failed(child, "exited while its offboard was running")
         for c in fleet.children:
             if c.proc.poll() is None:
                 cpu1[c.name] = (cpu_seconds(c.pid), time.monotonic())
@@ -216,21 +209,21 @@ def collect(
     for rid, child in planners.items():
         lines = [ln for ln in child.stdout_text().splitlines() if ln.startswith("{")]
         if child.proc.returncode not in (0, 1) or not lines:
-            raise _fail(child, "ended without printing its metrics")
+            raise child_failed(child, "ended without printing its metrics")
         result = json.loads(lines[-1])
         result["cpu_share"] = {
-            side: _share(cpu0.get(f"{side} {rid}"), cpu1.get(f"{side} {rid}"))
+            side: cpu_share(cpu0.get(f"{side} {rid}"), cpu1.get(f"{side} {rid}"))
             for side in ("onboard", "offboard")
         }
         results[rid] = result
-    results_router = _share(cpu0.get("router"), cpu1.get("router"))
+    results_router = cpu_share(cpu0.get("router"), cpu1.get("router"))
     for r in results.values():
         r["cpu_share"]["router"] = results_router
     return results
 
 
 def run_fleet(args: argparse.Namespace) -> dict[str, Any]:
-    """Run the fleet to the end of every robot's path; the summary (raises DemoError)."""
+    """Run the fleet to the end of every robot's path; the summary (raises ChildError)."""
     from hal.robot import load_robot
 
     ids = robot_ids(load_robot(args.robot).robot_id, args.robots)
@@ -245,7 +238,7 @@ def run_fleet(args: argparse.Namespace) -> dict[str, Any]:
             robots = collect(fleet, onboards, planners)
             for child in onboards.values():
                 if child.proc.poll() is not None:
-                    raise _fail(child, "exited before the end of the run")
+                    raise child_failed(child, "exited before the end of the run")
         finally:
             fleet.stop()
         if args.plot:
@@ -301,4 +294,4 @@ def print_fleet(out: dict[str, Any], as_json: bool) -> None:
     sys.stdout.flush()
 
 
-__all__ = ["DemoError", "print_fleet", "robot_ids", "run_fleet"]
+__all__ = ["ChildError", "print_fleet", "robot_ids", "run_fleet"]

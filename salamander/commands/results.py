@@ -2,51 +2,39 @@
 
 SAC-IC, SAC, PI and pure pursuit on the straight path from 3 start offsets (paper Fig. 5), the
 sine (Fig. 6), circle and figure-8, over several mocap-noise seeds; then the shipped policies under
-dynamics perturbed beyond their training ranges. Every run is `offboard.evaluation.run_episode`,
-the loop `salamander eval` runs.
+dynamics perturbed beyond their training ranges. The report is `offboard/results.py`; this command
+parses the flags and shows the progress.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from dataclasses import replace
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[2]
-CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit")
-STRAIGHT_OFFSETS = (0.2, 0.0, -0.2)
-OTHER_PATHS = ("sine", "circle", "figure-8")
-#: Perturbations outside the training ranges (friction 0.7-1.3, mass 0.9-1.1, servo gain 0.8-1.2,
-#: command latency 0-0.02 s, mocap latency 0-0.02 s / noise 0-2 mm).
-PERTURBATIONS = {
-    "nominal": {},
-    "friction x0.5": {"friction": 0.5},
-    "friction x1.6": {"friction": 1.6},
-    "mass x1.25": {"mass": 1.25},
-    "servo gain x0.6": {"kp": 0.6},
-    "command latency 50 ms": {"latency": 0.05},
-    "mocap latency 50 ms, noise 3 mm": {"mocap_latency": 0.05, "mocap_noise": 0.003},
-}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander results`."""
+    from offboard.results import ReportOptions
+
+    d = ReportOptions()
     parser.add_argument(
-        "--seeds", type=int, default=3, help="mocap-noise seeds per run (default 3)"
+        "--seeds", type=int, default=d.seeds, help=f"mocap-noise seeds per run (default {d.seeds})"
     )
     parser.add_argument(
         "--mocap-noise",
         type=float,
-        default=0.001,
-        help="mocap position noise std of the seeded runs, m (default 0.001)",
+        default=d.mocap_noise,
+        help=f"mocap position noise std of the seeded runs, m (default {d.mocap_noise:g})",
     )
-    parser.add_argument("--out", default=str(ROOT / "docs" / "results.md"), help="markdown file")
-    parser.add_argument("--figures", default=str(ROOT / "docs" / "figures"), help="plot directory")
+    parser.add_argument("--out", default=str(d.out), help="markdown file")
+    parser.add_argument("--figures", default=str(d.figures), help="plot directory")
     parser.add_argument("--config", default=None, help="planner config YAML (default: shipped)")
     parser.add_argument(
-        "--jobs", type=int, default=1, help="episodes run in parallel processes (default 1)"
+        "--jobs",
+        type=int,
+        default=d.jobs,
+        help=f"episodes run in parallel processes (default {d.jobs})",
     )
     parser.add_argument(
         "--quick",
@@ -55,260 +43,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
-    from offboard.controllers.factory import controller_from_config
-    from offboard.evaluation import run_episode, start_beside
-    from offboard.paths import make_path
-    from simulation.lockstep import LockstepRobot
-
-    perturb = perturb or {}
-    if "mocap_latency" in perturb or "mocap_noise" in perturb:
-        cfg = replace(
-            cfg,
-            sim_mocap=replace(
-                cfg.sim_mocap,
-                latency_s=perturb.get("mocap_latency", 0.0),
-                noise_m=perturb.get("mocap_noise", 0.0),
-            ),
-        )
-    path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
-    with LockstepRobot("salamander") as sim:
-        if any(k in perturb for k in ("friction", "mass", "kp", "latency")):
-            sim.driver.randomize(
-                perturb.get("friction", 1.0),
-                perturb.get("mass", 1.0),
-                perturb.get("kp", 1.0),
-                perturb.get("latency"),
-            )
-        ctrl = controller_from_config(name, cfg, sim.controller.limits)
-        return run_episode(sim, path, ctrl, cfg, seed, start_beside(path, offset))
-
-
-def _episode_task(task: tuple):
-    return _episode(*task)
-
-
-def _run_all(tasks: dict[tuple, tuple], jobs: int) -> dict:
-    """Every episode of ``tasks`` (key -> _episode arguments), in ``jobs`` processes, with a
-    progress line (episodes done, elapsed, ETA) on stderr."""
+def run(args: argparse.Namespace) -> int:
+    """Run every episode, write the markdown and the plots (offboard/results.py)."""
+    from offboard.results import ReportOptions, write_report
     from salamander.progress import Progress, bar_text, clock_text, eta_text
 
-    keys = list(tasks)
+    opts = ReportOptions(
+        seeds=args.seeds,
+        mocap_noise=args.mocap_noise,
+        out=Path(args.out),
+        figures=Path(args.figures),
+        config=args.config,
+        jobs=args.jobs,
+        quick=args.quick,
+    )
     shown = Progress()
     t0 = time.perf_counter()
-    out: dict = {}
 
-    def note(k: tuple) -> None:
-        n, el = len(out), time.perf_counter() - t0
+    def on_done(n: int, total: int, key: tuple) -> None:
+        elapsed = time.perf_counter() - t0
         shown.update(
-            f"{bar_text(n / len(keys))} {n}/{len(keys)} episodes  {clock_text(el)}"
-            f"  ETA {eta_text(n, len(keys), el)}  last: {' '.join(map(str, k))}",
-            force=n == len(keys),
+            f"{bar_text(n / total)} {n}/{total} episodes  {clock_text(elapsed)}"
+            f"  ETA {eta_text(n, total, elapsed)}  last: {' '.join(map(str, key))}",
+            force=n == total,
         )
 
     try:
-        if jobs == 1:
-            for k in keys:
-                out[k] = _episode_task(tasks[k])
-                note(k)
-            return out
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(jobs) as pool:
-            done = pool.map(_episode_task, [tasks[k] for k in keys], chunksize=2)
-            for k, r in zip(keys, done, strict=True):
-                out[k] = r
-                note(k)
-        return out
+        wall = write_report(opts, on_done)
     finally:
         shown.close()
-
-
-def _agg(results) -> dict:
-    import numpy as np
-
-    m = [r.metrics for r in results]
-    return {
-        "n": len(m),
-        "completed": sum(x.completed for x in m),
-        "rms": float(np.mean([x.rms_cross_track_m for x in m])),
-        "rms_sd": float(np.std([x.rms_cross_track_m for x in m])),
-        "max": float(np.max([x.max_cross_track_m for x in m])),
-        "mean": float(np.mean([x.mean_cross_track_m for x in m])),
-        "time": float(np.mean([x.duration_s for x in m])),
-        "reasons": sorted({x.reason for x in m}),
-    }
-
-
-def _row(label: str, a: dict) -> str:
-    return (
-        f"| {label} | {a['completed']}/{a['n']} | {a['rms'] * 100:.2f} ± {a['rms_sd'] * 100:.2f}"
-        f" | {a['max'] * 100:.1f} | {a['mean'] * 100:+.2f} | {a['time']:.1f} |"
-    )
-
-
-HEADER = (
-    "| controller | completed | rms cross-track (cm) | max (cm) | mean, signed (cm) | "
-    "time (s) |\n|---|---|---|---|---|---|"
-)
-
-
-def training_offsets(policies: Path = ROOT / "policies", last: int = 5) -> list[str]:
-    """Markdown: the straight-path mean offset at the last periodic evaluations of each run."""
-    import csv
-
-    lines = [
-        "## Steady-state offset during training",
-        "",
-        f"The signed mean cross-track error on `salamander eval --path straight` at the last {last} "
-        "periodic evaluations of each shipped policy's run (policies/*_eval.csv, every 2500 steps, "
-        "nominal robot). One evaluation can land near zero by chance; how much the offset wanders "
-        "from one evaluation to the next is the steady-state behaviour.",
-        "",
-        "| policy | steps | mean, signed (cm) | mean of \\|mean\\| (cm) | largest \\|mean\\| (cm) |",
-        "|---|---|---|---|---|",
-    ]
-    for name in ("sac-ic", "sac"):
-        f = Path(policies) / f"{name}_eval.csv"
-        if not f.exists():
-            continue
-        with f.open() as fh:
-            rows = [r for r in csv.DictReader(fh) if r["path"] == "straight"][-last:]
-        if not rows:
-            continue
-        means = [float(r["mean_cross_track_m"]) * 100 for r in rows]
-        lines.append(
-            f"| {name} | {rows[0]['timesteps']}-{rows[-1]['timesteps']} | "
-            + " ".join(f"{m:+.2f}" for m in means)
-            + f" | {sum(abs(m) for m in means) / len(means):.2f} | {max(abs(m) for m in means):.2f} |"
-        )
-    lines.append("")
-    return lines
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run every episode, write the markdown and the plots."""
-    from offboard.evaluation import plot_runs
-    from offboard.planner_config import load_planner_config
-
-    t0 = time.perf_counter()
-    base = load_planner_config(args.config)
-    seeds = 1 if args.quick else max(1, args.seeds)
-    noisy = replace(base, sim_mocap=replace(base.sim_mocap, noise_m=args.mocap_noise))
-    figs = Path(args.figures)
-    figs.mkdir(parents=True, exist_ok=True)
-    rel = Path("figures")
-    lines = [
-        "# Results",
-        "",
-        "Generated by `salamander results` "
-        f"({time.strftime('%Y-%m-%d')}; {seeds} seed(s), mocap noise "
-        f"{args.mocap_noise * 1000:g} mm per axis; default planner config otherwise). "
-        "Every run is the lockstep closed loop of `salamander eval`: mocap mock -> path "
-        "tracker -> controller every 0.1 s -> onboard locomotion controller at 200 Hz on the "
-        "MuJoCo driver. Cross-track error is measured on the true trunk position at every "
-        "tick; `mean` is signed (left of the path positive: the steady-state offset). The "
-        "policies were trained on straight paths only (policies/README.md).",
-        "",
-    ]
-    data: dict = {}
-    tasks: dict[tuple, tuple] = {}
-    for name in CONTROLLERS:
-        tasks[("eval", name)] = (name, "straight", base, 0, 0.0, None)
-        for o in STRAIGHT_OFFSETS:
-            for sd in range(seeds):
-                tasks[("straight", name, o, sd)] = (name, "straight", noisy, sd, o, None)
-        for spec in OTHER_PATHS:
-            for sd in range(seeds):
-                tasks[(spec, name, sd)] = (name, spec, noisy, sd, 0.0, None)
-    if not args.quick:
-        for label, p in PERTURBATIONS.items():
-            for spec in ("straight", "sine"):
-                for name in ("sac-ic", "sac", "pi"):
-                    tasks[("robust", label, spec, name)] = (name, spec, base, 0, 0.0, p)
-    res = _run_all(tasks, max(1, args.jobs))
-
-    # `salamander eval` headline: default config, seed 0, no noise (the issue's Must show).
-    lines += ["## `salamander eval --path straight` (default config, seed 0)", "", HEADER]
-    for name in CONTROLLERS:
-        a = _agg([res[("eval", name)]])
-        data[f"eval/straight/{name}"] = a
-        lines.append(_row(name, a))
-    lines.append("")
-
-    lines += [
-        "## Straight path from 3 start offsets (paper Fig. 5)",
-        "",
-        f"Start offsets {', '.join(f'{o:+.1f}' for o in STRAIGHT_OFFSETS)} m (left +), "
-        f"heading along the path; {seeds} seed(s) each.",
-        "",
-        HEADER,
-    ]
-    for name in CONTROLLERS:
-        runs = {
-            o: [res[("straight", name, o, sd)] for sd in range(seeds)] for o in STRAIGHT_OFFSETS
-        }
-        a = _agg([r for rs in runs.values() for r in rs])
-        data[f"straight/{name}"] = a
-        lines.append(_row(name, a))
-        plot_runs(
-            [(f"{name}, offset {o:+.1f} m", rs[0]) for o, rs in runs.items()],
-            str(figs / f"straight_{name}.png"),
-            f"{name}: straight path, 3 start offsets",
-        )
-    lines += ["", *[f"![straight {n}]({rel}/straight_{n}.png)" for n in CONTROLLERS], ""]
-
-    for spec in OTHER_PATHS:
-        title = {"sine": "Sine path (paper Fig. 6)", "circle": "Circle", "figure-8": "Figure-8"}[
-            spec
-        ]
-        lines += [f"## {title}", "", HEADER]
-        plots = []
-        for name in CONTROLLERS:
-            rs = [res[(spec, name, sd)] for sd in range(seeds)]
-            a = _agg(rs)
-            data[f"{spec}/{name}"] = a
-            lines.append(_row(name, a))
-            plots.append((name, rs[0]))
-        plot_runs(plots, str(figs / f"{spec}.png"), f"{title}: all controllers")
-        lines += ["", f"![{spec}]({rel}/{spec}.png)", ""]
-
-    if not args.quick:
-        lines += [
-            "## Robustness of the shipped policies (perturbed dynamics)",
-            "",
-            "Nominal start, seed 0, no mocap noise unless stated; every perturbation is "
-            "outside the training randomization (docs/training.md).",
-            "",
-            "| perturbation | path | controller | completed | rms (cm) | max (cm) | "
-            "mean (cm) | time (s) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for label in PERTURBATIONS:
-            for spec in ("straight", "sine"):
-                for name in ("sac-ic", "sac", "pi"):
-                    m = res[("robust", label, spec, name)].metrics
-                    data[f"robust/{label}/{spec}/{name}"] = m.as_dict()
-                    done = "yes" if m.completed else m.reason
-                    lines.append(
-                        f"| {label} | {spec} | {name} | {done}"
-                        f" | {m.rms_cross_track_m * 100:.2f}"
-                        f" | {m.max_cross_track_m * 100:.1f}"
-                        f" | {m.mean_cross_track_m * 100:+.2f} | {m.duration_s:.1f} |"
-                    )
-        lines.append("")
-
-    lines += training_offsets()
-    lines += [
-        "## Learning curves",
-        "",
-        "![SAC-IC](../policies/sac-ic_learning_curve.png)",
-        "![SAC](../policies/sac_learning_curve.png)",
-        "",
-        f"_Wall time of this report: {time.perf_counter() - t0:.0f} s._",
-        "",
-    ]
-    Path(args.out).write_text("\n".join(lines))
-    (figs / "results.json").write_text(json.dumps(data, indent=2))
-    print(f"wrote {args.out} and {figs}/ in {time.perf_counter() - t0:.0f} s")
+    print(f"wrote {opts.out} and {opts.figures}/ in {wall:.0f} s")
     return 0

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from salamander.commands.demo import Child
+from simulation.processes import Child
 from tests.hil.rig import Rig, group_alive
 
 

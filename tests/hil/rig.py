@@ -22,7 +22,8 @@ import yaml
 
 from offboard.planner_config import DEFAULT_CONFIG as PLANNER_DEFAULT
 from onboard.config import load_onboard_config
-from salamander.commands.demo import READY_LINE, Child, free_port
+from salamander.commands.onboard import READY_LINE
+from simulation.processes import Child, free_port
 from typedconfig import read_yaml
 from wire.link import Link, LinkConfig
 from wire.protocol import (

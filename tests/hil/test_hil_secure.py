@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from salamander.commands.demo import READY_LINE, Child, free_port
+from salamander.commands.onboard import READY_LINE
+from simulation.processes import Child, free_port
 from tests.hil.doc_peer import (
     ESTOP_ARM,
     ESTOP_LATCH,

@@ -9,7 +9,8 @@ import pytest
 
 from offboard.mocap.base import SOURCES
 from offboard.mocap.zenoh_stream import SimSource, SimSourceConfig
-from salamander.commands.demo import READY_LINE, Child, free_port
+from salamander.commands.onboard import READY_LINE
+from simulation.processes import Child, free_port
 from wire.link import Link, LinkConfig
 from wire.protocol import MocapPose, Sender, mocap_key
 

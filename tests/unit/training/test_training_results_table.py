@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from salamander.commands.results import training_offsets
+from offboard.results import training_offsets
 
 HEADER = "timesteps,wall_s,path,completed,rms_cross_track_m,mean_cross_track_m\n"
 
