@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-#: The straight-path bar of the issue: completed, rms <= 0.05 m, |mean| <= 0.015 m.
+#: The straight-path bar a policy must meet: completed, rms <= 0.05 m, |mean| <= 0.015 m.
 BAR_RMS_M = 0.05
 BAR_MEAN_M = 0.015
 PLAIN_EVERY_S = 30.0  # without a terminal: one progress line this often
@@ -35,7 +35,7 @@ EVAL_FIELDS = (
 
 
 def passes_bar(summary: dict) -> bool:
-    """Whether one straight-path result meets the issue's bar."""
+    """Whether one straight-path result meets the straight-path bar."""
     return (
         bool(summary["completed"])
         and summary["rms_cross_track_m"] <= BAR_RMS_M

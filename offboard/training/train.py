@@ -139,7 +139,7 @@ def _vec_env(cfg: PlannerConfig, opts: TrainOptions):  # -> VecEnv
 def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
     """The periodic evaluation's scenarios: name -> (path, start offset left of it, m).
 
-    "straight" is the issue's bar; the curve is one no result in docs/results.md uses, so choosing
+    "straight" is the straight-path bar; the curve is one no result in docs/results.md uses, so choosing
     the snapshot never looks at the sine, circle or figure-8 that the results report.
     """
     from dataclasses import replace

@@ -12,14 +12,8 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from hal.robot import RobotDescription, load_robot
+from hal.robot import RobotDescription
 from tests.contract.rigs import BUILDERS, Rig
-
-
-@pytest.fixture(scope="session")
-def robot() -> RobotDescription:
-    """The salamander description, loaded once."""
-    return load_robot("salamander")
 
 
 @pytest.fixture

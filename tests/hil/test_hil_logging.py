@@ -6,13 +6,13 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from tests.cli import salamander
 from tests.hil import doc_peer
 from tests.hil.rig import Rig, host_env, kill_group
 from wire.protocol import Mode
@@ -94,13 +94,7 @@ def test_a_log_cut_off_by_a_kill_reads_with_log_info(rig: Rig, tmp_path: Path) -
     rig.onboard.proc.wait(timeout=10.0)
     rig.onboard = None  # it is meant to be dead
     (log,) = log_dir.glob("onboard-*.mcap")
-    r = subprocess.run(
-        [sys.executable, "-m", "salamander", "log", "info", "--json", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=host_env(),
-    )
+    r = salamander("log", "info", "--json", str(log), timeout=60, env=host_env())
     info = json.loads(r.stdout)
 
     assert r.returncode == 0, r.stderr

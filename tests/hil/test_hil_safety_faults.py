@@ -29,6 +29,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.cli import salamander
 from tests.hil.doc_peer import (
     COMMAND,
     COMMAND_PAYLOAD,
@@ -116,13 +117,7 @@ def test_salamander_estop_from_a_host_with_a_skewed_clock_is_confirmed(
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), env.get("PYTHONPATH", "")])
     link = ["--zenoh-connect", rig.endpoint]
-    out = subprocess.run(
-        [sys.executable, "-m", "salamander", "estop", "--robot-id", ROBOT_ID, *link],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        env=env,
-    )
+    out = salamander("estop", "--robot-id", ROBOT_ID, *link, timeout=30, env=env)
     assert out.returncode == 0, out.stderr
     assert "estop confirmed: mode ESTOP" in out.stdout
 
@@ -149,12 +144,7 @@ def test_a_reset_flood_after_an_estop_never_walks_and_arm_then_does(rig: Rig) ->
         during = rig.stream.states_since(t_flood)
     t_arm = time.monotonic()
     link = ["--zenoh-connect", rig.endpoint]
-    arm = subprocess.run(
-        [sys.executable, "-m", "salamander", "arm", "--robot-id", ROBOT_ID, *link],
-        capture_output=True,
-        text=True,
-        timeout=30,
-    )
+    arm = salamander("arm", "--robot-id", ROBOT_ID, *link, timeout=30)
     rig.wait_mode(Mode.WALK, t_arm, timeout=10.0)
 
     assert sent >= 500

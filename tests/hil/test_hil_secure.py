@@ -8,8 +8,6 @@ to anyone who connects: mutual TLS, access control by role and the identity-boun
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -19,6 +17,7 @@ import pytest
 
 from salamander.commands.onboard import READY_LINE
 from simulation.processes import Child, free_port
+from tests.cli import salamander
 from tests.hil.doc_peer import (
     ESTOP_ARM,
     ESTOP_LATCH,
@@ -36,18 +35,6 @@ pytestmark = pytest.mark.hil
 
 ROBOT = "hil"
 OTHER = "B"
-
-
-def salamander(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    """Run one `salamander` command to its end."""
-    return subprocess.run(
-        [sys.executable, "-m", "salamander", *argv],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=_env(),
-        check=False,
-    )
 
 
 @pytest.fixture(scope="module")

@@ -24,6 +24,7 @@ from hal.drivers.can import CanDriver, load_can_config
 from hal.emulators.can_motor import emulate_driver_buses
 from hal.emulators.dynamixel_chain import EmulatedDynamixelChain
 from salamander.cli import main
+from tests.cli import salamander
 
 UNKNOWN_ID = 77
 REPO = Path(__file__).resolve().parents[3]
@@ -58,18 +59,6 @@ def chain_without_knee(robot):
 def full_chain(robot):
     with EmulatedDynamixelChain(robot.servo_ids) as emu:
         yield emu
-
-
-def salamander(*args: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(
-        [sys.executable, "-m", "salamander", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=env,
-        cwd=REPO,
-    )
 
 
 # --- scan ------------------------------------------------------------------------------------

@@ -5,21 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from calibration.procedures.joint_offsets import estimate_joints
 from calibration.procedures.mocap_offset import estimate_mocap_offset
 from calibration.procedures.turning import fit_turning_model, predict_radius
-from hal.robot import load_robot
 from simulation.lab_fixtures import run_joints_sim, run_mocap_sim, run_turning_sim
 
 OFFSETS = {"spine_2": 0.05, "LF_yaw": -0.08, "RH_knee": 0.03, "LH_twist": 0.1, "RF_roll": -0.12}
 DIRECTIONS = {"RF_twist": -1, "spine_1": -1, "LH_yaw": -1}
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def test_joint_offsets_and_directions_are_recovered_within_half_a_degree(robot):

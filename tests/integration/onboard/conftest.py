@@ -3,15 +3,14 @@
 ``harness()`` builds an OnboardService on the MuJoCo driver in lockstep, driven tick by tick with
 a LockstepClock, listening on a free loopback port, plus a second zenoh session (the test's
 "offboard") connected to it, and ticks until the soft start reached the stand pose
-(``stand_up=False`` skips that). Teardown closes both and asserts that no thread and no session is
-left behind.
+(``stand_up=False`` skips that). Teardown closes both and asserts that no session is left open (the
+suite's leak check in tests/conftest.py asserts that no thread is left behind).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import socket
-import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -19,7 +18,7 @@ from typing import Any
 import pytest
 
 from hal.driver import Driver
-from hal.robot import RobotDescription, load_robot
+from hal.robot import RobotDescription
 from onboard.config import OnboardConfig, OnboardLinkConfig, load_onboard_config
 from onboard.modes import ModeDecision
 from onboard.service import OnboardService, build_driver
@@ -161,12 +160,6 @@ class Harness:
             self.tick()
 
 
-@pytest.fixture(scope="session")
-def robot() -> RobotDescription:
-    """The salamander description, loaded once."""
-    return load_robot("salamander")
-
-
 def lockstep_config(**sections: Any) -> OnboardConfig:
     """The shipped config for the test robot id, listening on a free port, with changes."""
     cfg = load_onboard_config()
@@ -175,25 +168,19 @@ def lockstep_config(**sections: Any) -> OnboardConfig:
 
 
 @pytest.fixture
-def no_leaks() -> Iterator[list[Link]]:
-    """Collects Links to check; asserts at teardown that they and all new threads are gone."""
-    before = set(threading.enumerate())
-    links: list[Link] = []
-    yield links
-    for link in links:
+def links() -> Iterator[list[Link]]:
+    """Collects Links; asserts at teardown that each was closed (the suite's leak check then
+    waits for their threads)."""
+    made: list[Link] = []
+    yield made
+    left_open = [link for link in made if not link._closed]
+    for link in left_open:
         link.close()
-
-    def leaked() -> list[threading.Thread]:
-        return [t for t in threading.enumerate() if t not in before and t.is_alive()]
-
-    # zenoh's callback threads ("pyo3-closure") end a moment after the session closes.
-    wait_until(lambda: not leaked())
-    assert not leaked(), f"test left threads running: {[t.name for t in leaked()]}"
-    assert all(link._closed for link in links), "a zenoh session was left open"
+    assert not left_open, f"{len(left_open)} zenoh session(s) left open"
 
 
 @pytest.fixture
-def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[..., Harness]]:
+def harness(robot: RobotDescription, links: list[Link]) -> Iterator[Callable[..., Harness]]:
     """Factory: ``harness(**config sections)`` -> a started, connected Harness.
 
     With the mujoco driver the service gets the simulated robot's clock and mocap stream, as
@@ -214,7 +201,7 @@ def harness(robot: RobotDescription, no_leaks: list[Link]) -> Iterator[Callable[
         clock = LockstepClock(cfg.period)
         svc_link = Link(cfg.link)
         peer = Link(LinkConfig(connect=list(cfg.link.listen)))
-        no_leaks.extend([svc_link, peer])
+        links.extend([svc_link, peer])
         # Like `salamander onboard --driver mujoco`: the simulated robot's clock and mocap stream.
         extras = {}
         if simulated_extras and driver.name == "mujoco":

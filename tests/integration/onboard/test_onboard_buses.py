@@ -40,7 +40,7 @@ FAULTS = {"can": ("no_reply", "RH_knee"), "dynamixel": ("hardware_error", "LF_ro
 
 @pytest.mark.parametrize("name", ["can", "dynamixel"])
 def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
-    name: str, robot: RobotDescription, no_leaks: list[Link]
+    name: str, robot: RobotDescription, links: list[Link]
 ) -> None:
     rig = BUILDERS[name](robot)
     # A short soft start, so the walk part of the run is not spent standing up.
@@ -49,7 +49,7 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
     )
     svc_link = Link(cfg.link)
     peer = Link(LinkConfig(connect=list(cfg.link.listen)))
-    no_leaks.extend([svc_link, peer])
+    links.extend([svc_link, peer])
     svc = OnboardService(cfg, rig.driver, robot, RealClock(cfg.period), svc_link)
     states: list[State] = []
     peer.subscribe(state_key(ROBOT_ID), lambda _k, p: states.append(decode(p, State)))
@@ -98,7 +98,7 @@ def test_onboard_walks_on_the_emulated_bus_and_latches_fault(
 
 
 def test_per_bus_diagnostics_are_logged_with_the_state(
-    robot: RobotDescription, no_leaks: list[Link], tmp_path
+    robot: RobotDescription, links: list[Link], tmp_path
 ) -> None:
     from wire.clock import LockstepClock
     from wire.telemetry import Recorder, read_log
@@ -106,7 +106,7 @@ def test_per_bus_diagnostics_are_logged_with_the_state(
     rig = BUILDERS["can"](robot)
     cfg = dataclasses.replace(lockstep_config(), driver=DriverConfig(name="can"))
     svc_link = Link(cfg.link)
-    no_leaks.append(svc_link)
+    links.append(svc_link)
     log_path = tmp_path / "onboard.mcap"
     clock = LockstepClock(cfg.period)
     svc = OnboardService(cfg, rig.driver, robot, clock, svc_link, Recorder(log_path))

@@ -3,32 +3,18 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import threading
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
+from tests.cli import REPO, cli_env, salamander
 from tests.integration.onboard.conftest import free_port, wait_until
 
-REPO = Path(__file__).resolve().parents[3]
 START_TIMEOUT_S = 60.0  # a cold start imports MuJoCo and zenoh; generous for a loaded machine
-
-
-def salamander(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    """Run ``salamander ARGV`` to completion."""
-    return subprocess.run(
-        [sys.executable, "-m", "salamander", *argv],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )
 
 
 class Onboard:
@@ -41,7 +27,7 @@ class Onboard:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            env=cli_env(),
         )
         self.ready = threading.Event()
         self.stdout: list[str] = []

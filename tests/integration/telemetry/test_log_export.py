@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import csv
 import subprocess
-import sys
 from pathlib import Path
 
+from tests.cli import salamander
 from wire.telemetry import Recorder
 
 
 def export(*argv: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "salamander", "log", "export", *argv],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
+    return salamander("log", "export", *argv)
 
 
 def _rows(path: Path) -> list[dict[str, str]]:

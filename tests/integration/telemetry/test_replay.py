@@ -5,19 +5,17 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from tests.cli import salamander
 
 pytestmark = pytest.mark.hil
 
 
 def replay(*argv: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "salamander", "replay", *argv],
-        capture_output=True, text=True, timeout=300, check=False,
-    )  # fmt: skip
+    return salamander("replay", *argv, timeout=300)
 
 
 @pytest.mark.parametrize("side", ["offboard", "onboard"])

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 from salamander.cli import main
+from tests.cli import salamander
 
 
 def walk(capsys: pytest.CaptureFixture[str], *flags: str) -> dict:
@@ -18,12 +17,8 @@ def walk(capsys: pytest.CaptureFixture[str], *flags: str) -> dict:
 
 @pytest.fixture(scope="module")
 def default_walk() -> dict:
-    out = subprocess.run(
-        [sys.executable, "-m", "salamander", "walk", "--seconds", "30", "--json"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+    out = salamander("walk", "--seconds", "30", "--json")
+    assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
 
 
@@ -73,8 +68,6 @@ def test_a_spine_offset_alone_turns_the_robot(capsys: pytest.CaptureFixture[str]
     ],
 )
 def test_bad_flags_are_refused_with_a_clear_message(flags: list[str], message: str) -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "salamander", "walk", *flags], capture_output=True, text=True
-    )
+    out = salamander("walk", *flags)
     assert out.returncode == 2
     assert message in out.stderr

@@ -13,11 +13,6 @@ from hal.robot import RobotDescription, load_robot
 from typedconfig import ConfigError
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotDescription:
-    return load_robot("salamander")
-
-
 def hinge_joints(model: mujoco.MjModel) -> list[str]:
     return [
         mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i)

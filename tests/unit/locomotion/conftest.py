@@ -1,16 +1,11 @@
-"""Shared fixtures: the robot description and its leg kinematics (compiled once)."""
+"""Shared fixture: the leg kinematics of the robot (compiled once)."""
 
 from __future__ import annotations
 
 import pytest
 
-from hal.robot import RobotDescription, load_robot
+from hal.robot import RobotDescription
 from onboard.locomotion.kinematics import LegKinematics
-
-
-@pytest.fixture(scope="session")
-def robot() -> RobotDescription:
-    return load_robot()
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hal.robot import load_robot
 from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
 from onboard.locomotion.controller import LocomotionController
@@ -17,11 +16,6 @@ COMMANDS = (
     LocomotionCommand(0.02, 0.07, 0.1),
     LocomotionCommand(0.3, -0.3, 0.9),  # beyond the limits: clipped
 )
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("salamander")
 
 
 @pytest.mark.parametrize("which", KERNELS)

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hal.clamp import JointClamp
-from hal.robot import RobotDescription, load_robot
+from hal.robot import load_robot
 from onboard.stand_ramp import StandRamp, smoothstep
 
 ROBOT = load_robot("salamander")
@@ -32,11 +32,6 @@ def poses(margin: float) -> st.SearchStrategy[np.ndarray]:
 
 def ramp_targets(ramp: StandRamp, stand: np.ndarray, ticks: int) -> list[np.ndarray]:
     return [ramp.blend(k * PERIOD, stand) for k in range(1, ticks + 1)]
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotDescription:
-    return ROBOT
 
 
 def test_smoothstep_starts_and_ends_flat():

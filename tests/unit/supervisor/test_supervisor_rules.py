@@ -133,7 +133,7 @@ def test_each_rule_has_a_stable_cause_code(changes: dict, cause: str) -> None:
     assert check(Supervisor(), **changes).cause == cause
 
 
-def test_supervisor_config_defaults_match_the_issue() -> None:
+def test_supervisor_config_defaults_are_100_ms_mocap_500_ms_heartbeat_half_metre_corridor() -> None:
     cfg = SupervisorConfig()
     assert (cfg.mocap_timeout, cfg.heartbeat_timeout, cfg.corridor_m) == (0.1, 0.5, 0.5)
 
