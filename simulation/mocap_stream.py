@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from hal.types import Pose
 from typedconfig import ConfigError, bounded, load_section
 from wire.protocol import MocapPose, mocap_key
 from wire.protocol.keys import validate_name
+
+if TYPE_CHECKING:
+    from onboard.service import ServiceOutputs
 
 
 @dataclass(frozen=True)
@@ -130,11 +133,11 @@ class MocapStream:
         self._true_pose = true_pose
         self._mock = MocapMock(cfg, np.random.default_rng(cfg.seed))
         self._last: tuple[tuple[float, ...], tuple[float, ...]] | None = None
-        self._out: Any = None
+        self._out: ServiceOutputs | None = None
         self._publish: Callable[[bytes], None] | None = None
 
-    def start(self, out: Any) -> None:
-        """Declare the mocap key on the service's link (``out``: its ServiceOutputs)."""
+    def start(self, out: ServiceOutputs) -> None:
+        """Declare the mocap key on the service's link."""
         self._out = out
         self._publish = out.publisher(mocap_key(out.robot_id, self.cfg.body))
 

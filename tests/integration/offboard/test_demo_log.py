@@ -12,7 +12,7 @@ import pytest
 
 from wire.telemetry import read_log
 
-pytestmark = pytest.mark.hil
+pytestmark = [pytest.mark.hil, pytest.mark.slow]
 
 # Every message kind the offboard log must hold: poses (raw mocap and fused), observations,
 # commands, onboard state, mode changes, supervisor verdicts.

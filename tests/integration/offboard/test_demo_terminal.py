@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-pytestmark = pytest.mark.hil
+pytestmark = [pytest.mark.hil, pytest.mark.slow]
 
 ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from hal.robot import load_robot
 from tests.integration.telemetry.foxglove_decode import decoder
 
-pytestmark = pytest.mark.hil
+pytestmark = [pytest.mark.hil, pytest.mark.slow]
 
 pytest.importorskip("foxglove", reason="the foxglove extra is part of .[all]")
 

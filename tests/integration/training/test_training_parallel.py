@@ -8,6 +8,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from offboard.planner_config import load_planner_config
@@ -19,6 +20,7 @@ from offboard.training.train import TrainOptions, _evaluator, _make_env
 SHIPPED_POLICY = Path(__file__).resolve().parents[3] / "policies" / "sac-ic.onnx"
 
 
+@pytest.mark.slow
 def test_env_processes_give_the_transitions_of_single_envs_with_the_same_seeds() -> None:
     cfg = load_planner_config()
     opts = TrainOptions(seed=3, episode=EpisodeConfig(path_length_m=[0.3, 0.4], max_steps=25))
@@ -67,6 +69,7 @@ def test_the_update_hook_runs_after_the_actions_are_sent_and_before_the_results(
     assert calls == ["send", "update", "collect"]
 
 
+@pytest.mark.slow
 def test_the_evaluation_worker_returns_the_in_process_results_in_order() -> None:
     cfg = load_planner_config()
     build = functools.partial(_evaluator, cfg, ("straight",))

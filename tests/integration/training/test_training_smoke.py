@@ -26,6 +26,7 @@ SMOKE_STEPS = 2000  # "a few thousand": 1800 SAC updates after learning_starts (
 
 
 @pytest.mark.smoke
+@pytest.mark.slow
 def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     cfg = load_planner_config()
     opts = TrainOptions(
@@ -89,6 +90,7 @@ def tiny_run(out, **options) -> dict:
 
 
 @pytest.mark.smoke
+@pytest.mark.slow
 def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
     cfg = load_planner_config()
     base = tiny_run(tmp_path, algo="sac")
@@ -135,6 +137,7 @@ def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, mes
 
 
 @pytest.mark.smoke
+@pytest.mark.slow
 def test_the_sbx_backend_trains_exports_resumes_and_refuses_the_other_backend(tmp_path):
     cfg = load_planner_config()
     base = tiny_run(tmp_path, algo="sac-ic", envs=1, backend="sbx")

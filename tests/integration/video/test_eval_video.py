@@ -86,6 +86,7 @@ def test_demo_viewer_without_a_display_exits_2_before_any_child_starts() -> None
 
 
 @pytest.mark.hil
+@pytest.mark.slow
 def test_demo_films_its_run_from_the_log(tmp_path: Path) -> None:
     csv = tmp_path / "short.csv"
     csv.write_text("x,y\n0,0\n0.3,0\n")
