@@ -3,11 +3,13 @@
 The leak check (python-can's autouse leak fixture): a test must join the threads and reap the
 child processes it started. Threads and processes that exist before the test (those of session or
 module fixtures) are not its own. Zenoh's callback threads end a moment after their session
-closes, and a stopped child a moment after its signal, so both get ``LEAK_GRACE_S`` to go.
+closes, and a stopped child a moment after its signal, so both get ``LEAK_GRACE_S`` to go
+($TESTS_LEAK_GRACE_S, default 5 s).
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Iterator
@@ -17,7 +19,7 @@ import pytest
 
 from hal.robot import RobotDescription, load_robot
 
-LEAK_GRACE_S = 5.0
+LEAK_GRACE_S = float(os.environ.get("TESTS_LEAK_GRACE_S", "5.0"))
 #: helper processes the standard library starts once and keeps for the whole session
 SESSION_HELPERS = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
 

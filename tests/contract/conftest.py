@@ -1,13 +1,12 @@
 """Fixtures of the driver contract suite: a rig factory whose teardown checks for leaks.
 
-Teardown closes every driver and emulator, then asserts that no thread is left running and that
-the emulators' pty fds are closed.
+Teardown closes every driver and emulator, then asserts that the emulators' pty fds are closed
+(the suite's leak check in tests/conftest.py asserts that no thread is left running).
 """
 
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable, Iterator
 
 import pytest
@@ -19,7 +18,6 @@ from tests.contract.rigs import BUILDERS, Rig
 @pytest.fixture
 def make_rig(robot: RobotDescription) -> Iterator[Callable[[str], Rig]]:
     """Factory of rigs by driver name; tears them down and checks for leaks afterwards."""
-    before = set(threading.enumerate())
     rigs: list[Rig] = []
 
     def make(name: str) -> Rig:
@@ -32,8 +30,6 @@ def make_rig(robot: RobotDescription) -> Iterator[Callable[[str], Rig]]:
         rig.driver.close()
         for stop in rig.teardown:
             stop()
-    leaked = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
-    assert not leaked, f"rig left threads running: {leaked}"
     for rig in rigs:
         for fd in rig.fds:
             with pytest.raises(OSError):
