@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config",
         default=None,
         help="planner config YAML (default: offboard/planner.yaml); its sim_mocap "
-        "section configures the onboard's mocap mock, as in `salamander eval`",
+        "section configures the onboard's simulated mocap stream, as in `salamander eval`",
     )
     parser.add_argument(
         "--onboard-config",

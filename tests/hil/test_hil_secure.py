@@ -121,7 +121,7 @@ class Robot:
 
 
 @pytest.fixture
-def robot(keys: Path) -> Iterator[Robot]:
+def secure_onboard(keys: Path) -> Iterator[Robot]:
     """A secure onboard for robot ``hil``; teardown stops it and checks nothing is left."""
     children: list[Child] = []
     r = Robot(keys, children)
@@ -143,57 +143,59 @@ def drive(session: DocSession, seconds: float, flags: int = 0) -> None:
 
 
 def test_a_session_without_a_certificate_of_the_ca_cannot_connect(
-    robot: Robot, tmp_path: Path
+    secure_onboard: Robot, tmp_path: Path
 ) -> None:
     import zenoh
 
     plain = zenoh.Config()
     plain.insert_json5("mode", '"client"')
-    plain.insert_json5("connect/endpoints", json.dumps([robot.endpoint]))
+    plain.insert_json5("connect/endpoints", json.dumps([secure_onboard.endpoint]))
     plain.insert_json5(
-        "transport/link/tls/root_ca_certificate", json.dumps(str(robot.keys / "ca.crt"))
+        "transport/link/tls/root_ca_certificate", json.dumps(str(secure_onboard.keys / "ca.crt"))
     )
     with pytest.raises(zenoh.ZError):
         zenoh.open(plain)
     other = tmp_path / "other-ca"
     assert salamander("keys", "init", str(other), "--robot-id", ROBOT).returncode == 0
     # A complete identity of the same name, signed by another CA, trusting the robot's CA.
-    forged = tls_identity(str(other), "operator", ca_dir=str(robot.keys))
+    forged = tls_identity(str(other), "operator", ca_dir=str(secure_onboard.keys))
     with pytest.raises(zenoh.ZError):
-        DocSession(robot.endpoint, ROBOT, tls=forged, mode="client")
+        DocSession(secure_onboard.endpoint, ROBOT, tls=forged, mode="client")
 
 
 def test_an_observer_receives_state_but_its_estop_reset_and_commands_do_not_reach_the_robot(
-    robot: Robot,
+    secure_onboard: Robot,
 ) -> None:
-    robot.observer.estop(ESTOP_LATCH)
+    secure_onboard.observer.estop(ESTOP_LATCH)
     time.sleep(0.5)
-    assert robot.state()["mode"] == "STAND"
-    robot.arm()
-    drive(robot.observer, 1.0)
-    state = robot.state()
+    assert secure_onboard.state()["mode"] == "STAND"
+    secure_onboard.arm()
+    drive(secure_onboard.observer, 1.0)
+    state = secure_onboard.state()
     assert (state["mode"], state["has_cmd"]) == ("STAND", False)
-    robot.session("operator").estop(ESTOP_LATCH)
-    robot.wait(lambda s: s["mode"] == "ESTOP")
-    robot.observer.heartbeat()
-    robot.observer.estop(ESTOP_RESET)
+    secure_onboard.session("operator").estop(ESTOP_LATCH)
+    secure_onboard.wait(lambda s: s["mode"] == "ESTOP")
+    secure_onboard.observer.heartbeat()
+    secure_onboard.observer.estop(ESTOP_RESET)
     time.sleep(0.5)
-    assert robot.state()["mode"] == "ESTOP"
+    assert secure_onboard.state()["mode"] == "ESTOP"
 
 
-def test_a_planner_of_another_robot_cannot_command_this_one(robot: Robot) -> None:
-    robot.arm()
-    intruder = robot.session(f"planner-{OTHER}")
+def test_a_planner_of_another_robot_cannot_command_this_one(secure_onboard: Robot) -> None:
+    secure_onboard.arm()
+    intruder = secure_onboard.session(f"planner-{OTHER}")
     drive(intruder, 1.0)
-    state = robot.state()
+    state = secure_onboard.state()
     assert (state["mode"], state["has_cmd"]) == ("STAND", False)
-    drive(robot.session(f"planner-{ROBOT}"), 1.0)
-    assert robot.state()["mode"] == "WALK"
+    drive(secure_onboard.session(f"planner-{ROBOT}"), 1.0)
+    assert secure_onboard.state()["mode"] == "WALK"
 
 
-def test_a_copied_session_id_from_another_identity_does_not_take_the_lease(robot: Robot) -> None:
-    robot.arm()
-    planner = robot.session(f"planner-{ROBOT}")
+def test_a_copied_session_id_from_another_identity_does_not_take_the_lease(
+    secure_onboard: Robot,
+) -> None:
+    secure_onboard.arm()
+    planner = secure_onboard.session(f"planner-{ROBOT}")
     stop = threading.Event()
 
     def walk() -> None:
@@ -204,12 +206,12 @@ def test_a_copied_session_id_from_another_identity_does_not_take_the_lease(robot
     walker = threading.Thread(target=walk)
     walker.start()
     try:
-        robot.wait(lambda s: s["mode"] == "WALK")
+        secure_onboard.wait(lambda s: s["mode"] == "WALK")
         # The operator may command (teleop) but not as the planner's session: same id, seqs ahead.
-        thief = robot.session("operator")
+        thief = secure_onboard.session("operator")
         thief.sid, thief.seq = planner.sid, planner.seq + 1000
         drive(thief, 1.5, FLAG_STOP)
-        state = robot.state()
+        state = secure_onboard.state()
         assert state["mode"] == "WALK"
         assert state["rejections"].get("lease", 0) > 0
         # Its heartbeats under that session id are refused too (the session is the planner's).
@@ -219,22 +221,29 @@ def test_a_copied_session_id_from_another_identity_does_not_take_the_lease(robot
         walker.join()
 
 
-def test_salamander_estop_and_arm_work_over_the_secure_link(robot: Robot) -> None:
-    link = ["--robot-id", ROBOT, "--secure", str(robot.keys), "--zenoh-connect", robot.endpoint]
+def test_salamander_estop_and_arm_work_over_the_secure_link(secure_onboard: Robot) -> None:
+    link = [
+        "--robot-id",
+        ROBOT,
+        "--secure",
+        str(secure_onboard.keys),
+        "--zenoh-connect",
+        secure_onboard.endpoint,
+    ]
     done = salamander("arm", *link)
     assert done.returncode == 0, done.stderr
-    robot.wait(lambda s: s["armed"])
+    secure_onboard.wait(lambda s: s["armed"])
     done = salamander("estop", *link)
     assert done.returncode == 0, done.stderr
-    robot.wait(lambda s: s["mode"] == "ESTOP")
+    secure_onboard.wait(lambda s: s["mode"] == "ESTOP")
     as_planner = salamander(
         "estop", "--reset", *link, "--identity", f"planner-{ROBOT}", "--timeout", "1"
     )
     assert as_planner.returncode == 1
-    assert robot.state()["mode"] == "ESTOP"
+    assert secure_onboard.state()["mode"] == "ESTOP"
     done = salamander("estop", "--reset", *link)
     assert done.returncode == 0, done.stderr
-    robot.wait(lambda s: s["mode"] == "STAND")
+    secure_onboard.wait(lambda s: s["mode"] == "STAND")
 
 
 def test_the_onboard_refuses_a_plaintext_endpoint_off_loopback() -> None:
