@@ -3,9 +3,9 @@
 Each tick (``tick(now)``): take the newest command accepted by the zenoh callback, run the mode
 machine (watchdog, e-stop and fault latches), the locomotion controller and the HAL, tick the
 attached components (e.g. a simulated robot's mocap stream, which the CLI attaches), then publish
-State and Heartbeat at their rates. The zenoh callbacks only decode and validate (under a lock); nothing they receive
-acts on the robot until the next tick. The clock is injected: ``RealClock`` on the robot,
-``LockstepClock`` in tests. Reference: ``docs/onboard.md``.
+State and Heartbeat at their rates. The zenoh callbacks only decode and validate (under a lock);
+nothing they receive acts on the robot until the next tick. The clock is injected: ``RealClock``
+on the robot, ``LockstepClock`` in tests. Reference: ``docs/onboard.md``.
 """
 
 from __future__ import annotations

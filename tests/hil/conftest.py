@@ -20,9 +20,11 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
     try:
         yield r
     finally:
-        r.close()
-        for child in reversed(children):
-            child.signal(signal.SIGCONT)  # a frozen offboard must be able to die
-            child.stop(timeout=5.0)
+        try:
+            r.close()
+        finally:  # the processes are stopped even if closing the rig's session fails
+            for child in reversed(children):
+                child.signal(signal.SIGCONT)  # a frozen offboard must be able to die
+                child.stop(timeout=5.0)
         left = [c.name for c in children if c.proc.poll() is None or group_alive(c.pid)]
         assert not left, f"processes left running: {left}"

@@ -33,6 +33,7 @@ def _states_with_clock(rig: Rig, since: float) -> list[dict]:
     return [doc_peer.state_fields(doc_peer.parse(p).payload) for p in raw]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shift_s", [3.0, -3.0], ids=["ahead-3s", "behind-3s"])
 def test_a_straight_path_completes_with_the_offboard_wall_clock_shifted(
     rig: Rig, shift_s: float

@@ -55,6 +55,7 @@ def _stop(rig: Rig) -> int:
     return rig.onboard.proc.wait(timeout=20.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", ["disk-full", "file-size-limit"])
 def test_a_log_write_error_turns_logging_off_and_the_robot_finishes_its_path(
     rig: Rig, tmp_path: Path, limit: str, request: pytest.FixtureRequest

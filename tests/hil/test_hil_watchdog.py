@@ -58,6 +58,7 @@ def _trial(rig: Rig, sig: int) -> dict[str, float]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["sigkill", "sigstop"])
 def test_a_dead_or_frozen_offboard_puts_the_onboard_in_safe_stop_and_the_trunk_stops(
     rig: Rig, sig: int
