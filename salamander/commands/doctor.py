@@ -23,6 +23,7 @@ from typing import Any
 from hal.bringup import FAIL, NA, OK, WARN, Check
 from salamander.common import (
     add_bus_args,
+    add_json_arg,
     add_robot_id_arg,
     add_zenoh_args,
     bounded_float,
@@ -56,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2.0,
         help="seconds to wait for a peer's answer (endpoint connect, State), default 2",
     )
-    parser.add_argument("--json", action="store_true", help="print the checks as JSON")
+    add_json_arg(parser, "print the checks as JSON")
 
 
 def _guarded(name: str, fn: Any) -> tuple[Check, Any]:
@@ -191,11 +192,15 @@ def run_checks(args: argparse.Namespace) -> list[Check]:
     """Every check, in bring-up order."""
     from hal import bringup
     from hal.robot import load_robot
-    from onboard.config import load_onboard_config
-    from salamander.common import bus_driver_from_args, calibration_mapping, robot_id_from_args
+    from salamander.common import (
+        bus_driver_from_args,
+        calibration_mapping,
+        load_onboard_file,
+        robot_id_from_args,
+    )
 
     checks: list[Check] = []
-    cfg_check, cfg = _guarded("onboard config", lambda: load_onboard_config(args.config))
+    cfg_check, cfg = _guarded("onboard config", lambda: load_onboard_file(args.config).onboard)
     checks.append(cfg_check)
     robot_name = args.robot if args.robot != "salamander" or cfg is None else cfg.robot
     desc_check, robot = _guarded(

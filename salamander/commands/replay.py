@@ -15,7 +15,7 @@ import argparse
 import json
 import sys
 
-from salamander.common import add_rate_arg, add_robot_args, add_view_args, view_hooks
+from salamander.common import add_json_arg, add_rate_arg, add_robot_args, add_view_args, view_hooks
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,10 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_robot_args(parser)
     add_rate_arg(parser)
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        help="one JSON object: rms_difference_m, max_difference_m, final_difference_m, "
+    add_json_arg(
+        parser,
+        "one JSON object: rms_difference_m, max_difference_m, final_difference_m, "
         "logged_distance_m, drift_per_m, logged/sim/difference yaw rates (rad/s), duration_s, "
         "samples, commands, time_base, log (and video: file, frames, size, fps, render_s)",
     )
@@ -60,10 +59,10 @@ def run(args: argparse.Namespace) -> int:
         return 2
     hook = view_hooks(args, logged.mocap[:, 1:3])
     from offboard.replay import plot_replay, replay
-    from onboard.config import load_onboard_config
+    from salamander.common import load_onboard_file
     from salamander.progress import table
 
-    onboard = load_onboard_config(args.onboard_config)
+    onboard = load_onboard_file(args.onboard_config).onboard
     try:
         result = replay(logged, args.robot, args.rate, onboard.modes, hook, onboard.stand.ramp_s)
     finally:
