@@ -46,6 +46,23 @@ class Pose:
         return yaw_from_quat(self.quaternion)
 
 
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose in the world frame: position (m) and heading yaw about z (rad, CCW from +x).
+
+    Where a simulated episode starts, where the planner believes the robot is.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    @classmethod
+    def from_pose(cls, pose: Pose) -> Pose2D:
+        """Project a 3-D :class:`Pose` onto the ground plane."""
+        return cls(float(pose.position[0]), float(pose.position[1]), float(pose.yaw))
+
+
 @dataclass
 class ClampCounters:
     """How many joint targets the clamp changed, by cause, since the driver was opened."""

@@ -1,8 +1,9 @@
-"""One high-level period of the closed loop in lockstep: what eval and training both run.
+"""The closed loop in lockstep: the high-level step driving the simulated robot (eval, training).
 
-Mocap frames due by now update the measured pose, the path tracker turns it into window,
-observation and reward, and one command walks the lockstep robot for one control period while the
-mocap mock samples the true trunk pose.
+Each control period the mocap mock's newest delivered frame goes through the
+:class:`~offboard.step.HighLevelStep` the offboard service runs (fusion, path tracker,
+supervisor, controller), and the command it returns walks the lockstep robot for one period
+while the mocap mock samples the true trunk pose.
 """
 
 from __future__ import annotations
@@ -11,63 +12,60 @@ import math
 
 import numpy as np
 
-from hal.rotations import quat_to_rpy, yaw_from_quat
-from offboard.geometry import Pose2D
-from offboard.paths import Path2D
-from offboard.tracker import PathTracker, TrackingStep
-from simulation.lockstep import LockstepRobot, StartPose
+from hal.rotations import quat_to_rpy
+from hal.types import Pose2D
+from offboard.mocap.base import MocapSample
+from offboard.step import HighLevelStep, StepResult
+from simulation.lockstep import LockstepRobot
 from simulation.mocap_stream import MocapMock
 from wire.command import LocomotionCommand
 
 FALL_ANGLE = math.radians(30.0)
+#: The rigid body name the lockstep loop gives its mocap samples.
+BODY = "trunk"
 
 
 class HighLevelLoop:
-    """Lockstep robot + mocap mock + path tracker, advanced one control period per command."""
+    """Lockstep robot + mocap mock + high-level step, advanced one control period per command."""
 
-    def __init__(
-        self,
-        sim: LockstepRobot,
-        path: Path2D,
-        tracker: PathTracker,
-        mocap: MocapMock,
-        control_period_s: float,
-        corridor_m: float,
-    ) -> None:
+    def __init__(self, sim: LockstepRobot, highlevel: HighLevelStep, mocap: MocapMock) -> None:
         self.sim = sim
-        self.path = path
-        self.tracker = tracker
+        self.highlevel = highlevel
+        self.path = highlevel.path
         self.mocap = mocap
-        self.period = control_period_s
-        self.n_ll = max(1, round(control_period_s / sim.period))
-        self.corridor_m = corridor_m
-        self.measured: Pose2D | None = None
+        self.period = highlevel.period
+        self.n_ll = max(1, round(self.period / sim.period))
         self.last_xy = np.zeros(2)
+        self._sample: MocapSample | None = None
         self._pose = None
 
-    def reset(self, start: StartPose) -> None:
-        """Robot at ``start``, tracker and mocap cleared, no measured pose yet."""
+    def reset(self, start: Pose2D) -> None:
+        """Robot at ``start``, step and mocap cleared, no sample yet."""
         self.sim.reset(start)
-        self.tracker.reset()
+        self.highlevel.reset()
         self.mocap.reset(0.0)
-        self.measured = None
+        self._sample = None
         self.last_xy = np.array((start.x, start.y))
 
-    def observe(self) -> TrackingStep | None:
-        """Take the mocap frames due now; the tracker step for the newest pose (None: no pose yet)."""
-        for frame in self.mocap.ready(self.sim.t):
-            if frame.tracked:
-                self.measured = Pose2D(
-                    float(frame.position[0]),
-                    float(frame.position[1]),
-                    yaw_from_quat(frame.quaternion),
-                )
-        if self.measured is None:
-            return None
-        return self.tracker.step(self.measured)
+    def step(self, force_stop: bool = False) -> StepResult:
+        """The high-level step now, on the newest mocap frame delivered by now."""
+        t = self.sim.t
+        frames = self.mocap.ready(t)
+        if frames:
+            f = frames[-1]
+            # Delivered latency_s after capture: what the service's source stamps as receipt.
+            self._sample = MocapSample(
+                BODY,
+                f.t_capture,
+                f.t_capture + self.mocap.cfg.latency_s,
+                f.position,
+                f.quaternion,
+                f.tracked,
+            )
+        return self.highlevel.step(t, self._sample, force_stop=force_stop)
 
     def advance(self, cmd: LocomotionCommand, trajectory: list | None = None) -> str | None:
-        """Walk one control period with ``cmd``; the failure ("fell", "left the corridor") or None.
+        """Walk one control period with ``cmd``; "fell" if the robot fell, else None.
 
         ``trajectory``, if given, receives the true trunk (x, y) of every tick.
         """
@@ -90,12 +88,13 @@ class HighLevelLoop:
         self._pose = pose
 
     def end_period(self) -> str | None:
-        """After the period's last tick: the failure ("fell", "left the corridor") or None."""
+        """After the period's last tick: "fell" if the trunk tilted past 30 degrees, else None.
+
+        Leaving the corridor is the supervisor's to judge, on the measured pose, in :meth:`step`.
+        """
         pose = self._pose
         self.last_xy = np.array((float(pose.position[0]), float(pose.position[1])))
         roll, pitch, _ = quat_to_rpy(pose.quaternion)
         if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
             return "fell"
-        if abs(self.path.cross_track(self.last_xy)) > self.corridor_m:
-            return "left the corridor"
         return None

@@ -1,9 +1,10 @@
 """Closed-loop path following in one process, in lockstep (`salamander eval`, training, results).
 
 The paper's Fig. 2 loop without processes or zenoh: the simulated trunk pose goes through the
-mocap mock (noise, latency, dropouts), the path tracker builds the window and observation, the
-controller picks a command every high-level period, and the onboard controller walks the MuJoCo
-robot for that period. Cross-track error is measured on the true trunk position at every tick.
+mocap mock (noise, latency, dropouts), then through the offboard service's high-level step
+(pose fusion, path tracker, supervisor, controller) every high-level period, and the onboard
+controller walks the MuJoCo robot for that period. Cross-track error is measured on the true
+trunk position at every tick.
 """
 
 from __future__ import annotations
@@ -14,16 +15,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hal.types import Pose2D
 from offboard.closed_loop import HighLevelLoop
-from offboard.controllers.base import ControlInput, Controller
+from offboard.controllers.base import Controller
 from offboard.controllers.factory import controller_from_config
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
-from offboard.tracker import PathTracker
-from simulation.lockstep import LockstepRobot, StartPose
+from offboard.service_config import OffboardSection, load_offboard_section
+from offboard.step import HighLevelStep
+from simulation.lockstep import LockstepRobot
 from simulation.mocap_stream import MocapMock
-from wire.command import LocomotionCommand
+
+#: How a run that ended on a supervisor latch is reported (the rest report the verdict's reason).
+COMPLETE = "complete"
 
 
 @dataclass
@@ -51,54 +56,34 @@ def run_episode(
     controller: Controller,
     cfg: PlannerConfig,
     seed: int = 0,
-    start: StartPose | None = None,
+    start: Pose2D | None = None,
     seconds_max: float | None = None,
     integral: bool | None = None,
+    section: OffboardSection | None = None,
 ) -> EpisodeResult:
-    """Follow ``path`` with ``controller`` from ``start`` until completion, exit or timeout."""
+    """Follow ``path`` with ``controller`` from ``start`` until completion, a stop, or timeout.
+
+    ``section`` is the planner config's ``offboard:`` section (fusion, supervisor, recovery;
+    default: validated from ``cfg``); the step runs once per control period.
+    """
     rng = np.random.default_rng(seed)
-    want_ic = getattr(controller, "integral", None)
-    # A learned policy declares which observation it was trained on; classical controllers don't
-    # care (PI's ``integral`` is its ∫e, not a flag, hence the type check).
-    want_ic = want_ic if isinstance(want_ic, bool) else None
-    tracker = PathTracker(path, cfg.highlevel, want_ic if integral is None else integral)
-    loop = HighLevelLoop(
-        sim,
-        path,
-        tracker,
-        MocapMock(cfg.sim_mocap, rng),
-        cfg.loop.control_period_s,
-        cfg.loop.corridor_m,
-    )
-    if start is None:
-        sp = path.start_pose
-        start = StartPose(sp.x, sp.y, sp.yaw)
-    loop.reset(start)
-    controller.reset()
+    if section is None:
+        section = load_offboard_section(cfg, "planner config")
+    highlevel = HighLevelStep.from_config(path, controller, cfg, section, 1, integral)
+    loop = HighLevelLoop(sim, highlevel, MocapMock(cfg.sim_mocap, rng))
+    loop.reset(path.start_pose if start is None else start)
     limit = cfg.loop.seconds_max if seconds_max is None else seconds_max
     xy: list[tuple[float, float]] = []
     cmds: list[tuple[float, float, float]] = []
     reason, completed = "timeout", False
     wall0 = time.perf_counter()
     while sim.t < limit:
-        step = loop.observe()
-        if step is None:  # no pose yet: stand
-            cmd = LocomotionCommand()
-        elif step.completed:
-            completed, reason = True, "completed"
+        res = loop.step()
+        if res.verdict.latched:
+            completed = res.verdict.cause == COMPLETE
+            reason = "completed" if completed else res.verdict.reason
             break
-        else:
-            cmd = controller.act(
-                ControlInput(
-                    sim.t,
-                    loop.measured,
-                    step.window_robot,
-                    step.observation,
-                    path,
-                    step.index,
-                    loop.period,
-                )
-            )
+        cmd = res.command
         cmds.append((cmd.left, cmd.right, cmd.spine))
         failure = loop.advance(cmd, xy)
         if failure is not None:
@@ -107,20 +92,15 @@ def run_episode(
     wall = time.perf_counter() - wall0
     arr = np.array(xy) if xy else np.zeros((0, 2))
     metrics = tracking_metrics(path, arr, sim.t, completed, reason)
-    return EpisodeResult(
-        metrics,
-        path,
-        arr,
-        np.array(cmds),
-        wall,
-        {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall},
-    )
+    extra = {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall}
+    extra.update(highlevel.figures())
+    return EpisodeResult(metrics, path, arr, np.array(cmds), wall, extra)
 
 
-def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> StartPose:
+def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> Pose2D:
     """A start ``offset_m`` to the left of the path's start heading (paper Fig. 5), turned ``yaw_rad``."""
     sp = path.start_pose
-    return StartPose(
+    return Pose2D(
         sp.x - math.sin(sp.yaw) * offset_m, sp.y + math.cos(sp.yaw) * offset_m, sp.yaw + yaw_rad
     )
 

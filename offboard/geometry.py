@@ -6,24 +6,12 @@ World frame: the mocap's, z up. Robot frame: x forward, y left, z up (REP 103).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from hal.types import Pose2D
 
-@dataclass(frozen=True)
-class Pose2D:
-    """A planar pose in the world frame: position (m) and heading yaw about z (rad, CCW from +x)."""
-
-    x: float
-    y: float
-    yaw: float
-
-    @classmethod
-    def from_pose(cls, pose: object) -> Pose2D:
-        """Project a 3-D :class:`hal.types.Pose` (position, quaternion) onto the ground plane."""
-        position = pose.position  # type: ignore[attr-defined]
-        return cls(float(position[0]), float(position[1]), float(pose.yaw))  # type: ignore[attr-defined]
+__all__ = ["Pose2D", "robot_to_world", "world_to_robot"]
 
 
 def world_to_robot(pose: Pose2D, points: np.ndarray) -> np.ndarray:

@@ -204,7 +204,8 @@ def replay(
     loop time 0 on a simulated run's clock).
     """
     from onboard.modes import ModeMachine
-    from simulation.lockstep import LockstepRobot, StartPose
+    from hal.types import Pose2D
+    from simulation.lockstep import LockstepRobot
     from wire.command import LocomotionCommand
     from wire.protocol.messages import STOP_COMMAND
 
@@ -212,7 +213,7 @@ def replay(
     t_first, t_last = float(mocap[0, 0]), float(mocap[-1, 0])
     machine = ModeMachine(modes)
     cmds = sorted(run.commands, key=lambda c: c.t)
-    start = StartPose(float(mocap[0, 1]), float(mocap[0, 2]), float(mocap[0, 3]))
+    start = Pose2D(float(mocap[0, 1]), float(mocap[0, 2]), float(mocap[0, 3]))
     kwargs = {} if step_hook is None else {"step_hook": step_hook}
     with LockstepRobot(robot, rate_hz, **kwargs) as sim:
         sim.reset(start)

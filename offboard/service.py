@@ -1,10 +1,12 @@
-"""The offboard service: mocap -> fusion -> path tracker -> controller -> Command over zenoh.
+"""The offboard service: the high-level step (:mod:`offboard.step`) with transport and clocks.
 
 One loop at absolute deadlines (``wire.clock.RealClock``), ``commands_per_period`` ticks per
-control period: every tick fuses the newest mocap sample, asks the supervisor, and publishes a
-Command (the controller's decision, or STOP) and the offboard Heartbeat; every control period the
-tracker and the controller run. The onboard's State and Heartbeat arrive on zenoh threads and are
-validated there. Rules and the message flow: ``docs/demo.md``; stop rules: ``docs/safety.md``.
+control period: every tick runs the high-level step (fusion of the newest mocap sample, every
+control period the tracker and the controller, the supervisor) on what the zenoh callbacks
+received, and publishes its Command (the decision, or STOP with its cause) and the offboard
+Heartbeat. The onboard's State and Heartbeat arrive on zenoh threads and are validated there.
+Messages and log records are stamped by the injected clock's wall time. Rules and the message
+flow: ``docs/demo.md``; stop rules: ``docs/safety.md``.
 """
 
 from __future__ import annotations
@@ -20,17 +22,16 @@ from typing import Any
 import numpy as np
 
 from offboard.arming import CAUSE as ARM_CAUSE
-from offboard.arming import ArmGate
-from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
+from offboard.controllers.base import Controller
 from offboard.fusion import PoseFusion
-from offboard.geometry import Pose2D
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.mocap.base import MocapSample, MocapSource
 from offboard.paths import Path2D
 from offboard.service_config import ServiceConfig
-from offboard.supervisor import Supervisor, Verdict
-from offboard.tracker import PathTracker, TrackingStep
-from wire.clock import RealClock
+from offboard.step import HighLevelStep, OnboardView, StepResult
+from offboard.supervisor import BLOCKING_MODES, ONBOARD_CAUSE, Supervisor, Verdict
+from offboard.tracker import PathTracker
+from wire.clock import LoopClock, RealClock
 from wire.link import Link
 from wire.protocol import (
     Command,
@@ -53,7 +54,7 @@ from wire.protocol import (
     stop_flags,
 )
 from wire.protocol.clock_offset import OffsetEstimate, PeerClocks, Update
-from wire.telemetry import RateLimitedCounts
+from wire.telemetry import RateLimitedCounts, RecordSink
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +66,7 @@ STOP_CAUSES = {
     "frozen": StopCause.MOCAP_FROZEN,
     "heartbeat": StopCause.HEARTBEAT_LOST,
     ARM_CAUSE: StopCause.WAITING_FOR_ARM,
-    "onboard": StopCause.ONBOARD_LATCHED,
+    ONBOARD_CAUSE: StopCause.ONBOARD_LATCHED,
 }
 
 
@@ -75,9 +76,6 @@ def stop_message(cause: str | None) -> Command:
     return Command(0.0, 0.0, 0.0, stop_flags(code))
 
 
-# Onboard modes in which walking commands make no sense: the offboard holds STOP until they clear,
-# so the robot does not walk off the instant an e-stop is reset (docs/safety.md).
-BLOCKING_MODES = (Mode.ESTOP, Mode.FAULT)
 ARM_RESEND_S = 0.05
 
 
@@ -125,11 +123,11 @@ class OffboardService:
         link: Link,
         path: Path2D,
         controller: Controller,
-        clock: Any | None = None,
+        clock: LoopClock | None = None,
         *,
         robot_id: str = "salamander",
         source: MocapSource | None = None,
-        recorder: Any | None = None,
+        recorder: RecordSink | None = None,
         seconds_max: float | None = None,
         monotonic: Callable[[], float] = time.monotonic,
         arm: bool = False,
@@ -141,17 +139,13 @@ class OffboardService:
         off = cfg.offboard
         self.period = cfg.planner.loop.control_period_s
         self.tick_period = self.period / off.commands_per_period
-        self.clock = clock if clock is not None else RealClock(self.tick_period)
+        self.clock: LoopClock = clock if clock is not None else RealClock(self.tick_period)
+        self._wall_ns = self.clock.wall_ns
         self.robot_id = robot_id
         self.recorder = recorder
         self.seconds_max = cfg.planner.loop.seconds_max if seconds_max is None else seconds_max
         self._mono = monotonic
-        want_ic = getattr(controller, "integral", None)
-        self.tracker = PathTracker(
-            path, cfg.planner.highlevel, want_ic if isinstance(want_ic, bool) else None
-        )
-        self.fusion = PoseFusion(off.fusion)
-        self.supervisor = Supervisor(off.supervisor)
+        self.highlevel = HighLevelStep.from_config(path, controller, cfg.planner, off)
         self.sender = Sender()
         self.source = source if source is not None else self._default_source()
         self._publish_cmd = link.publisher(cmd_key(robot_id), urgent=True)
@@ -160,8 +154,6 @@ class OffboardService:
         # onboard's to judge (it holds the operator's clock estimate); here only order counts.
         self._estop_validator = MessageValidator(EStop, off.heartbeat_validator, check_age=False)
         self.arm_at_start = arm
-        self.arm_gate = ArmGate(off.recovery)
-        self._arms_handled = 0
         self._inbox = _Inbox()
         self._rejection_records = RateLimitedCounts(1.0)  # guarded by the inbox lock
         self._hb_age_rejections: dict[str, int] = {}
@@ -173,9 +165,6 @@ class OffboardService:
         self._stop_requested = threading.Event()
         self._started = self._mono()
         # Run state.
-        self._cmd: Command | None = None  # the current walking decision (None: decide next tick)
-        self._step: TrackingStep | None = None
-        self._cross_track: float | None = None
         self._ct_sum2 = 0.0  # cross-track squared, summed over the walking control periods
         self._ct_n = 0
         self._ticks = 0
@@ -184,11 +173,23 @@ class OffboardService:
         self._walk_started: float | None = None
         self._walk_ended: float | None = None
         self._completed = False
-        self._sent_walk = 0
-        self._sent_stop = 0
-        self._stops_by_cause: dict[str, int] = {}
         self._last_mode: Mode | None = None
         self.last_verdict: Verdict | None = None
+
+    @property
+    def tracker(self) -> PathTracker:
+        """The high-level step's path tracker."""
+        return self.highlevel.tracker
+
+    @property
+    def fusion(self) -> PoseFusion:
+        """The high-level step's pose fusion."""
+        return self.highlevel.fusion
+
+    @property
+    def supervisor(self) -> Supervisor:
+        """The high-level step's supervisor."""
+        return self.highlevel.supervisor
 
     # set-up --------------------------------------------------------------------------------
     def _default_source(self) -> MocapSource:
@@ -226,7 +227,7 @@ class OffboardService:
     def _on_state(self, _key: str, payload: bytes) -> None:
         rx = self._mono()
         try:
-            msg = self._state_validator.accept(payload, time.time_ns())
+            msg = self._state_validator.accept(payload, self._wall_ns())
         except ProtocolError as exc:
             self._reject("state", exc)
             return
@@ -234,9 +235,9 @@ class OffboardService:
             self._inbox.state, self._inbox.state_rx = msg, rx
             self._inbox.states += 1
         if self.recorder is not None:
-            self.recorder.write("/state", _state_record(msg, self.onboard_clock()))
+            self._record("/state", _state_record(msg, self.onboard_clock()))
             if msg.mode != self._last_mode:
-                self.recorder.write(
+                self._record(
                     "/mode",
                     {
                         "previous": None if self._last_mode is None else self._last_mode.name,
@@ -248,7 +249,7 @@ class OffboardService:
 
     def _on_heartbeat(self, _key: str, payload: bytes) -> None:
         rx = self._mono()
-        now_ns = time.time_ns()
+        now_ns = self._wall_ns()
         try:
             hb = self._hb_validator.accept(payload, now_ns)
         except ProtocolError as exc:
@@ -283,7 +284,7 @@ class OffboardService:
 
     def _on_estop(self, _key: str, payload: bytes) -> None:
         try:
-            msg = self._estop_validator.accept(payload, time.time_ns())
+            msg = self._estop_validator.accept(payload, self._wall_ns())
         except ProtocolError as exc:
             log.debug("e-stop request refused: %s", exc)
             return
@@ -297,7 +298,7 @@ class OffboardService:
             n = self._rejection_records.add((key, exc.reason), self._mono())
         if n is not None and self.recorder is not None:
             # One record per key, reason and second, with the count since the previous one.
-            self.recorder.write(
+            self._record(
                 "/rejection",
                 {"key": key, "reason": exc.reason, "count": n, "problem": exc.problem},
             )
@@ -307,7 +308,7 @@ class OffboardService:
             pending = self._rejection_records.pending()
         if self.recorder is not None:
             for (key, reason), n in pending.items():  # type: ignore[misc]
-                self.recorder.write("/rejection", {"key": key, "reason": reason, "count": n})
+                self._record("/rejection", {"key": key, "reason": reason, "count": n})
 
     def _clock_jump(self, session: int, update: Update) -> None:
         est = update.estimate
@@ -319,7 +320,7 @@ class OffboardService:
         )
         log.error("offboard: %s", text)
         if self.recorder is not None:
-            self.recorder.write(
+            self._record(
                 "/clock", {"session": f"{session:016x}", "resynced": update.resynced, "text": text}
             )
 
@@ -330,7 +331,7 @@ class OffboardService:
         if self._recording:
             self._xy.append((x, y))
         if self.recorder is not None:
-            self.recorder.write(
+            self._record(
                 "/mocap",
                 {
                     "body": sample.body,
@@ -391,7 +392,7 @@ class OffboardService:
             ):
                 log.info("offboard: onboard armed (%s)", state.mode_reason)
                 return True
-            publish(self.sender.seal(EStop(EStopAction.ARM), time.time_ns()))
+            publish(self.sender.seal(EStop(EStopAction.ARM), self._wall_ns()))
             self._heartbeat()
             time.sleep(ARM_RESEND_S)
         log.warning("offboard: --arm not confirmed by the onboard within %.1f s", timeout)
@@ -415,8 +416,7 @@ class OffboardService:
             self._flush_rejections()
 
     def _loop(self) -> str:
-        self.tracker.reset()
-        self.controller.reset()
+        self.highlevel.reset()
         self.clock.start()
         hold = self.cfg.offboard.stop_hold_s
         stop_at: float | None = None
@@ -441,65 +441,32 @@ class OffboardService:
                     return reason
 
     def step(self, force_stop: bool = False) -> Verdict:
-        """One tick: fuse, (every control period) track and decide, supervise, publish.
+        """One tick: the high-level step on what has arrived, then publish and record.
 
         ``force_stop`` sends STOP whatever the verdict (the hold before the service exits).
         """
         now = self._mono()
-        control = self._ticks % self.cfg.offboard.commands_per_period == 0 or self._cmd is None
-        self._ticks += 1
-        fused = self.fusion.step(self.source.latest(), now)
-        pose = Pose2D(fused.x, fused.y, fused.yaw) if fused.valid else None
-        if control and pose is not None:
-            self._step = self.tracker.step(pose)
-            i = self._step.index
-            self._cross_track = self.path.project(
-                (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
-            ).cross_track
-            if self._recording:
-                self._ct_sum2 += self._cross_track * self._cross_track
-                self._ct_n += 1
-            if self._step.completed and not self._completed:
-                self._completed = True
-                self._end_walk(now)
         with self._inbox.lock:
-            hb_rx, state = self._inbox.heartbeat_rx, self._inbox.state
-        walking = self._cmd is not None and state is not None and state.mode is Mode.WALK
-        verdict = self.supervisor.check(
-            now,
-            fused.age_s if fused.valid else None,
+            hb_rx, state, arms = self._inbox.heartbeat_rx, self._inbox.state, self._inbox.arms
+        onboard = OnboardView(
             None if hb_rx is None else now - hb_rx,
-            self._cross_track,
-            self._completed,
-            measured_xy=self.fusion.measured_xy if fused.valid else None,
-            stride_m=max(abs(self._cmd.left_m), abs(self._cmd.right_m)) if walking else 0.0,  # type: ignore[union-attr]
+            None if state is None else state.mode,
+            state is None or state.armed,
+            arms,
         )
-        blocked = state is not None and state.mode in BLOCKING_MODES
-        if not verdict.ok:
-            self.arm_gate.note_stop(verdict.cause)
-        with self._inbox.lock:
-            arms = self._inbox.arms
-        if arms > self._arms_handled:
-            self._arms_handled = arms
-            self.arm_gate.armed_by_operator()
-        hold = None
-        if blocked:
-            hold = ("onboard", f"onboard in {state.mode.name}")  # type: ignore[union-attr]
-        else:
-            waiting = self.arm_gate.hold(state is not None and not state.armed)
-            hold = None if waiting is None else (ARM_CAUSE, waiting)
-        if verdict.ok and hold is not None:
-            cause, reason = hold
-            verdict = Verdict(
-                False,
-                reason,
-                cause,
-                False,
-                changed=self.last_verdict is None or self.last_verdict.reason != reason,
-            )
-            self.supervisor.last = verdict
+        res = self.highlevel.step(now, self.source.latest(), onboard, force_stop)
+        if res.tracked and self._recording:
+            ct = res.cross_track_m
+            self._ct_sum2 += ct * ct  # type: ignore[operator]
+            self._ct_n += 1
+        if self.highlevel.completed and not self._completed:
+            self._completed = True
+            self._end_walk(now)
+        if res.decided:
+            self._decided(now, res)
+        verdict = res.verdict
         if verdict.changed and self.recorder is not None:
-            self.recorder.write(
+            self._record(
                 "/supervisor",
                 {
                     "ok": verdict.ok,
@@ -516,69 +483,66 @@ class OffboardService:
         elif verdict.changed:
             log.info("supervisor: %s", verdict.reason)
         self.last_verdict = verdict
-        msg: Command = stop_message(None if verdict.ok else verdict.cause)
-        if verdict.ok and not force_stop and pose is not None and self._step is not None:
-            if control or self._cmd is None:
-                self._cmd = self._decide(now, pose, self._step)
-            msg = self._cmd
-            self._sent_walk += 1
+        if res.walking:
+            cmd = res.command
+            msg = Command(cmd.left, cmd.right, cmd.spine)
         else:
-            self._cmd = None  # after a stop, resume with a fresh decision
-            self._sent_stop += 1
-            self._stops_by_cause[verdict.cause] = self._stops_by_cause.get(verdict.cause, 0) + 1
-        wall = time.time_ns()
+            msg = stop_message(None if verdict.ok else verdict.cause)
+        wall = self._wall_ns()
         self._publish_cmd(self.sender.seal(msg, wall))
         self._heartbeat(wall)
         if self.recorder is not None:
-            self.recorder.write(
-                "/cmd",
-                {
-                    "seq": self.sender.seq,
-                    "left_m": msg.left_m,
-                    "right_m": msg.right_m,
-                    "spine_rad": msg.spine_rad,
-                    "stop": msg.stop,
-                },
-                wall,
-            )
-            if control and pose is not None:
-                self.recorder.write(
-                    "/pose",
-                    {
-                        "x": fused.x,
-                        "y": fused.y,
-                        "yaw": fused.yaw,
-                        "vx": fused.vx,
-                        "vy": fused.vy,
-                        "age_s": fused.age_s,
-                        "stale": fused.stale,
-                    },
-                    wall,
-                )
+            self._record_tick(msg, res, wall)
         return verdict
 
-    def _decide(self, now: float, pose: Pose2D, step: TrackingStep) -> Command:
-        out = self.controller.act(
-            ControlInput(
-                now, pose, step.window_robot, step.observation, self.path, step.index, self.period
-            )
-        )
-        cmd = Command(out.left, out.right, out.spine)
+    def _record(self, channel: str, message: dict[str, Any], wall: int | None = None) -> None:
+        if self.recorder is not None:
+            self.recorder.write(channel, message, self._wall_ns() if wall is None else wall)
+
+    def _decided(self, now: float, res: StepResult) -> None:
         if self._walk_started is None:
             self._walk_started = now
             self._recording = True
         if self.recorder is not None:
-            self.recorder.write(
+            step = res.tracking
+            self._record(
                 "/observation",
                 {
-                    "observation": step.observation,
-                    "window_robot": step.window_robot,
-                    "index": step.index,
-                    "reward": step.reward,
-                    "cross_track_m": self._cross_track,
+                    "observation": step.observation,  # type: ignore[union-attr]
+                    "window_robot": step.window_robot,  # type: ignore[union-attr]
+                    "index": step.index,  # type: ignore[union-attr]
+                    "reward": step.reward,  # type: ignore[union-attr]
+                    "cross_track_m": res.cross_track_m,
                 },
             )
-        return cmd
+
+    def _record_tick(self, msg: Command, res: StepResult, wall: int) -> None:
+        self._record(
+            "/cmd",
+            {
+                "seq": self.sender.seq,
+                "left_m": msg.left_m,
+                "right_m": msg.right_m,
+                "spine_rad": msg.spine_rad,
+                "stop": msg.stop,
+            },
+            wall,
+        )
+        if res.tracked:
+            fused = res.fused
+            self._record(
+                "/pose",
+                {
+                    "x": fused.x,
+                    "y": fused.y,
+                    "yaw": fused.yaw,
+                    "vx": fused.vx,
+                    "vy": fused.vy,
+                    "age_s": fused.age_s,
+                    "stale": fused.stale,
+                },
+                wall,
+            )
 
     def _end_walk(self, now: float) -> None:
         if self._walk_ended is None and self._walk_started is not None:
@@ -591,14 +555,14 @@ class OffboardService:
 
     def _heartbeat(self, wall: int | None = None) -> None:
         hb = Heartbeat(Role.OFFBOARD, self._mono() - self._started, self._echoes())
-        self._publish_hb(self.sender.seal(hb, time.time_ns() if wall is None else wall))
+        self._publish_hb(self.sender.seal(hb, self._wall_ns() if wall is None else wall))
 
     # results -------------------------------------------------------------------------------
     def progress(self) -> dict[str, Any]:
         """A snapshot for people watching (read from another thread; values may be one tick
         apart): path fraction done, walking seconds, cross-track now and RMS so far (m, per
         control period), the onboard's mode and the supervisor's last reason."""
-        step, started = self._step, self._walk_started
+        step, started = self.highlevel.tracking, self._walk_started
         n = len(self.path.points)
         with self._inbox.lock:
             state = self._inbox.state
@@ -608,7 +572,7 @@ class OffboardService:
             "fraction": 0.0 if step is None else min(step.index / max(n - 1, 1), 1.0),
             "completed": self._completed,
             "elapsed_s": 0.0 if started is None else max(end - started, 0.0),
-            "cross_track_m": self._cross_track,
+            "cross_track_m": self.highlevel.cross_track_m,
             "rms_cross_track_m": (self._ct_sum2 / self._ct_n) ** 0.5 if self._ct_n else None,
             "mode": None if state is None else state.mode.name,
             "reason": None if verdict is None else verdict.reason,
@@ -634,18 +598,9 @@ class OffboardService:
                 period_p99_s=state.period_p99_s,
                 overruns=state.overruns,
             )
-        fc = self.fusion.counters
         counters = {
-            "commands_walk": self._sent_walk,
-            "commands_stop": self._sent_stop,
-            "stops_by_cause": dict(self._stops_by_cause),
+            **self.highlevel.figures(),
             "mocap_samples": len(self._xy),
-            "fusion": {
-                "accepted": fc.accepted,
-                "rejected_speed": fc.rejected_speed,
-                "rejected_yaw": fc.rejected_yaw,
-                "dropouts": fc.dropouts,
-            },
             "offboard_rejections": {
                 "state": dict(self._state_validator.rejections),
                 "heartbeat": _sum_counts(self._hb_validator.rejections, self._hb_age_rejections),

@@ -4,7 +4,11 @@ Stops on: path complete (latched), corridor exit (latched by default), mocap fro
 default: while the robot walks with a stride of at least ``frozen_min_stride_m``, the measured
 position has moved less than ``frozen_distance_m`` in ``frozen_time_s``), onboard heartbeat
 lost, pose stale. Latches clear only with :meth:`Supervisor.reset`; the others clear by
-themselves when fresh data returns. Rationale: ``docs/safety.md``.
+themselves when fresh data returns. When none of them stops the robot, the onboard's own state
+still may: while it is in ESTOP or FAULT (latched onboard until an operator resets it) the
+planner holds STOP, so the robot does not walk off the instant the e-stop is reset, and while it
+is disarmed, or a cause whose recovery is ``arm`` stopped it, the planner waits for an operator's
+arm (:class:`offboard.arming.ArmGate`). Rationale: ``docs/safety.md``.
 """
 
 from __future__ import annotations
@@ -13,9 +17,18 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from offboard.arming import CAUSE as ARM_CAUSE
+from offboard.arming import ArmGate, StopRecovery
 from typedconfig import bounded
+from wire.protocol import Mode
 
 OK = "ok"
+#: The cause while the onboard is in a mode that refuses walking.
+ONBOARD_CAUSE = "onboard"
+#: Onboard modes in which walking commands make no sense: the planner holds STOP until they clear.
+BLOCKING_MODES = (Mode.ESTOP, Mode.FAULT)
+# Causes whose reason can change while the cause stays (a new mode, a new pending arm cause).
+_HOLD_CAUSES = (ONBOARD_CAUSE, ARM_CAUSE)
 
 
 @dataclass(frozen=True)
@@ -37,8 +50,9 @@ class Verdict:
     """``ok`` false means send STOP commands; ``reason`` says why; ``latched`` needs a reset.
 
     ``cause`` is a stable code (``ok``, ``complete``, ``corridor``, ``frozen``, ``heartbeat``,
-    ``pose``);
-    ``changed`` is true when the cause differs from the previous check (log those).
+    ``pose``, ``onboard``, ``arm``);
+    ``changed`` is true when the cause differs from the previous check, or for ``onboard`` and
+    ``arm`` when the reason does (log those).
     """
 
     ok: bool
@@ -59,12 +73,21 @@ def _age_text(age: float | None) -> str:
 class Supervisor:
     """Applies the stop rules each planner step and holds the latches."""
 
-    def __init__(self, cfg: SupervisorConfig | None = None) -> None:
+    def __init__(
+        self, cfg: SupervisorConfig | None = None, recovery: StopRecovery | None = None
+    ) -> None:
         self.cfg = cfg or SupervisorConfig()
+        self.arm_gate = ArmGate(recovery)
+        self._arm_requests = 0
         self._latch: tuple[str, str] | None = None  # (cause, reason)
         self._latched_at: float | None = None
         self._track: deque[tuple[float, float, float]] = deque()  # (t, x, y) while walking
-        self.last = Verdict(True, OK)
+        self._last = Verdict(True, OK)
+
+    @property
+    def last(self) -> Verdict:
+        """The verdict of the latest :meth:`check` (ok before the first)."""
+        return self._last
 
     @property
     def latched_at(self) -> float | None:
@@ -87,18 +110,38 @@ class Supervisor:
         *,
         measured_xy: tuple[float, float] | None = None,
         stride_m: float = 0.0,
+        onboard_mode: Mode | None = None,
+        onboard_armed: bool = True,
+        arm_requests: int = 0,
     ) -> Verdict:
         """The verdict for this step; None ages mean "never received", None cross-track "unknown".
 
         ``measured_xy`` is the last measured position (m, not a prediction) and ``stride_m`` the
-        larger stride the robot is walking with (0 when it is not walking).
+        larger stride the robot is walking with (0 when it is not walking). ``onboard_mode`` and
+        ``onboard_armed`` come from the onboard's newest State (None: none received yet);
+        ``arm_requests`` counts the operators' ARM requests seen so far.
         """
         frozen = self._frozen(now, measured_xy, stride_m)
         cause, reason, latched = self._evaluate(
             now, pose_age_s, heartbeat_age_s, cross_track_m, path_completed, frozen
         )
-        verdict = Verdict(cause == OK, reason, cause, latched, changed=cause != self.last.cause)
-        self.last = verdict
+        gate = self.arm_gate
+        if cause != OK:
+            gate.note_stop(cause)
+        if arm_requests > self._arm_requests:
+            self._arm_requests = arm_requests
+            gate.armed_by_operator()
+        if cause == OK:
+            if onboard_mode in BLOCKING_MODES:
+                cause, reason = ONBOARD_CAUSE, f"onboard in {onboard_mode.name}"  # type: ignore[union-attr]
+            else:
+                waiting = gate.hold(not onboard_armed)
+                if waiting is not None:
+                    cause, reason = ARM_CAUSE, waiting
+        last = self._last
+        changed = cause != last.cause or (cause in _HOLD_CAUSES and reason != last.reason)
+        verdict = Verdict(cause == OK, reason, cause, latched, changed=changed)
+        self._last = verdict
         return verdict
 
     def _evaluate(

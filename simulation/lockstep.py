@@ -6,14 +6,13 @@ low-level code as the robot. Time is the tick count times the period: no wall cl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from hal.robot import RobotDescription, load_robot
-from hal.types import Pose
+from hal.types import Pose, Pose2D
 from onboard.locomotion.config import LocomotionConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.locomotion.kinematics import LEG_ORDER
@@ -26,15 +25,6 @@ from simulation.walk_metrics import (
 from wire.command import LocomotionCommand
 
 CCW_LEGS = ("LF", "LH", "RH", "RF")
-
-
-@dataclass(frozen=True)
-class StartPose:
-    """Where an episode starts: trunk position (m) and heading (rad) in the world frame."""
-
-    x: float = 0.0
-    y: float = 0.0
-    yaw: float = 0.0
 
 
 class LockstepRobot:
@@ -64,7 +54,7 @@ class LockstepRobot:
         """Controller time (s): ticks times the period."""
         return self.ticks * self.period
 
-    def reset(self, start: StartPose | None = None) -> None:
+    def reset(self, start: Pose2D | None = None) -> None:
         """Back to the home keyframe at ``start``, controller and clock reset."""
         if start is None:
             self.driver.reset()

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from wire.log_reader import read_log
 from wire.protocol.messages import LogState
@@ -91,6 +91,13 @@ def _error_text(path: Path, exc: OSError) -> str:
         f"telemetry: writing {path} failed ({code}: {exc.strerror or exc}); "
         "recording is off for the rest of this run"
     )
+
+
+class RecordSink(Protocol):
+    """Where a service writes its log records (:class:`Recorder`, or a test's list)."""
+
+    def write(self, channel: str, message: dict[str, Any], t_ns: int | None = None) -> None:
+        """Record ``message`` on ``channel`` at wall-clock ``t_ns`` (now when None); never raises."""
 
 
 class Recorder:

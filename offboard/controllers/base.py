@@ -44,6 +44,12 @@ class Controller(ABC):
         self.cfg = cfg
         self.limits = limits
 
+    @property
+    def observation_integral(self) -> bool | None:
+        """The observation this controller was built for: True with the integral terms (eq. 4-5),
+        False without them, None when it reads no observation (the planner config decides)."""
+        return None
+
     def reset(self) -> None:  # noqa: B027 - stateless controllers need nothing
         """Forget internal state (integrators, filters) before a new run."""
 

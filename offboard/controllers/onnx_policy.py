@@ -189,10 +189,15 @@ class OnnxPolicy(Controller):
         self.path = Path(path)
         self._sess = _session(self.path)
         self.metadata = dict(self._sess.get_modelmeta().custom_metadata_map)
-        #: whether the policy needs the SAC-IC observation (run_episode reads it)
+        #: whether the policy needs the SAC-IC observation (its metadata says)
         self.integral = check_metadata(self.metadata, cfg, limits, str(self.path))
         self._input = self._sess.get_inputs()[0].name
         self._size = int(self.metadata["observation_size"])
+
+    @property
+    def observation_integral(self) -> bool:
+        """The observation the policy was trained on: with the integral terms or without."""
+        return self.integral
 
     def actions(self, observations: np.ndarray) -> np.ndarray:
         """Batch inference: observations (B, size) -> actions (B, 3) in the policy's ranges."""

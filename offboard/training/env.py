@@ -2,8 +2,9 @@
 
 One step is one high-level control period: the action (l_left, l_right, phi) walks the onboard
 locomotion controller on the MuJoCo driver in lockstep for that period, the mocap mock measures the
-trunk, and the path tracker gives the observation (eq. 2-5) and the reward (eq. 7). Spaces and
-episode rules are tabled in docs/training.md.
+trunk, and the offboard service's high-level step (:class:`offboard.step.HighLevelStep`: pose
+fusion, path tracker, supervisor) gives the observation (eq. 2-5) and the reward (eq. 7), with the
+learner in the controller's place. Spaces and episode rules are tabled in docs/training.md.
 """
 
 from __future__ import annotations
@@ -15,24 +16,51 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from hal.types import Pose2D
 from offboard.closed_loop import HighLevelLoop
-from offboard.evaluation import start_beside
+from offboard.controllers.base import ControlInput, Controller
+from offboard.evaluation import COMPLETE, start_beside
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
-from offboard.tracker import PathTracker
+from offboard.service_config import load_offboard_section
+from offboard.step import HighLevelStep, StepResult
 from offboard.training.randomization import (
     NOMINAL,
     DomainRandomization,
     apply_dynamics,
     sample_mocap,
 )
-from simulation.lockstep import LockstepRobot, StartPose
+from simulation.lockstep import LockstepRobot
 from simulation.mocap_stream import MocapMock
 from typedconfig import ConfigError, bounded
-from wire.command import CommandLimits, LocomotionCommand
+from wire.command import STOP, CommandLimits, LocomotionCommand
 
 #: Periods the robot stands at reset waiting for its first mocap frame before giving up.
 FIRST_POSE_PERIODS = 20
+#: Episode end reasons of the supervisor's latched stops other than completion.
+FAILURES = {"corridor": "left the corridor", "frozen": "mocap frozen"}
+
+
+class AgentController(Controller):
+    """The learner in the controller's place of the high-level step.
+
+    A gymnasium env hands the observation out and gets the action back after the step has
+    returned, so :meth:`act` answers with the learner's latest command (the env sets
+    ``command`` from each action) and the env walks the new action whenever the step's verdict
+    lets the robot walk.
+    """
+
+    def __init__(self, limits: CommandLimits) -> None:
+        super().__init__(None, limits)
+        self.command = STOP
+
+    def reset(self) -> None:
+        """Stand until the first action."""
+        self.command = STOP
+
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """The learner's latest command."""
+        return self.command
 
 
 @dataclass(frozen=True)
@@ -140,7 +168,10 @@ class SalamanderPathEnv(gym.Env):
         n_obs = 2 * cfg.highlevel.window.n + (2 if self.integral else 0)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.section = load_offboard_section(cfg, "planner config")
+        self.agent = AgentController(self.sim.controller.limits)
         self.loop: HighLevelLoop | None = None
+        self._result: StepResult | None = None
         self.steps = 0
         self._obs = np.zeros(n_obs, np.float32)
 
@@ -157,7 +188,7 @@ class SalamanderPathEnv(gym.Env):
         pts = base.points @ np.array(((c, s), (-s, c)))
         return Path2D(pts, name="straight", start_yaw=yaw)
 
-    def _start(self, path: Path2D) -> StartPose:
+    def _start(self, path: Path2D) -> Pose2D:
         ep, rng = self.episode, self._rng
         d = float(rng.uniform(-ep.start_offset_m, ep.start_offset_m))
         dyaw = float(rng.uniform(-ep.start_yaw_rad, ep.start_yaw_rad))
@@ -171,29 +202,29 @@ class SalamanderPathEnv(gym.Env):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         path = self._fixed_path if self._fixed_path is not None else self._straight()
-        hl, loop_cfg = self.cfg.highlevel, self.cfg.loop
         mocap_cfg = sample_mocap(self.cfg.sim_mocap, self.randomization, self._rng)
         mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))
-        tracker = PathTracker(path, hl, self.integral)
-        apply_dynamics(self.sim.driver, self.randomization, self._rng)
-        self.loop = HighLevelLoop(
-            self.sim, path, tracker, mocap, loop_cfg.control_period_s, loop_cfg.corridor_m
+        highlevel = HighLevelStep.from_config(
+            path, self.agent, self.cfg, self.section, 1, self.integral
         )
+        apply_dynamics(self.sim.driver, self.randomization, self._rng)
+        self.loop = HighLevelLoop(self.sim, highlevel, mocap)
         self.loop.reset(self._start(path))
         self.steps = 0
-        step = None
+        res = None
         for _ in range(FIRST_POSE_PERIODS):
-            self.loop.advance(LocomotionCommand())
-            step = self.loop.observe()
-            if step is not None:
+            self.loop.advance(STOP)
+            res = self.loop.step()
+            if res.tracking is not None:
                 break
-        if step is None:
+        if res is None or res.tracking is None:
             raise RuntimeError(
                 f"no mocap pose within {FIRST_POSE_PERIODS} control periods; "
                 "lower sim_mocap.latency_s or dropout_prob"
             )
-        self._obs = step.observation
-        return self._obs.copy(), {"path_index": step.index}
+        self._result = res
+        self._obs = res.tracking.observation
+        return self._obs.copy(), {"path_index": res.tracking.index}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Walk one control period with the scaled action; reward eq. 7 (scaled), failure penalty."""
@@ -201,25 +232,34 @@ class SalamanderPathEnv(gym.Env):
         return self.finish_step(self.loop.advance(cmd))
 
     def command_for(self, action: np.ndarray) -> LocomotionCommand:
-        """The locomotion command of a step's action (the first half of :meth:`step`)."""
-        if self.loop is None:
+        """The locomotion command of a step's action (the first half of :meth:`step`): the
+        scaled action, or STOP while the high-level step's verdict stops the robot."""
+        if self.loop is None or self._result is None:
             raise RuntimeError("call reset() before step()")
-        return scale_action(action, self.actions)
+        cmd = scale_action(action, self.actions)
+        self.agent.command = cmd
+        return cmd if self._result.walking else STOP
 
     def finish_step(self, failure: str | None) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Observation, reward and episode end after the period walked (the rest of :meth:`step`)."""
         ep = self.episode
-        step = self.loop.observe()
+        res = self.loop.step()
+        self._result = res
+        step = res.tracking
         self.steps += 1
         reward = ep.reward_scale * step.reward
         self._obs = step.observation
         terminated = False
         reason = ""
+        verdict = res.verdict
         if failure is not None:
             terminated, reason = True, failure
             reward -= ep.failure_penalty
-        elif step.completed:
+        elif verdict.latched and verdict.cause == COMPLETE:
             terminated, reason = True, "completed"
+        elif verdict.latched:
+            terminated, reason = True, FAILURES.get(verdict.cause, verdict.reason)
+            reward -= ep.failure_penalty
         truncated = not terminated and self.steps >= ep.max_steps
         info = {
             "cross_track_m": float(self.loop.path.cross_track(self.loop.last_xy)),

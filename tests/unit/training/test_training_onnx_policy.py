@@ -101,8 +101,8 @@ def test_metadata_carries_the_interface_and_provenance(cfg, tiny):
         assert key in meta
 
 
-def test_the_controller_tells_run_episode_it_needs_the_integral_observation(cfg, tiny):
-    assert OnnxPolicy(cfg, CommandLimits(), path=tiny[1]).integral is True
+def test_the_controller_declares_it_needs_the_integral_observation(cfg, tiny):
+    assert OnnxPolicy(cfg, CommandLimits(), path=tiny[1]).observation_integral is True
 
 
 def test_a_window_size_mismatch_is_refused_naming_the_field_and_both_values(cfg, tiny):
