@@ -115,14 +115,16 @@ def evaluate(
     start_yaw_rad: float = 0.0,
     robot: str = "salamander",
     driver_kwargs: dict | None = None,
+    section: OffboardSection | None = None,
 ) -> EpisodeResult:
-    """Build the path, controller and simulation, and run one episode."""
+    """Build the path, controller and simulation, and run one episode (``section``: as in
+    :func:`run_episode`)."""
     path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
     sim = LockstepRobot(robot, **(driver_kwargs or {}))
     try:
         controller = controller_from_config(controller_name, cfg, sim.controller.limits)
         start = start_beside(path, start_offset_m, start_yaw_rad)
-        return run_episode(sim, path, controller, cfg, seed, start, seconds_max)
+        return run_episode(sim, path, controller, cfg, seed, start, seconds_max, section=section)
     finally:
         sim.close()
 

@@ -203,8 +203,8 @@ def replay(
     ``stand_ramp_s``: the onboard's soft start, during which it takes no gait command (from
     loop time 0 on a simulated run's clock).
     """
-    from onboard.modes import ModeMachine
     from hal.types import Pose2D
+    from onboard.modes import ModeMachine
     from simulation.lockstep import LockstepRobot
     from wire.command import LocomotionCommand
     from wire.protocol.messages import STOP_COMMAND

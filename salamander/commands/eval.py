@@ -1,4 +1,8 @@
-"""`salamander eval`: closed-loop path following in lockstep simulation, with metrics and a plot."""
+"""`salamander eval`: closed-loop path following in lockstep simulation, with metrics and a plot.
+
+The loop runs the offboard service's high-level step (fusion, tracker, supervisor, controller), so
+``--json`` reports the demo's ``fusion``, ``stops_by_cause`` and ``supervisor`` figures too.
+"""
 
 from __future__ import annotations
 
@@ -19,7 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander eval`."""
     add_path_controller_args(parser)
     parser.add_argument(
-        "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
+        "--config",
+        default=None,
+        help="planner config YAML (default: offboard/planner.yaml); its offboard: section's "
+        "fusion, supervisor and recovery apply, as in `salamander offboard`",
     )
     parser.add_argument(
         "--seconds-max",
@@ -65,9 +72,11 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from offboard.paths import make_path
-    from offboard.planner_config import load_planner_config
+    from offboard.planner_config import DEFAULT_CONFIG, load_planner_config
+    from offboard.service_config import load_offboard_section
 
     cfg = load_planner_config(args.config)
+    section = load_offboard_section(cfg, str(args.config or DEFAULT_CONFIG))
     hl = cfg.highlevel
     path = make_path(args.path, hl.path.spacing, hl.path)
     hook = view_hooks(args, path.points)
@@ -96,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
             args.start_yaw,
             args.robot,
             None if hook is None else {"step_hook": hook},
+            section,
         )
     finally:
         if hook is not None:
@@ -110,7 +120,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
+        stops = ", ".join(f"{k} {n}" for k, n in out["stops_by_cause"].items()) or "-"
         rows = [*tracking_rows(out), ("clamped targets", out.get("clamped"), "")]
+        rows.append(("stops by cause", stops, ""))
         rows.append(("simulated / wall time", out.get("sim_per_wall"), "x"))
         if args.plot:
             rows.append(("plot", args.plot, ""))

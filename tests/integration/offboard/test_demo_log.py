@@ -104,3 +104,28 @@ def test_the_onboard_log_of_the_demo_opens_too(demo) -> None:
     (log,) = log_dir.glob("onboard-*.mcap")
     kinds = {channel for channel, _, _ in read_log(log)}
     assert {"/mode", "/state"} <= kinds, kinds
+
+
+EVAL = [sys.executable, "-m", "salamander", "eval"]
+HIGH_LEVEL_KEYS = ("commands_walk", "commands_stop", "stops_by_cause", "fusion", "supervisor")
+
+
+def test_eval_reports_the_high_level_figures_the_demo_reports(demo, tmp_path) -> None:
+    out, _, _ = demo
+    csv = tmp_path / "short.csv"
+    csv.write_text("x,y\n0,0\n0.3,0\n")
+    proc = subprocess.run(
+        [*EVAL, "--path", str(csv), "--controller", "pi", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ev = json.loads(proc.stdout.strip().splitlines()[-1])
+    for key in HIGH_LEVEL_KEYS:
+        assert key in out and key in ev, key
+    assert set(ev["fusion"]) == set(out["fusion"])
+    assert set(ev["supervisor"]) == set(out["supervisor"])
+    assert ev["supervisor"]["cause"] == out["supervisor"]["cause"] == "complete"
+    assert ev["stops_by_cause"].get("complete") and out["stops_by_cause"].get("complete")

@@ -151,3 +151,40 @@ def test_nominal_randomization_leaves_the_servos_calibrated():
         assert not e.sim.driver._offset.any()
     finally:
         e.close()
+
+
+def test_the_env_steps_through_the_offboard_services_high_level_step(monkeypatch):
+    from offboard.step import HighLevelStep
+
+    calls = []
+    real = HighLevelStep.step
+
+    def spy(self, *args, **kwargs):
+        calls.append(self)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(HighLevelStep, "step", spy)
+    e = SalamanderPathEnv(load_planner_config(), integral=True, episode=SHORT)
+    try:
+        e.reset(seed=0)
+        assert isinstance(e.loop.highlevel, HighLevelStep)
+        before = len(calls)
+        for _ in range(3):
+            e.step(np.zeros(3, np.float32))
+        assert len(calls) - before == 3
+        assert set(calls) == {e.loop.highlevel}
+    finally:
+        e.close()
+
+
+def test_the_learner_sits_in_the_controllers_place_of_the_step():
+    from offboard.training.env import AgentController
+
+    e = SalamanderPathEnv(load_planner_config(), integral=False, episode=SHORT)
+    try:
+        e.reset(seed=0)
+        assert isinstance(e.loop.highlevel.controller, AgentController)
+        cmd = e.command_for(np.ones(3, np.float32))
+        assert e.agent.command == cmd
+    finally:
+        e.close()

@@ -18,7 +18,7 @@ def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cl
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
     ctrl = controller_from_config(name, load_planner_config(), CommandLimits())
     assert isinstance(ctrl, cls)
-    assert ctrl.integral is integral
+    assert ctrl.observation_integral is integral
 
 
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)

@@ -92,3 +92,28 @@ def test_a_monitor_wrapped_env_is_refused_with_the_fix_named():
 
     with pytest.raises(TypeError, match="VecMonitor"):
         BatchedPathVecEnv([lambda: Monitor(make(1))], threads=1)
+
+
+def test_the_batch_steps_each_env_through_the_high_level_step_once_per_period(monkeypatch):
+    from offboard.step import HighLevelStep
+
+    calls = []
+    real = HighLevelStep.step
+
+    def spy(self, *args, **kwargs):
+        calls.append(self)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(HighLevelStep, "step", spy)
+    venv = BatchedPathVecEnv([lambda s=s: make(s) for s in SEEDS[:2]], threads=1)
+    try:
+        venv.reset()
+        steps = [e.loop.highlevel for e in venv.path_envs]
+        before = len(calls)
+        venv.step(np.zeros((2, 3), np.float32))
+        stepped = calls[before:]
+        # An env whose episode ended resets (and steps again until its first pose).
+        assert all(s in stepped for s in steps)
+        assert len(stepped) >= 2
+    finally:
+        venv.close()
