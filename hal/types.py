@@ -63,6 +63,35 @@ class Pose2D:
         return cls(float(pose.position[0]), float(pose.position[1]), float(pose.yaw))
 
 
+@dataclass(frozen=True)
+class MocapSample:
+    """One mocap sample of a rigid body: ``t_capture`` on the source's clock (s), ``t_receive``
+    local monotonic (s; the simulation's clock for a simulated mocap).
+
+    Position is in metres in the mocap world frame (z up), quaternion is (w, x, y, z). An untracked
+    body (occluded, out of view) has ``tracked=False`` (and, from a real source, NaN
+    position/quaternion).
+    """
+
+    body: str
+    t_capture: float
+    t_receive: float
+    position: np.ndarray
+    quaternion: np.ndarray
+    tracked: bool = True
+
+    @property
+    def yaw(self) -> float:
+        """Heading about world z (rad)."""
+        return yaw_from_quat(self.quaternion)
+
+    @classmethod
+    def untracked(cls, body: str, t_capture: float, t_receive: float) -> MocapSample:
+        """A dropout marker for ``body``."""
+        nan3, nan4 = np.full(3, np.nan), np.full(4, np.nan)
+        return cls(body, t_capture, t_receive, nan3, nan4, tracked=False)
+
+
 @dataclass
 class ClampCounters:
     """How many joint targets the clamp changed, by cause, since the driver was opened."""

@@ -13,16 +13,13 @@ import math
 import numpy as np
 
 from hal.rotations import quat_to_rpy
-from hal.types import Pose2D
-from offboard.mocap.base import MocapSample
+from hal.types import MocapSample, Pose2D
 from offboard.step import HighLevelStep, StepResult
 from simulation.lockstep import LockstepRobot
 from simulation.mocap_stream import MocapMock
 from wire.command import LocomotionCommand
 
 FALL_ANGLE = math.radians(30.0)
-#: The rigid body name the lockstep loop gives its mocap samples.
-BODY = "trunk"
 
 
 class HighLevelLoop:
@@ -52,16 +49,7 @@ class HighLevelLoop:
         t = self.sim.t
         frames = self.mocap.ready(t)
         if frames:
-            f = frames[-1]
-            # Delivered latency_s after capture: what the service's source stamps as receipt.
-            self._sample = MocapSample(
-                BODY,
-                f.t_capture,
-                f.t_capture + self.mocap.cfg.latency_s,
-                f.position,
-                f.quaternion,
-                f.tracked,
-            )
+            self._sample = frames[-1]  # the newest, as a service's source keeps it
         return self.highlevel.step(t, self._sample, force_stop=force_stop)
 
     def advance(self, cmd: LocomotionCommand, trajectory: list | None = None) -> str | None:

@@ -167,7 +167,6 @@ class OffboardService:
         # Run state.
         self._ct_sum2 = 0.0  # cross-track squared, summed over the walking control periods
         self._ct_n = 0
-        self._ticks = 0
         self._xy: list[tuple[float, float]] = []
         self._recording = False
         self._walk_started: float | None = None

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hal.rotations import quat_from_yaw, quat_mul
-from hal.types import Pose
+from hal.types import MocapSample, Pose
 from typedconfig import bounded
 
 
@@ -31,24 +31,19 @@ class SimMocapConfig:
     world_y_m: float = bounded(0.0, -1000.0, 1000.0)
 
 
-@dataclass(frozen=True)
-class MocapFrame:
-    """One mock mocap frame: capture time (s, sim clock), pose, and whether the body was tracked."""
-
-    t_capture: float
-    position: np.ndarray
-    quaternion: np.ndarray
-    tracked: bool
-
-
 class MocapMock:
-    """Samples the true pose at ``rate_hz``, then delivers each frame ``latency_s`` later."""
+    """Samples the true pose at ``rate_hz``, then delivers each frame ``latency_s`` later.
 
-    def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator) -> None:
+    Frames are :class:`~hal.types.MocapSample` of ``body`` on the simulation's clock: captured at
+    ``t_capture``, received at ``t_capture + latency_s``; an untracked frame keeps the true pose.
+    """
+
+    def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator, body: str = "trunk") -> None:
         self.cfg = cfg
         self.rng = rng
+        self.body = body
         self._next_capture = 0.0
-        self._queue: deque[tuple[float, MocapFrame]] = deque()
+        self._queue: deque[MocapSample] = deque()
 
     def reset(self, t: float = 0.0) -> None:
         """Forget queued frames; the next capture is at ``t``."""
@@ -72,12 +67,11 @@ class MocapMock:
             pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
         if cfg.noise_rad > 0.0:
             quat = quat_mul(quat_from_yaw(float(self.rng.normal(0.0, cfg.noise_rad))), quat)
-        frame = MocapFrame(t, pos, quat, tracked)
-        self._queue.append((t + cfg.latency_s, frame))
+        self._queue.append(MocapSample(self.body, t, t + cfg.latency_s, pos, quat, tracked))
 
-    def ready(self, t: float) -> list[MocapFrame]:
+    def ready(self, t: float) -> list[MocapSample]:
         """Frames whose delivery time has come by ``t``, oldest first."""
         out = []
-        while self._queue and self._queue[0][0] <= t + 1e-12:
-            out.append(self._queue.popleft()[1])
+        while self._queue and self._queue[0].t_receive <= t + 1e-12:
+            out.append(self._queue.popleft())
         return out

@@ -20,7 +20,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hal.errors import HalError
-from hal.rotations import quat_mul, quat_normalize, quat_rotate, yaw_from_quat
+from hal.rotations import quat_mul, quat_normalize, quat_rotate
+from hal.types import MocapSample
 from typedconfig import ConfigError, bounded, load_section
 
 
@@ -30,33 +31,6 @@ class MocapError(HalError):
 
 class UnknownBodyError(MocapError, LookupError):
     """The configured rigid body is not defined in the mocap system; lists the bodies it has."""
-
-
-@dataclass(frozen=True)
-class MocapSample:
-    """One rigid-body pose: ``t_capture`` on the source's clock (s), ``t_receive`` local monotonic (s).
-
-    Position is in metres in the mocap world frame (z up), quaternion is (w, x, y, z). An untracked
-    body (occluded, out of view) has ``tracked=False`` and NaN position/quaternion.
-    """
-
-    body: str
-    t_capture: float
-    t_receive: float
-    position: np.ndarray
-    quaternion: np.ndarray
-    tracked: bool = True
-
-    @property
-    def yaw(self) -> float:
-        """Heading about world z (rad)."""
-        return yaw_from_quat(self.quaternion)
-
-    @classmethod
-    def untracked(cls, body: str, t_capture: float, t_receive: float) -> MocapSample:
-        """A dropout marker for ``body``."""
-        nan3, nan4 = np.full(3, np.nan), np.full(4, np.nan)
-        return cls(body, t_capture, t_receive, nan3, nan4, tracked=False)
 
 
 def _vector(values: list[float], n: int, name: str) -> np.ndarray:

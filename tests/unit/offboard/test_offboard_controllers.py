@@ -85,9 +85,10 @@ def paths(draw):
         )
         return make_path(name, draw(st.sampled_from([0.05, 0.1, 0.3])), params)
     pts = draw(
-        st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=2, max_size=8).filter(
-            lambda p: all(math.dist(a, b) > 1e-3 for a, b in itertools.pairwise(p))
-        )
+        st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=2, max_size=8)
+        .filter(lambda p: all(math.dist(a, b) > 1e-3 for a, b in itertools.pairwise(p)))
+        # Longer than the coarsest spacing, so resampling keeps at least two points.
+        .filter(lambda p: sum(math.dist(a, b) for a, b in itertools.pairwise(p)) > 0.5)
     )
     return Path2D(resample(np.array(pts), draw(st.sampled_from([0.05, 0.1, 0.5]))))
 
