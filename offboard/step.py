@@ -164,18 +164,10 @@ class HighLevelStep:
         fused = self.fusion.step(sample, now)
         pose = Pose2D(fused.x, fused.y, fused.yaw) if fused.valid else None
         tracked = control and pose is not None
-        if tracked:
-            tracking = self.tracker.step(pose)  # type: ignore[arg-type]
-            self._tracking = tracking
-            i = tracking.index
-            self._cross_track = self.path.project(
-                (pose.x, pose.y),  # type: ignore[union-attr]
-                i - SEARCH_BEHIND,
-                i + SEARCH_AHEAD,
-            ).cross_track
-            self.completed = self.completed or tracking.completed
+        if pose is not None and tracked:
+            self._track(pose)
         cmd = self._cmd
-        walking_now = cmd is not None and onboard.mode is Mode.WALK
+        stride = max(abs(cmd.left), abs(cmd.right)) if cmd is not None else 0.0
         verdict = self.supervisor.check(
             now,
             fused.age_s if fused.valid else None,
@@ -183,46 +175,53 @@ class HighLevelStep:
             self._cross_track,
             self.completed,
             measured_xy=self.fusion.measured_xy if fused.valid else None,
-            stride_m=max(abs(cmd.left), abs(cmd.right)) if walking_now else 0.0,  # type: ignore[union-attr]
+            stride_m=stride if onboard.mode is Mode.WALK else 0.0,
             onboard_mode=onboard.mode,
             onboard_armed=onboard.armed,
             arm_requests=onboard.arm_requests,
         )
-        decided = False
         tracking = self._tracking
-        if verdict.ok and not force_stop and pose is not None and tracking is not None:
-            if control or cmd is None:
-                cmd = self.controller.act(
-                    ControlInput(
-                        now,
-                        pose,
-                        tracking.window_robot,
-                        tracking.observation,
-                        self.path,
-                        tracking.index,
-                        self.period,
-                    )
+        walk = verdict.ok and not force_stop and pose is not None and tracking is not None
+        decided = walk and (control or cmd is None)
+        if decided:
+            cmd = self.controller.act(
+                ControlInput(
+                    now,
+                    pose,  # type: ignore[arg-type]
+                    tracking.window_robot,  # type: ignore[union-attr]
+                    tracking.observation,  # type: ignore[union-attr]
+                    self.path,
+                    tracking.index,  # type: ignore[union-attr]
+                    self.period,
                 )
-                decided = True
+            )
+        if walk:
             self._cmd = cmd
             self.commands_walk += 1
-            return StepResult(
-                cmd,
-                True,
-                verdict,
-                fused,
-                pose,
-                tracking,
-                tracked,
-                decided,
-                self._cross_track,  # type: ignore[arg-type]
-            )
-        self._cmd = None  # after a stop, resume with a fresh decision
-        self.commands_stop += 1
-        self.stops_by_cause[verdict.cause] = self.stops_by_cause.get(verdict.cause, 0) + 1
+        else:
+            self._cmd = cmd = None  # after a stop, resume with a fresh decision
+            self.commands_stop += 1
+            self.stops_by_cause[verdict.cause] = self.stops_by_cause.get(verdict.cause, 0) + 1
         return StepResult(
-            STOP, False, verdict, fused, pose, tracking, tracked, False, self._cross_track
+            STOP if cmd is None else cmd,
+            walk,
+            verdict,
+            fused,
+            pose,
+            tracking,
+            tracked,
+            decided,
+            self._cross_track,
         )
+
+    def _track(self, pose: Pose2D) -> None:
+        tracking = self.tracker.step(pose)
+        self._tracking = tracking
+        i = tracking.index
+        self._cross_track = self.path.project(
+            (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
+        ).cross_track
+        self.completed = self.completed or tracking.completed
 
     def figures(self) -> dict[str, Any]:
         """The high-level loop's counters, as `salamander eval --json` and the service report them."""
