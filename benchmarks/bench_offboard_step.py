@@ -90,7 +90,7 @@ def bench(steps: int, controller_name: str, path_name: str) -> dict:
             if not verdict.ok and verdict.cause != "complete":
                 raise RuntimeError(f"supervisor stopped the benchmark: {verdict.reason}")
         time.sleep(0.2)
-    walk = service._sent_walk
+    walk = service.highlevel.commands_walk
     return {
         "command": "python benchmarks/bench_offboard_step.py",
         "date": time.strftime("%Y-%m-%d"),
