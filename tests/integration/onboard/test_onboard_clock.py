@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from onboard import clock as clock_mod
+from wire import clock as clock_mod
 from wire.clock import LockstepClock, RealClock
 
 
