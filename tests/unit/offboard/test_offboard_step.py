@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hal.rotations import quat_from_yaw
+from offboard.controllers import make_controller
 from offboard.controllers.base import ControlInput, Controller
 from offboard.fusion import PoseFusion
 from offboard.highlevel_config import HighLevelConfig
@@ -154,3 +157,36 @@ def test_the_observation_follows_what_the_controller_declares(wants: bool) -> No
     )
     res = step.step(0.0, sample(0.0, 0.0))
     assert res.tracking.observation.shape == (2 * cfg.highlevel.window.n + 2 * wants,)
+
+
+finite = st.floats(-50.0, 50.0)
+anything = st.sampled_from([np.nan, np.inf, -np.inf])
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.one_of(finite, anything), st.one_of(finite, anything), anything, st.booleans()
+        ),
+        min_size=1,
+        max_size=12,
+    ),
+    st.sampled_from([None, *Mode]),
+    st.booleans(),
+    st.one_of(st.none(), st.floats(0.0, 2.0)),
+)
+def test_whatever_arrives_the_command_is_stop_or_inside_the_limits(samples, mode, armed, hb_age):
+    limits = CommandLimits()
+    step, _ = make(straight(), make_controller("pi", None, limits), cpp=2)
+    onboard = OnboardView(hb_age, mode, armed)
+    for k, (x, y, yaw, tracked) in enumerate(samples):
+        t = 0.05 * k
+        with np.errstate(invalid="ignore"):  # a non-finite yaw gives a NaN quaternion
+            q = np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+        s = MocapSample("trunk", t, t, np.array([x, y, 0.1]), q, tracked)
+        res = step.step(t, s, onboard)
+        if res.walking:
+            assert res.verdict.ok and limits.contains(res.command)
+        else:
+            assert res.command == STOP
