@@ -1,4 +1,8 @@
-"""`salamander eval`: closed-loop path following in lockstep simulation, with metrics and a plot."""
+"""`salamander eval`: closed-loop path following in lockstep simulation, with metrics and a plot.
+
+The loop runs the offboard service's high-level step (fusion, tracker, supervisor, controller), so
+``--json`` reports the demo's ``fusion``, ``stops_by_cause`` and ``supervisor`` figures too.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,8 @@ import argparse
 import json
 
 from salamander.common import (
-    add_json_arg,
     add_path_controller_args,
     add_robot_args,
-    add_seconds_max_arg,
     add_view_args,
     bounded_float,
     view_hooks,
@@ -21,9 +23,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander eval`."""
     add_path_controller_args(parser)
     parser.add_argument(
-        "--config", default=None, help="planner config YAML (default: offboard/planner.yaml)"
+        "--config",
+        default=None,
+        help="planner config YAML (default: offboard/planner.yaml); its offboard: section's "
+        "fusion, supervisor and recovery apply, as in `salamander offboard`",
     )
-    add_seconds_max_arg(parser, "simulated seconds")
+    parser.add_argument(
+        "--seconds-max",
+        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
+        default=None,
+        help="give up after this many simulated seconds (default: config)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the mocap noise (default 0)")
     parser.add_argument(
         "--start-offset",
@@ -50,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="mocap latency, s (default: config)",
     )
     add_robot_args(parser)
-    add_json_arg(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw target path and trajectory"
     )
@@ -107,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
+        stops = ", ".join(f"{k} {n}" for k, n in out["stops_by_cause"].items()) or "-"
         rows = [*tracking_rows(out), ("clamped targets", out.get("clamped"), "")]
+        rows.append(("stops by cause", stops, ""))
         rows.append(("simulated / wall time", out.get("sim_per_wall"), "x"))
         if args.plot:
             rows.append(("plot", args.plot, ""))
