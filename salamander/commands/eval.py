@@ -10,8 +10,10 @@ import argparse
 import json
 
 from salamander.common import (
+    add_json_arg,
     add_path_controller_args,
     add_robot_args,
+    add_seconds_max_arg,
     add_view_args,
     bounded_float,
     view_hooks,
@@ -28,12 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="planner config YAML (default: offboard/planner.yaml); its offboard: section's "
         "fusion, supervisor and recovery apply, as in `salamander offboard`",
     )
-    parser.add_argument(
-        "--seconds-max",
-        type=bounded_float("--seconds-max", 0.0, 36000.0, lo_open=True),
-        default=None,
-        help="give up after this many simulated seconds (default: config)",
-    )
+    add_seconds_max_arg(parser, "simulated seconds")
     parser.add_argument("--seed", type=int, default=0, help="seed of the mocap noise (default 0)")
     parser.add_argument(
         "--start-offset",
@@ -60,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="mocap latency, s (default: config)",
     )
     add_robot_args(parser)
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_arg(parser)
     parser.add_argument(
         "--plot", default=None, metavar="FILE.png", help="draw target path and trajectory"
     )
