@@ -138,19 +138,22 @@ class Driver(ABC):
         loop passes its measured period so a late tick may move as far as the servo could. It
         is capped at two periods, so a stall never licenses a jump.
         """
-        self._require(DriverState.ENABLED, "write_targets")
-        arr = self.clamp.check_finite(targets)
+        if self.state is not DriverState.ENABLED:
+            self._require(DriverState.ENABLED, "write_targets")
         step_dt = self.period if dt is None or not dt > 0.0 else min(dt, 2.0 * self.period)
-        result = self.clamp.apply(arr, self._last_target, step_dt)
-        changed = result.position_clamped | result.rate_clamped
-        if changed.any():
-            self.counters.position += int(result.position_clamped.sum())
-            self.counters.rate += int(result.rate_clamped.sum())
-            for i in np.flatnonzero(changed):
+        # A fresh array per write: callers keep what was sent, and the next write's clamp reads
+        # this one as its previous target.
+        sent = np.empty(len(self.joint_names))
+        clamp = self.clamp
+        if clamp.limit(targets, self._last_target, step_dt, sent):
+            pos, rate = clamp.position_clamped, clamp.rate_clamped
+            self.counters.position += int(np.count_nonzero(pos))
+            self.counters.rate += int(np.count_nonzero(rate))
+            for i in np.flatnonzero(pos | rate):
                 self.counters.per_joint[self.joint_names[i]] += 1
-        self._guard(self._write, result.targets)
-        self._last_target = result.targets
-        return result.targets
+        self._guard(self._write, sent)
+        self._last_target = sent
+        return sent
 
     def read_state(self) -> JointState:
         """Measured joint positions and velocities; faults reported by the servos."""

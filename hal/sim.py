@@ -136,7 +136,6 @@ class Simulation:
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         d = self.data
         self._site_xpos = d.site_xpos
-        self._snapshot_sites = np.concatenate(([self.trunk_site], self.foot_sites))
         self._trunk_xmat = d.site_xmat[self.trunk_site]
         self._trunk_com = d.subtree_com[self.trunk_body]
         self.reset()
@@ -344,9 +343,10 @@ class Simulation:
     def snapshot(
         self, sites: np.ndarray, trunk_xmat: np.ndarray, com: np.ndarray, fresh: bool = True
     ) -> float:
-        """Write the world positions of the trunk site then the foot sites (legs order) into
-        ``sites`` (1 + n_legs, 3), the trunk site's rotation matrix into ``trunk_xmat`` (9,) and
-        the CoM into ``com`` (3,), without allocating: the per-tick recording path.
+        """Write the world positions of all the model's sites into ``sites`` (nsite, 3), the
+        trunk site's rotation matrix into ``trunk_xmat`` (9,) and the CoM into ``com`` (3,),
+        without allocating: the per-tick recording path (:attr:`trunk_site` and
+        :attr:`foot_sites` say which rows are the trunk and the feet).
 
         ``fresh=False`` skips the kinematics pass: after a physics step the values are then those
         of the state at that step's start, ``timestep`` before :attr:`time` (``mj_step`` computed
@@ -355,9 +355,9 @@ class Simulation:
         """
         if fresh:
             self._kinematics()
-        np.take(self._site_xpos, self._snapshot_sites, axis=0, out=sites)
-        trunk_xmat[:] = self._trunk_xmat
-        com[:] = self._trunk_com
+        sites[...] = self._site_xpos
+        trunk_xmat[...] = self._trunk_xmat
+        com[...] = self._trunk_com
         t = self.data.time
         return t - self.timestep if self._kin_stale else t
 

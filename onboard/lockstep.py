@@ -143,7 +143,10 @@ class WalkRecorder:
         legs = self._core.legs
         self._to_leg_order = [legs.index(leg) for leg in LEG_ORDER]
         self.t = np.empty(ticks)
-        self._sites = np.empty((ticks, 1 + len(legs), 3))  # trunk site, then the feet
+        # Every site of the model per tick (one block copy); the trunk and the feet are picked
+        # out when the margins are computed, not per tick.
+        self._sites = np.empty((ticks, *self._core.data.site_xpos.shape))
+        self._picked = np.concatenate(([self._core.trunk_site], self._core.foot_sites))
         self._xmat = np.empty((ticks, 9))
         self.com = np.empty((ticks, 3))
         self.stance = np.empty((ticks, 4))
@@ -162,7 +165,7 @@ class WalkRecorder:
     @property
     def position(self) -> np.ndarray:
         """World trunk site positions (n, 3)."""
-        return self._sites[: self.n, 0]
+        return self._sites[: self.n, self._picked[0]]
 
     def quaternions(self) -> np.ndarray:
         """World trunk site orientations (n, 4), w first."""
@@ -174,7 +177,7 @@ class WalkRecorder:
     @property
     def feet(self) -> np.ndarray:
         """World foot positions (n, 4, 3), LEG_ORDER."""
-        return self._sites[: self.n, 1:][:, self._to_leg_order]
+        return self._sites[: self.n][:, self._picked[1:][self._to_leg_order]]
 
     def stance_margins(self) -> np.ndarray:
         """Per tick, the CoM margin (m) inside the polygon of the feet in stance by the gait."""
