@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -37,8 +39,10 @@ def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bo
     for k in range(1, ticks + 1):
         t0 = time.perf_counter_ns()
         q = ctrl.step(k / rate, cmd)
-        if clamp_too:
-            prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
+        if clamp_too:  # the driver's per-write path: a fresh array per write
+            sent = np.empty(len(q))
+            clamp.limit(q, prev, 1.0 / rate, sent)
+            prev = sent
         samples.append(time.perf_counter_ns() - t0)
     return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
@@ -63,7 +67,6 @@ def bare_mj_step(seconds: float) -> dict:
 
 def walking_physics(seconds: float, rate: float = 200.0) -> dict:
     """Bare mj_step of the scene driven by the walk's recorded actuator commands."""
-    import numpy as np
 
     from onboard.lockstep import LockstepRobot
 
@@ -90,7 +93,6 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     """`salamander walk`'s loop (tick + record, margins at the end), bare mj_step of the home
     keyframe and the walk's physics replayed, alternating in short chunks in one process, so a
     load change on a shared machine hits all three alike. Real-time factors and ratios."""
-    import numpy as np
 
     from onboard.lockstep import LockstepRobot, WalkRecorder
 
@@ -156,21 +158,25 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
 
 
 def walk_rtf(seconds: float) -> dict:
-    import contextlib
-    import io
+    """`salamander walk --seconds S --json` run as its own process, as a user runs it."""
+    import os
+    import subprocess
 
-    from salamander.cli import main
-
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        main(["walk", "--seconds", str(seconds), "--json"])
-    out = json.loads(buf.getvalue())
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])),
+    }
+    cmd = [sys.executable, "-m", "salamander", "walk", "--seconds", f"{seconds:g}", "--json"]
+    out = json.loads(
+        subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
+    )
     return {
         "rtf": round(out["rtf"], 1),
         "seconds": seconds,
         "rate_hz": out["rate_hz"],
         "speed_mps": round(out["speed_mps"], 4),
-        "command": "salamander walk --json",
+        "command": f"salamander walk --seconds {seconds:g} --json (its own process)",
     }
 
 
@@ -191,22 +197,27 @@ def main() -> None:
         "compiled": least_disturbed("compiled", False),
         "python": least_disturbed("python", False),
     }
-    # Interleaved, so that a load change on the shared machine hits both sides alike.
-    bare, walk, walking = [], [], []
+    # Interleaved (bare, CLI walk, walking physics, bare again), so a load change on the shared
+    # machine hits both sides of each ratio alike; the bare figure of a run is the mean of the
+    # two around it.
+    runs = []
+    before = bare_mj_step(10.0)
     for _ in range(a.repeats):
-        bare.append(bare_mj_step(10.0))
-        walk.append(walk_rtf(a.seconds))
-        walking.append(walking_physics(10.0))
-    runs = [
-        {
-            **w,
-            "bare_mj_step_rtf": b["rtf"],
-            "ratio_to_bare_mj_step": round(w["rtf"] / b["rtf"], 3),
-            "walking_physics_rtf": p["rtf"],
-            "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
-        }
-        for w, b, p in zip(walk, bare, walking, strict=True)
-    ]
+        w = walk_rtf(a.seconds)
+        p = walking_physics(10.0)
+        after = bare_mj_step(10.0)
+        bare_rtf = round((before["rtf"] + after["rtf"]) / 2, 1)
+        runs.append(
+            {
+                **w,
+                "bare_mj_step_rtf": bare_rtf,
+                "ratio_to_bare_mj_step": round(w["rtf"] / bare_rtf, 3),
+                "walking_physics_rtf": p["rtf"],
+                "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
+                "load_avg_1min": round(os.getloadavg()[0], 2),
+            }
+        )
+        before = after
     mixed = interleaved(a.seconds)
     result = {
         "controller_tick": {
@@ -223,6 +234,9 @@ def main() -> None:
             **mixed,
             "target_ratio_to_bare_mj_step": 0.5,
             "cli_runs": runs,
+            "cli_ratio_median": round(
+                float(np.median([r["ratio_to_bare_mj_step"] for r in runs])), 3
+            ),
             "command": "salamander walk --json (cli_runs); its loop in-process (interleaved)",
         },
     }

@@ -113,6 +113,9 @@ class Simulation:
         self._pair_leg = np.full((m.ngeom, m.ngeom), -1)
         for g in np.flatnonzero(self._geom_leg >= 0):
             self._pair_leg[g, world] = self._pair_leg[world, g] = self._geom_leg[g]
+        self._pair_leg_flat = self._pair_leg.reshape(-1)
+        self._pair_stride = np.array((m.ngeom, 1))
+        self._bins = len(self.legs) + 1
 
         # Nominal values that randomization scales and torque-off zeroes.
         self._gain0 = m.actuator_gainprm.copy()
@@ -363,12 +366,16 @@ class Simulation:
 
     def contacts_into(self, touching: np.ndarray) -> None:
         """Per leg (legs order), whether its foot touches the floor, into the bool array given."""
-        touching[:] = False
         n = self.data.ncon
-        if n:
-            g = self.data.contact.geom[:n]
-            legs = self._pair_leg[g[:, 0], g[:, 1]]
-            touching[legs[legs >= 0]] = True
+        if not n:
+            touching[:] = False
+            return
+        # Row-major pair codes index the flat table; a counting pass then says which legs appear
+        # (the table's -1, "no foot", lands in the extra first bin).
+        codes = self.data.contact.geom[:n] @ self._pair_stride
+        np.greater(
+            np.bincount(self._pair_leg_flat[codes] + 1, minlength=self._bins)[1:], 0, out=touching
+        )
 
     def foot_contacts(self) -> dict[str, bool]:
         """Whether each foot touches the floor (contacts of the last physics step)."""

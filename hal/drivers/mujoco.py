@@ -251,15 +251,17 @@ class MujocoDriver(Driver):
             viewer.close()
 
     def _write(self, targets: np.ndarray) -> None:
-        self._raise_thread_error()
-        true_targets = self._to_true(targets)
-        if self.mode == "lockstep":
-            with self._lock:
-                self._sim.command(true_targets)
-                self._step_period()
-        else:
-            with self._lock:
-                self._sim.command(true_targets)
+        if self._thread_error is not None:
+            self._raise_thread_error()
+        true_targets = targets if self._identity else self._to_true(targets)
+        with self._lock:
+            self._sim.command(true_targets)
+            if self.mode == "lockstep":  # one period per write, under the same lock
+                self._sim.advance(self._substeps)
+                if self.step_hook is not None:
+                    self.step_hook(self._sim.model, self._sim.data)
+        if self._viewer is not None:
+            self._sync_viewer()
 
     def _read(self) -> JointState:
         self._raise_thread_error()
