@@ -178,6 +178,48 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 6) -> dic
     }
 
 
+def bench_workers(steps: int, n_envs: int, workers: int, chunks: int = 6) -> dict:
+    """WorkerVecEnv (n envs over one worker process per core, each a one-thread batched lane)
+    against bare mj_step of the home keyframe in as many processes at once, alternating in
+    chunks so a load change hits both alike."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from offboard.training.vec_env import WorkerVecEnv
+
+    cfg = load_planner_config()
+    period = cfg.loop.control_period_s
+    venv = WorkerVecEnv(
+        [lambda r=r: SalamanderPathEnv(cfg, True, SHIPPED, r) for r in range(n_envs)], workers
+    )
+    rng = np.random.default_rng(0)
+    rounds = max(1, steps // n_envs // chunks)
+    env_wall, bare_rates = 0.0, []
+    try:
+        with ProcessPoolExecutor(workers) as pool:
+            list(pool.map(_bare_rate, [0.2] * workers))  # start the bare processes first
+            venv.reset()
+            for _ in range(chunks):
+                t0 = time.perf_counter()
+                for _ in range(rounds):
+                    a = rng.normal((0.8, 0.8, 0.0), 0.3, (n_envs, 3))
+                    venv.step(np.clip(a, -1, 1).astype(np.float32))
+                env_wall += time.perf_counter() - t0
+                bare_s = rounds * n_envs * period / workers  # the same simulated time per core
+                bare_rates.append(sum(pool.map(_bare_rate, [bare_s] * workers)))
+    finally:
+        venv.close()
+    env_rate = chunks * rounds * n_envs / env_wall
+    bare = float(np.median(bare_rates)) / period
+    return {
+        "envs": n_envs,
+        "worker_processes": workers,
+        "env_steps_per_s": round(env_rate, 1),
+        "bare_mj_step_env_steps_per_s_on_those_cores": round(bare, 1),
+        "ratio_to_bare_mj_step": round(env_rate / bare, 3),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+    }
+
+
 def main() -> int:
     """Measure, print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -211,6 +253,13 @@ def main() -> int:
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(bare["wall_s"] / env["wall_s"], 3),
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
+        "worker_processes": [
+            bench_workers(args.steps, n, w)
+            for n, w in (
+                (default_threads(), default_threads()),
+                (default_vec_envs(), default_threads()),
+            )
+        ],
         "in_one_process": [
             bench_batched(args.steps, n, t)
             for n, t in ((1, 1), (default_vec_envs(), default_threads()))

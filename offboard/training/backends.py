@@ -20,6 +20,14 @@ BACKENDS = ("sb3", "sbx")
 _mirrors: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
+def default_backend() -> str:
+    """The backend used when none is chosen: sbx when its package is installed (its updates
+    are several times faster, docs/training.md), else sb3."""
+    import importlib.util
+
+    return "sbx" if importlib.util.find_spec("sbx") is not None else "sb3"
+
+
 def check_backend(name: str) -> str:
     """``name`` if it is a known backend whose package is installed; an error naming the fix."""
     if name not in BACKENDS:

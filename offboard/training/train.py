@@ -20,6 +20,7 @@ import numpy as np
 
 from hal.errors import ConfigError
 from offboard.planner_config import PlannerConfig
+from offboard.training.backends import default_backend
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED, DomainRandomization
 
@@ -47,13 +48,16 @@ class TrainOptions:
     steps: int = 30_000
     seed: int = 0
     envs: int | None = None  # None: default_envs()
-    # Envs in their own processes, SAC's updates running while they simulate; False steps them
-    # in the learner (DummyVecEnv).
-    env_processes: bool = True
-    # Instead: all envs in the learner's process as one BatchedPathVecEnv on this many threads
-    # (offboard/training/vec_env.py), SAC's updates running while its lanes simulate; None: off.
-    env_threads: int | None = None
-    backend: str = "sb3"  # the SAC implementation (offboard/training/backends.py)
+    # Where the envs run (offboard/training/vec_env.py), SAC's updates overlapping their
+    # simulation in each case. By default all of them in the learner's process as one
+    # BatchedPathVecEnv on env_threads threads (the fastest measured on 2 cores, docs/training.md);
+    # env_workers: split over that many worker processes instead (WorkerVecEnv); env_processes:
+    # one SubprocVecEnv process per env.
+    env_threads: int = 1
+    env_workers: int | None = None
+    env_processes: bool = False
+    # The SAC implementation (offboard/training/backends.py): sbx when installed, else sb3.
+    backend: str = field(default_factory=default_backend)
     out: Path = Path("runs/sac-ic")
     resume: bool = False
     learning_starts: int = 1000
@@ -85,7 +89,7 @@ class TrainResult:
 
 
 def default_envs() -> int:
-    """Env processes by default: one per core besides the learner's.
+    """Envs by default: one per core besides the learner's.
 
     The learner's updates (one per transition) are the longest part of a step, so more envs than
     the other cores can run only wait for it; with the updates overlapping the simulation, one env
@@ -120,20 +124,24 @@ MONITOR_KEYS = ("reason",)
 
 
 def _vec_env(cfg: PlannerConfig, opts: TrainOptions):  # -> VecEnv
-    """The training's VecEnv: env processes (default), one batched env in the learner's
-    process, or plain envs stepped in the learner."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+    """The training's VecEnv (see TrainOptions): one batched env in the learner's process
+    (default), worker processes each batching its share, or one process per env; SAC's updates
+    run while the envs simulate (offboard/training/overlap.py)."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 
     from offboard.training.overlap import OverlappedVecEnv
-    from offboard.training.vec_env import BatchedPathVecEnv
+    from offboard.training.vec_env import BatchedPathVecEnv, WorkerVecEnv
 
-    if opts.env_threads is not None:
-        fns = [_make_env(cfg, opts, r, monitor=False) for r in range(opts.envs)]
-        batched = BatchedPathVecEnv(fns, threads=opts.env_threads)
-        return OverlappedVecEnv(VecMonitor(batched, info_keywords=MONITOR_KEYS))
-    fns = [_make_env(cfg, opts, r) for r in range(opts.envs)]
-    # With env processes the updates run while they simulate (offboard/training/overlap.py).
-    return OverlappedVecEnv(SubprocVecEnv(fns)) if opts.env_processes else DummyVecEnv(fns)
+    if opts.env_processes and opts.env_workers is not None:
+        raise ValueError("choose env processes or env workers, not both")
+    if opts.env_processes:
+        return OverlappedVecEnv(SubprocVecEnv([_make_env(cfg, opts, r) for r in range(opts.envs)]))
+    fns = [_make_env(cfg, opts, r, monitor=False) for r in range(opts.envs)]
+    if opts.env_workers is not None:
+        venv = WorkerVecEnv(fns, workers=opts.env_workers)
+    else:
+        venv = BatchedPathVecEnv(fns, threads=opts.env_threads)
+    return OverlappedVecEnv(VecMonitor(venv, info_keywords=MONITOR_KEYS))
 
 
 def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:

@@ -11,6 +11,10 @@ transitions are those of the same envs stepped one by one with the same seeds.
 ``step_async`` starts the lanes and ``step_wait`` collects them, so work between the two (SAC's
 updates, :mod:`offboard.training.overlap`) runs while the robots simulate.
 
+``WorkerVecEnv`` runs the lanes in worker processes instead, one per core by default: each
+worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so the GIL
+no longer serialises the lanes and each step costs one message per worker, not per env.
+
 More threads pay only where the physics outweighs the ticks' GIL-holding Python part and the
 hand-overs between threads: on the shared 2-core development machine one thread was faster
 (docs/training.md), which is what `salamander train --env-threads 1` uses.
@@ -19,13 +23,16 @@ hand-overs between threads: on the shared 2-core development machine one thread 
 from __future__ import annotations
 
 import itertools
+import multiprocessing as mp
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from copy import deepcopy
+from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 from offboard.training.env import SalamanderPathEnv
 from onboard.locomotion.batch import ControllerBatch
@@ -128,3 +135,160 @@ class BatchedPathVecEnv(DummyVecEnv):
             fut.cancel()
         self._pool.shutdown(wait=True)
         super().close()
+
+
+def _serve(remote: Any, parent: Any, fns: CloudpickleWrapper) -> None:
+    """A worker process: its envs as one BatchedPathVecEnv on one thread, driven over ``remote``."""
+    parent.close()
+    venv = BatchedPathVecEnv(fns.var, threads=1)
+    try:
+        while True:
+            cmd, data = remote.recv()
+            if cmd == "step":
+                venv.step_async(data)
+                remote.send(venv.step_wait())
+            elif cmd == "reset":
+                venv._seeds, venv._options = data
+                remote.send((venv.reset(), venv.reset_infos))
+            elif cmd == "spaces":
+                remote.send((venv.observation_space, venv.action_space))
+            elif cmd == "get_attr":
+                remote.send(venv.get_attr(*data))
+            elif cmd == "set_attr":
+                remote.send(venv.set_attr(*data))
+            elif cmd == "env_method":
+                name, args, kwargs, indices = data
+                remote.send(venv.env_method(name, *args, indices=indices, **kwargs))
+            elif cmd == "is_wrapped":
+                remote.send(venv.env_is_wrapped(*data))
+            elif cmd == "close":
+                break
+            else:
+                raise ValueError(f"unknown worker command {cmd!r}")
+    except EOFError:  # the parent went away
+        pass
+    finally:
+        venv.close()
+        remote.close()
+
+
+class WorkerVecEnv(VecEnv):
+    """N SalamanderPathEnv split over ``workers`` processes (default: one per core), each a
+    one-thread :class:`BatchedPathVecEnv` lane; transitions as N single envs with the same seeds."""
+
+    def __init__(
+        self,
+        env_fns: Sequence[Callable[[], SalamanderPathEnv]],
+        workers: int | None = None,
+        start_method: str | None = None,
+    ) -> None:
+        workers = default_threads() if workers is None else int(workers)
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        if not env_fns:
+            raise ValueError("WorkerVecEnv needs at least one env")
+        if start_method is None:
+            start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        ctx = mp.get_context(start_method)
+        self.lanes = _lanes(len(env_fns), workers)
+        self.remotes, self.processes = [], []
+        for lo, hi in self.lanes:
+            remote, work = ctx.Pipe()
+            proc = ctx.Process(
+                target=_serve,
+                args=(work, remote, CloudpickleWrapper(list(env_fns[lo:hi]))),
+                daemon=True,  # a crashed learner leaves no worker behind
+                name=f"sim-worker-{lo}",
+            )
+            proc.start()
+            work.close()
+            self.remotes.append(remote)
+            self.processes.append(proc)
+        self.closed = False
+        self.waiting = False
+        self.remotes[0].send(("spaces", None))
+        obs_space, act_space = self.remotes[0].recv()
+        super().__init__(len(env_fns), obs_space, act_space)
+
+    def _owners(self, indices: Any) -> list[tuple[int, list[int]]]:
+        """(worker, its local env indices) for the global ``indices`` (None: all)."""
+        wanted = self._get_indices(indices)
+        out = []
+        for w, (lo, hi) in enumerate(self.lanes):
+            local = [i - lo for i in wanted if lo <= i < hi]
+            if local:
+                out.append((w, local))
+        return out
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Send each worker its envs' actions; they simulate until :meth:`step_wait`."""
+        for remote, (lo, hi) in zip(self.remotes, self.lanes, strict=True):
+            remote.send(("step", actions[lo:hi]))
+        self.waiting = True
+
+    def step_wait(self):  # -> VecEnvStepReturn
+        """Collect the workers' results in env order."""
+        results = [remote.recv() for remote in self.remotes]
+        self.waiting = False
+        obs = np.concatenate([r[0] for r in results])
+        rews = np.concatenate([r[1] for r in results])
+        dones = np.concatenate([r[2] for r in results])
+        infos = [info for r in results for info in r[3]]
+        return obs, rews, dones, infos
+
+    def reset(self) -> np.ndarray:
+        """Reset every env (with the seeds and options set by ``seed()`` / ``set_options()``)."""
+        for remote, (lo, hi) in zip(self.remotes, self.lanes, strict=True):
+            remote.send(("reset", (self._seeds[lo:hi], self._options[lo:hi])))
+        results = [remote.recv() for remote in self.remotes]
+        self.reset_infos = [info for _, infos in results for info in infos]
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate([obs for obs, _ in results])
+
+    def close(self) -> None:
+        """Stop the workers (their envs close); safe to call more than once."""
+        if self.closed:
+            return
+        if self.waiting:
+            for remote in self.remotes:
+                remote.recv()
+        for remote in self.remotes:
+            remote.send(("close", None))
+        for proc in self.processes:
+            proc.join()
+        for remote in self.remotes:
+            remote.close()
+        self.closed = True
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """Attribute of the envs at ``indices``."""
+        out: list[Any] = []
+        for w, local in self._owners(indices):
+            self.remotes[w].send(("get_attr", (attr_name, local)))
+            out.extend(self.remotes[w].recv())
+        return out
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set an attribute of the envs at ``indices``."""
+        for w, local in self._owners(indices):
+            self.remotes[w].send(("set_attr", (attr_name, value, local)))
+            self.remotes[w].recv()
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call a method of the envs at ``indices``."""
+        out: list[Any] = []
+        for w, local in self._owners(indices):
+            self.remotes[w].send(("env_method", (method_name, method_args, method_kwargs, local)))
+            out.extend(self.remotes[w].recv())
+        return out
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        """Whether the envs at ``indices`` are wrapped in ``wrapper_class``."""
+        out: list[bool] = []
+        for w, local in self._owners(indices):
+            self.remotes[w].send(("is_wrapped", (wrapper_class, local)))
+            out.extend(self.remotes[w].recv())
+        return out

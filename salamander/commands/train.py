@@ -27,26 +27,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--envs",
         type=int,
         default=None,
-        help="envs: in processes of their own (SubprocVecEnv; SAC's updates run while they "
-        "simulate), or in the learner's with --env-threads; "
+        help="envs stepped together, each its own robot and seed (100 * seed + rank); "
         "default: one per core besides the learner's (1 on 2 cores)",
     )
     parser.add_argument(
         "--backend",
         choices=("sb3", "sbx"),
-        default="sb3",
-        help="SAC implementation: sb3 (Stable-Baselines3, torch; default) or sbx (JAX, the "
-        "sbx extra; same algorithm and hyperparameters, faster updates); the exported ONNX "
-        "policy is the same graph either way",
+        default=None,
+        help="SAC implementation: sbx (JAX, the sbx extra) or sb3 (Stable-Baselines3, torch); "
+        "same algorithm and hyperparameters, sbx's updates are faster; the exported ONNX "
+        "policy is the same graph either way (default: sbx when installed, else sb3)",
     )
-    parser.add_argument(
+    layout = parser.add_mutually_exclusive_group()
+    layout.add_argument(
         "--env-threads",
         type=int,
         default=None,
         metavar="T",
-        help="run the --envs envs in the learner's process instead, as one batched env "
-        "(one compiled controller call per lane of robots and tick) on T simulation threads, "
-        "SAC's updates running while they simulate; default: env processes",
+        help="run the envs in the learner's process as one batched env (one compiled "
+        "controller call per lane of robots and tick) on T simulation threads, SAC's updates "
+        "running while they simulate (default: this, with T = 1, the fastest measured)",
+    )
+    layout.add_argument(
+        "--env-workers",
+        type=int,
+        default=None,
+        metavar="W",
+        help="split the envs over W worker processes instead, each stepping its share as one "
+        "batched env (e.g. W = cores with --envs 2W)",
+    )
+    layout.add_argument(
+        "--env-processes",
+        action="store_true",
+        help="run each env in a process of its own instead (SubprocVecEnv)",
     )
     parser.add_argument("--out", required=True, help="run directory (checkpoints, logs, ONNX)")
     parser.add_argument(
@@ -139,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         ("--steps", args.steps, 1),
         ("--envs", 1 if args.envs is None else args.envs, 1),
         ("--env-threads", 1 if args.env_threads is None else args.env_threads, 1),
+        ("--env-workers", 1 if args.env_workers is None else args.env_workers, 1),
         ("--learning-starts", args.learning_starts, 0),
         ("--eval-every", args.eval_every, 0),
     ):
@@ -176,6 +190,11 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         episode = replace(episode, **{name: value})
+    backend = args.backend
+    state_file = Path(args.out) / "state.json"
+    if backend is None and args.resume and state_file.exists():
+        # A resumed run keeps the backend it was trained with unless told otherwise.
+        backend = json.loads(state_file.read_text()).get("backend", "sb3")
     cfg = load_planner_config(args.config)
     opts = TrainOptions(
         episode=episode,
@@ -183,8 +202,10 @@ def run(args: argparse.Namespace) -> int:
         steps=args.steps,
         seed=args.seed,
         envs=args.envs,
-        env_threads=args.env_threads,
-        backend=args.backend,
+        env_threads=1 if args.env_threads is None else args.env_threads,
+        env_workers=args.env_workers,
+        env_processes=args.env_processes,
+        **({} if backend is None else {"backend": backend}),
         out=Path(args.out),
         resume=args.resume,
         learning_starts=args.learning_starts,

@@ -30,6 +30,7 @@ def test_smoke_train_export_load_and_run_one_episode(tmp_path):
     cfg = load_planner_config()
     opts = TrainOptions(
         algo="sac-ic",
+        backend="sb3",  # the golden check below loads the checkpoint with SB3
         steps=SMOKE_STEPS,
         learning_starts=200,
         eval_every=0,
@@ -110,6 +111,8 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         (["--actor-average", "2"], "--actor-average must be in"),
         (["--steps", "0"], "--steps must be >= 1"),
         (["--env-threads", "0"], "--env-threads must be >= 1"),
+        (["--env-workers", "0"], "--env-workers must be >= 1"),
+        (["--env-workers", "2", "--env-processes"], "not allowed with argument"),
     ],
 )
 def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, message):

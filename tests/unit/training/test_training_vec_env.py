@@ -8,7 +8,7 @@ import pytest
 from offboard.planner_config import load_planner_config
 from offboard.training.env import EpisodeConfig, SalamanderPathEnv
 from offboard.training.randomization import SHIPPED
-from offboard.training.vec_env import BatchedPathVecEnv, _lanes
+from offboard.training.vec_env import BatchedPathVecEnv, WorkerVecEnv, _lanes
 
 # Short episodes, so the run crosses several ends of episode (truncation and auto-reset).
 SHORT = EpisodeConfig(path_length_m=[0.4, 0.6], max_steps=6)
@@ -42,10 +42,21 @@ def single_env_transitions(seed: int, acts: np.ndarray) -> list[tuple]:
         env.close()
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds(threads):
+def make_fns() -> list:
+    return [lambda s=s: make(s) for s in SEEDS]
+
+
+VEC_ENVS = {
+    "one thread": lambda: BatchedPathVecEnv(make_fns(), threads=1),
+    "two threads": lambda: BatchedPathVecEnv(make_fns(), threads=2),
+    "two worker processes": lambda: WorkerVecEnv(make_fns(), workers=2),
+}
+
+
+@pytest.mark.parametrize("layout", sorted(VEC_ENVS))
+def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds(layout):
     acts = actions(STEPS, len(SEEDS))
-    venv = BatchedPathVecEnv([lambda s=s: make(s) for s in SEEDS], threads=threads)
+    venv = VEC_ENVS[layout]()
     try:
         venv.reset()
         got = []
@@ -65,6 +76,19 @@ def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds
             np.testing.assert_array_equal(got[k][0][i], obs)
             assert got[k][1][i] == rew
             assert got[k][2][i] == done
+
+
+def test_worker_processes_answer_attribute_and_method_calls_for_the_envs_asked():
+    venv = WorkerVecEnv(make_fns(), workers=2)
+    try:
+        assert venv.lanes == [(0, 2), (2, 3)]
+        assert venv.get_attr("integral") == [True, True, True]
+        venv.set_attr("integral", False, indices=[2])
+        assert venv.get_attr("integral", indices=[1, 2]) == [True, False]
+        assert venv.env_is_wrapped(type(venv), indices=0) == [False]
+    finally:
+        venv.close()
+    venv.close()  # a second close is a no-op
 
 
 def test_each_env_still_steps_on_its_own_after_joining_a_batch():
