@@ -95,30 +95,32 @@ def main() -> int:
         run_dir = Path(args.from_run)
         command = f"python benchmarks/bench_train.py --from-run {args.from_run}"
     else:
-        from offboard.planner_config import load_planner_config
-        from offboard.training.train import TrainOptions, train
+        import subprocess
 
+        # The command as a user types it (defaults: backend, env layout, evaluation scenarios),
+        # timed as a whole process, with the load before and after.
         run_dir = Path(args.out)
-        cmd = (
-            f"salamander train --algo sac-ic --steps {args.steps} --seed {args.seed} "
-            f"--eval-every {args.eval_every} --eval-paths straight --out {args.out}"
-        )
-        train(
-            load_planner_config(),
-            TrainOptions(
-                algo="sac-ic",
-                steps=args.steps,
-                seed=args.seed,
-                out=run_dir,
-                eval_every=args.eval_every,
-                eval_paths=("straight",),
-                progress=False,
-                command=cmd,
-            ),
-        )
+        cmd = ["salamander", "train", "--algo", "sac-ic", "--steps", str(args.steps)]
+        cmd += ["--seed", str(args.seed), "--out", args.out, "--no-progress"]
+        if args.eval_every != 2500:
+            cmd += ["--eval-every", str(args.eval_every)]
+        root = str(Path(__file__).resolve().parent.parent)
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])),
+        }
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", *cmd], check=True, env=env, stdout=subprocess.DEVNULL)
+        process_wall = time.perf_counter() - t0
+        if args.load_note is None:
+            args.load_note = (
+                f"1-min load {load0:.2f} at start, {os.getloadavg()[0]:.2f} at end; "
+                f"whole process {process_wall:.1f} s wall"
+            )
         command = (
             f"python benchmarks/bench_train.py --steps {args.steps} "
-            f"--eval-every {args.eval_every} --seed {args.seed}"
+            f"--eval-every {args.eval_every} --seed {args.seed} ({' '.join(cmd)})"
         )
     state = json.loads((run_dir / "state.json").read_text())
     first = state.get("first_bar")
