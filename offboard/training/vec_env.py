@@ -17,7 +17,7 @@ no longer serialises the lanes and each step costs one message per worker, not p
 
 More threads pay only where the physics outweighs the ticks' GIL-holding Python part and the
 hand-overs between threads: on the shared 2-core development machine one thread was faster
-(docs/training.md), which is what `salamander train --env-threads 1` uses.
+(docs/training.md), which is why `salamander train` uses one by default.
 """
 
 from __future__ import annotations
