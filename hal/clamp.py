@@ -8,6 +8,10 @@ the layer above asks (the onboard's soft start), at most at the rate limit, neve
 A target beyond
 ``MAX_ABS_TARGET_RAD`` (1e6 rad) is refused instead of clamped: no joint can mean it, it
 is a fault upstream, and the error names the joint.
+
+The driver's per-write path, :meth:`JointClamp.limit`, does both in one pass (one compiled call
+with the ``fast`` extra); :meth:`JointClamp.check_finite` and :meth:`JointClamp.apply` are its
+reference.
 """
 
 from __future__ import annotations
