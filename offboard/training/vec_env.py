@@ -35,6 +35,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 from offboard.training.env import SalamanderPathEnv
+from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
 
 
@@ -190,6 +191,10 @@ class WorkerVecEnv(VecEnv):
         if start_method is None:
             start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         ctx = mp.get_context(start_method)
+        if start_method == "forkserver":
+            # The fork server imports the env's modules once; every worker, of this VecEnv and
+            # of later ones in this process, then forks with them loaded.
+            ctx.set_forkserver_preload([__name__, *(["numba"] if kernel.AVAILABLE else [])])
         self.lanes = _lanes(len(env_fns), workers)
         self.remotes, self.processes = [], []
         for lo, hi in self.lanes:
