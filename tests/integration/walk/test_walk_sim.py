@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import io
 import json
 import subprocess
 import sys
@@ -11,9 +14,13 @@ import pytest
 from salamander.cli import main
 
 
-def walk(capsys: pytest.CaptureFixture[str], *flags: str) -> dict:
-    assert main(["walk", "--json", *flags]) == 0
-    return json.loads(capsys.readouterr().out)
+@functools.cache
+def walked(*flags: str) -> dict:
+    """`salamander walk --json FLAGS`, run once per set of flags (walks are deterministic)."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["walk", "--json", *flags]) == 0
+    return json.loads(buf.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -37,27 +44,25 @@ def test_default_walk_is_fast_straight_and_statically_stable(default_walk: dict)
     assert m["clamped"] == 0
 
 
-def test_longer_left_strides_turn_the_robot_right(capsys: pytest.CaptureFixture[str]) -> None:
-    m = walk(capsys, "--left", "0.07", "--right", "0.05", "--seconds", "15")
+def test_longer_left_strides_turn_the_robot_right() -> None:
+    m = walked("--left", "0.07", "--right", "0.05", "--seconds", "15")
     assert m["yaw_rad"] < -0.1
 
 
-def test_longer_right_strides_turn_the_robot_left(capsys: pytest.CaptureFixture[str]) -> None:
-    m = walk(capsys, "--left", "0.05", "--right", "0.07", "--seconds", "15")
+def test_longer_right_strides_turn_the_robot_left() -> None:
+    m = walked("--left", "0.05", "--right", "0.07", "--seconds", "15")
     assert m["yaw_rad"] > 0.1
 
 
-def test_a_larger_stride_difference_turns_on_a_smaller_radius(
-    capsys: pytest.CaptureFixture[str],
-) -> None:
-    small = walk(capsys, "--left", "0.07", "--right", "0.05", "--seconds", "15")
-    large = walk(capsys, "--left", "0.08", "--right", "0.03", "--seconds", "15")
+def test_a_larger_stride_difference_turns_on_a_smaller_radius() -> None:
+    small = walked("--left", "0.07", "--right", "0.05", "--seconds", "15")
+    large = walked("--left", "0.08", "--right", "0.03", "--seconds", "15")
     assert large["turn_radius_m"] < small["turn_radius_m"]
 
 
-def test_a_spine_offset_alone_turns_the_robot(capsys: pytest.CaptureFixture[str]) -> None:
-    plus = walk(capsys, "--spine", "0.15", "--seconds", "15")
-    minus = walk(capsys, "--spine", "-0.15", "--seconds", "15")
+def test_a_spine_offset_alone_turns_the_robot() -> None:
+    plus = walked("--spine", "0.15", "--seconds", "15")
+    minus = walked("--spine", "-0.15", "--seconds", "15")
     # A positive offset bends every spine joint left (+z), which turns this robot right.
     assert plus["yaw_rad"] < -0.1 and minus["yaw_rad"] > 0.1
 
