@@ -2,8 +2,10 @@
 
 One env step is one high-level control period (0.1 s): 20 onboard controller ticks at 200 Hz on
 the MuJoCo driver, the mocap mock, the path tracker and the reward. Run:
-``python benchmarks/bench_env.py [--steps N]``. Merges its result into benchmarks/results.json
-under ``"env"`` (other keys are kept).
+``python benchmarks/bench_env.py [--steps N]``. Measures one env alone, env processes, the
+training's worker processes (``WorkerVecEnv``, one per core) and the in-process batched env, each
+against bare ``mj_step`` of the home keyframe for the same simulated time on the same cores.
+Merges its result into benchmarks/results.json under ``"env"`` (other keys are kept).
 """
 
 from __future__ import annotations
