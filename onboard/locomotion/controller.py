@@ -170,10 +170,23 @@ class LocomotionController:
             c.site,
         )
 
+    def _tick_args(self) -> tuple:
+        return (
+            self._t_arr,
+            self._cmd_arr,
+            self._state,
+            self._q_arr,
+            self._err,
+            self._stance,
+            self._out,
+            *self._compiled_args,
+        )
+
     def _warm_up(self) -> None:
         # Compile (or load the cached machine code) now, not on the first real-time tick.
         kernel.load()
         state, q = self._state.copy(), self._q_arr.copy()
+        self._tick = kernel.tick
         kernel.tick(
             np.zeros(1),
             np.zeros((1, 3)),
@@ -184,6 +197,8 @@ class LocomotionController:
             np.zeros((1, len(self._source))),
             *self._compiled_args,
         )
+        self._all_args = self._tick_args()
+        self._tick = kernel.entry(kernel.tick, self._all_args)
 
     def _assemble(self, spine: list[float], legs: list[list[float]]) -> list[float]:
         return [spine[s[0]] if len(s) == 1 else legs[s[0]][s[1]] for s in self._source]
@@ -222,6 +237,10 @@ class LocomotionController:
             view = arrays[name]
             view[...] = getattr(self, attr)
             setattr(self, attr, view)
+        if self.kernel == "compiled":
+            # The views replace arrays the tick's entry was taken for: take it again.
+            self._all_args = self._tick_args()
+            self._tick = kernel.entry(kernel.tick, self._all_args)
 
     def load_command(self, cmd: LocomotionCommand) -> None:
         """Clip ``cmd`` into the compiled path's command row (cached: commands change at the
@@ -279,16 +298,7 @@ class LocomotionController:
             return self._step_python(t, cmd)
         self.load_command(cmd)
         self._t_arr[0] = t
-        kernel.tick(
-            self._t_arr,
-            self._cmd_arr,
-            self._state,
-            self._q_arr,
-            self._err,
-            self._stance,
-            self._out,
-            *self._compiled_args,
-        )
+        self._tick(*self._all_args)
         self._status = None
         return self._out[0].copy()
 

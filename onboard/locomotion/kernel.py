@@ -68,6 +68,22 @@ def load() -> None:
     _loaded = True
 
 
+def entry(dispatcher, args: tuple):
+    """The machine-code entry of compiled ``dispatcher`` for exactly the types of ``args``, or
+    the dispatcher itself when no such version is compiled yet (or numba is not loaded).
+
+    Calling the entry skips the dispatcher's per-call type resolution (about 90 ns per argument;
+    the tick has 29). It is only valid for arguments of those same types, so a caller takes it
+    once for arrays it owns and takes it again whenever it replaces one of them.
+    """
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return dispatcher
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    found = overloads.get(sig)
+    return dispatcher if found is None else found.entry_point
+
+
 def _toward(current, target, max_delta):
     return current + min(max(target - current, -max_delta), max_delta)
 
