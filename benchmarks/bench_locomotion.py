@@ -99,6 +99,10 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
     cmd = LocomotionCommand(0.06, 0.06, 0.0)
     wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
+    # CPU time of this thread beside the wall time: what the code costs when the shared machine
+    # takes the core away part of the time (the wall ratio is what a user sees).
+    cpu = dict.fromkeys(wall, 0.0)
+    clock = time.thread_time
     with LockstepRobot(rate_hz=rate) as sim, LockstepRobot(rate_hz=rate) as replay:
         sim.reset()
         replay.reset()
@@ -110,21 +114,23 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
         n = round(1.0 / rate / m.opt.timestep)
         for start in range(0, ticks, per_chunk):
             k_end = min(start + per_chunk, ticks)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), clock()
             for _ in range(start, k_end):
                 sim.tick(cmd)
                 rec.record()
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), clock()
             wall["walk"] += t1 - t0
+            cpu["walk"] += c1 - c0
             for _ in range(start, k_end):
                 mujoco.mj_step(m, bare, n)
-            t2 = time.perf_counter()
-            wall["bare"] += t2 - t1
-        t0 = time.perf_counter()
+            wall["bare"] += time.perf_counter() - t1
+            cpu["bare"] += clock() - c1
+        t0, c0 = time.perf_counter(), clock()
         rec.stance_margins()
         rec.contact_margins()
         rec.quaternions()
         wall["walk"] += time.perf_counter() - t0
+        cpu["walk"] += clock() - c0
         # Replay: record every tick's command first (not timed), then step bare physics on it.
         replay_cmds = np.empty((ticks, m.nu))
         for k in range(ticks):
@@ -132,15 +138,17 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
             replay_cmds[k] = rd.ctrl
         replay.reset()
         for start in range(0, ticks, per_chunk):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), clock()
             for k in range(start, min(start + per_chunk, ticks)):
                 rd.ctrl[:] = replay_cmds[k]
                 mujoco.mj_step(rm, rd, n)
             wall["walking_physics"] += time.perf_counter() - t0
-            t1 = time.perf_counter()
+            cpu["walking_physics"] += clock() - c0
+            t1, c1 = time.perf_counter(), clock()
             for _ in range(start, min(start + per_chunk, ticks)):
                 mujoco.mj_step(m, bare, n)
             wall["bare"] += time.perf_counter() - t1
+            cpu["bare"] += clock() - c1
     bare_rtf = 2 * seconds / wall["bare"]  # bare ran alongside both
     rtf = {k: seconds / v for k, v in wall.items() if k != "bare"}
     return {
@@ -152,6 +160,11 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
         "ratio_to_walking_physics": round(rtf["walk"] / rtf["walking_physics"], 3),
         "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
         "walk_tick_us": round(wall["walk"] / round(seconds * rate) * 1e6, 1),
+        # bare stepped twice the simulated time (beside the walk and beside the replay)
+        "cpu_time_ratio_to_bare_mj_step": round(cpu["bare"] / (2 * cpu["walk"]), 3),
+        "walk_tick_cpu_us": round(cpu["walk"] / round(seconds * rate) * 1e6, 1),
+        "bare_tick_cpu_us": round(cpu["bare"] / 2 / round(seconds * rate) * 1e6, 1),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
         "what": "salamander walk's loop (tick + record + margins) vs bare mj_step, interleaved "
         "in 0.25 s chunks; walking_physics: the walk's actuator commands replayed on bare mj_step",
     }
