@@ -22,9 +22,11 @@ hand-overs between threads: on the shared 2-core development machine one thread 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import multiprocessing as mp
 import os
+import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from copy import deepcopy
@@ -138,10 +140,30 @@ class BatchedPathVecEnv(DummyVecEnv):
         super().close()
 
 
+class _WorkerFailure(str):
+    """A worker's traceback, sent in place of its answer."""
+
+
+def _answer(remote: Any, what: str) -> Any:
+    """The worker's answer on ``remote``; its failure raised here, naming what was asked."""
+    try:
+        got = remote.recv()
+    except EOFError:
+        raise RuntimeError(f"a simulation worker exited during {what}") from None
+    if isinstance(got, _WorkerFailure):
+        raise RuntimeError(f"a simulation worker failed during {what}:\n{got}")
+    return got
+
+
 def _serve(remote: Any, parent: Any, fns: CloudpickleWrapper) -> None:
     """A worker process: its envs as one BatchedPathVecEnv on one thread, driven over ``remote``."""
     parent.close()
-    venv = BatchedPathVecEnv(fns.var, threads=1)
+    try:
+        venv = BatchedPathVecEnv(fns.var, threads=1)
+    except Exception:  # handed to the learner, which raises it with this traceback
+        remote.send(_WorkerFailure(traceback.format_exc()))
+        remote.close()
+        return
     try:
         while True:
             cmd, data = remote.recv()
@@ -168,6 +190,8 @@ def _serve(remote: Any, parent: Any, fns: CloudpickleWrapper) -> None:
                 raise ValueError(f"unknown worker command {cmd!r}")
     except EOFError:  # the parent went away
         pass
+    except Exception:  # handed to the learner, which raises it with this traceback
+        remote.send(_WorkerFailure(traceback.format_exc()))
     finally:
         venv.close()
         remote.close()
@@ -212,7 +236,11 @@ class WorkerVecEnv(VecEnv):
         self.closed = False
         self.waiting = False
         self.remotes[0].send(("spaces", None))
-        obs_space, act_space = self.remotes[0].recv()
+        try:
+            obs_space, act_space = _answer(self.remotes[0], "start-up")
+        except RuntimeError:
+            self._stop()
+            raise
         super().__init__(len(env_fns), obs_space, act_space)
 
     def _owners(self, indices: Any) -> list[tuple[int, list[int]]]:
@@ -233,8 +261,8 @@ class WorkerVecEnv(VecEnv):
 
     def step_wait(self):  # -> VecEnvStepReturn
         """Collect the workers' results in env order."""
-        results = [remote.recv() for remote in self.remotes]
         self.waiting = False
+        results = [_answer(remote, "step") for remote in self.remotes]
         obs = np.concatenate([r[0] for r in results])
         rews = np.concatenate([r[1] for r in results])
         dones = np.concatenate([r[2] for r in results])
@@ -245,7 +273,7 @@ class WorkerVecEnv(VecEnv):
         """Reset every env (with the seeds and options set by ``seed()`` / ``set_options()``)."""
         for remote, (lo, hi) in zip(self.remotes, self.lanes, strict=True):
             remote.send(("reset", (self._seeds[lo:hi], self._options[lo:hi])))
-        results = [remote.recv() for remote in self.remotes]
+        results = [_answer(remote, "reset") for remote in self.remotes]
         self.reset_infos = [info for _, infos in results for info in infos]
         self._reset_seeds()
         self._reset_options()
@@ -257,9 +285,14 @@ class WorkerVecEnv(VecEnv):
             return
         if self.waiting:
             for remote in self.remotes:
-                remote.recv()
+                with contextlib.suppress(EOFError):
+                    remote.recv()
+        self._stop()
+
+    def _stop(self) -> None:
         for remote in self.remotes:
-            remote.send(("close", None))
+            with contextlib.suppress(BrokenPipeError, OSError):
+                remote.send(("close", None))
         for proc in self.processes:
             proc.join()
         for remote in self.remotes:
@@ -271,14 +304,14 @@ class WorkerVecEnv(VecEnv):
         out: list[Any] = []
         for w, local in self._owners(indices):
             self.remotes[w].send(("get_attr", (attr_name, local)))
-            out.extend(self.remotes[w].recv())
+            out.extend(_answer(self.remotes[w], f"get_attr({attr_name!r})"))
         return out
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         """Set an attribute of the envs at ``indices``."""
         for w, local in self._owners(indices):
             self.remotes[w].send(("set_attr", (attr_name, value, local)))
-            self.remotes[w].recv()
+            _answer(self.remotes[w], f"set_attr({attr_name!r})")
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
@@ -287,7 +320,7 @@ class WorkerVecEnv(VecEnv):
         out: list[Any] = []
         for w, local in self._owners(indices):
             self.remotes[w].send(("env_method", (method_name, method_args, method_kwargs, local)))
-            out.extend(self.remotes[w].recv())
+            out.extend(_answer(self.remotes[w], f"env_method({method_name!r})"))
         return out
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
@@ -295,5 +328,5 @@ class WorkerVecEnv(VecEnv):
         out: list[bool] = []
         for w, local in self._owners(indices):
             self.remotes[w].send(("is_wrapped", (wrapper_class, local)))
-            out.extend(self.remotes[w].recv())
+            out.extend(_answer(self.remotes[w], "env_is_wrapped"))
         return out

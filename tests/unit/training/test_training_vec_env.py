@@ -116,3 +116,11 @@ def test_a_monitor_wrapped_env_is_refused_with_the_fix_named():
 
     with pytest.raises(TypeError, match="VecMonitor"):
         BatchedPathVecEnv([lambda: Monitor(make(1))], threads=1)
+
+
+def test_a_worker_that_cannot_build_its_env_is_reported_with_its_error():
+    def broken() -> SalamanderPathEnv:
+        return SalamanderPathEnv(load_planner_config(), robot="no-such-robot")
+
+    with pytest.raises(RuntimeError, match=r"(?s)failed during start-up.*no-such-robot"):
+        WorkerVecEnv([broken], workers=1)
