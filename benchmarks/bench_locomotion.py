@@ -47,16 +47,21 @@ def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bo
     return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
 
-def bare_mj_step(seconds: float) -> dict:
+def bare_mj_step(seconds: float, rate: float = 200.0) -> dict:
+    """Bare mj_step of the home keyframe, called as a lockstep tick calls it (one call per
+    control period of whole physics steps)."""
     robot = load_robot()
     m = robot.load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
-    n = int(seconds / m.opt.timestep)
+    per_call = round(1.0 / rate / m.opt.timestep)
+    calls = round(seconds * rate)
+    mujoco.mj_step(m, d, per_call)  # warm
     t0 = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(m, d)
+    for _ in range(calls):
+        mujoco.mj_step(m, d, per_call)
     wall = time.perf_counter() - t0
+    n = calls * per_call
     return {
         "steps_per_s": round(n / wall),
         "rtf": round(n * m.opt.timestep / wall, 1),
@@ -214,11 +219,11 @@ def main() -> None:
     # machine hits both sides of each ratio alike; the bare figure of a run is the mean of the
     # two around it.
     runs = []
-    before = bare_mj_step(10.0)
+    before = bare_mj_step(a.seconds)
     for _ in range(a.repeats):
         w = walk_rtf(a.seconds)
         p = walking_physics(10.0)
-        after = bare_mj_step(10.0)
+        after = bare_mj_step(a.seconds)
         bare_rtf = round((before["rtf"] + after["rtf"]) / 2, 1)
         runs.append(
             {
@@ -231,7 +236,28 @@ def main() -> None:
             }
         )
         before = after
-    mixed = interleaved(a.seconds)
+    # The interleaved run `--repeats` times: the shared machine's load swings within minutes, so
+    # the headline is the median run (by its wall ratio) and every run's ratios are kept.
+    mixed_runs = sorted(
+        (interleaved(a.seconds) for _ in range(a.repeats)),
+        key=lambda r: r["ratio_to_bare_mj_step"],
+    )
+    mixed = {
+        **mixed_runs[len(mixed_runs) // 2],
+        "interleaved_runs": [
+            {
+                k: r[k]
+                for k in (
+                    "ratio_to_bare_mj_step",
+                    "cpu_time_ratio_to_bare_mj_step",
+                    "walk_tick_us",
+                    "walking_physics_to_bare",
+                    "load_avg_1min",
+                )
+            }
+            for r in mixed_runs
+        ],
+    }
     result = {
         "controller_tick": {
             **compiled,
