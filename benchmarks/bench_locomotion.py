@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -37,22 +39,29 @@ def controller_tick(ticks: int, rate: float, kernel: str = "auto", clamp_too: bo
     for k in range(1, ticks + 1):
         t0 = time.perf_counter_ns()
         q = ctrl.step(k / rate, cmd)
-        if clamp_too:
-            prev = clamp.apply(clamp.check_finite(q), prev, 1.0 / rate).targets
+        if clamp_too:  # the driver's per-write path: a fresh array per write
+            sent = np.empty(len(q))
+            clamp.limit(q, prev, 1.0 / rate, sent)
+            prev = sent
         samples.append(time.perf_counter_ns() - t0)
     return stats_us(samples[ticks // 10 :])  # skip the start-up blend
 
 
-def bare_mj_step(seconds: float) -> dict:
+def bare_mj_step(seconds: float, rate: float = 200.0) -> dict:
+    """Bare mj_step of the home keyframe, called as a lockstep tick calls it (one call per
+    control period of whole physics steps)."""
     robot = load_robot()
     m = robot.load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
-    n = int(seconds / m.opt.timestep)
+    per_call = round(1.0 / rate / m.opt.timestep)
+    calls = round(seconds * rate)
+    mujoco.mj_step(m, d, per_call)  # warm
     t0 = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(m, d)
+    for _ in range(calls):
+        mujoco.mj_step(m, d, per_call)
     wall = time.perf_counter() - t0
+    n = calls * per_call
     return {
         "steps_per_s": round(n / wall),
         "rtf": round(n * m.opt.timestep / wall, 1),
@@ -63,7 +72,6 @@ def bare_mj_step(seconds: float) -> dict:
 
 def walking_physics(seconds: float, rate: float = 200.0) -> dict:
     """Bare mj_step of the scene driven by the walk's recorded actuator commands."""
-    import numpy as np
 
     from simulation.lockstep import LockstepRobot
 
@@ -90,13 +98,16 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     """`salamander walk`'s loop (tick + record, margins at the end), bare mj_step of the home
     keyframe and the walk's physics replayed, alternating in short chunks in one process, so a
     load change on a shared machine hits all three alike. Real-time factors and ratios."""
-    import numpy as np
 
     from simulation.lockstep import LockstepRobot, WalkRecorder
 
     ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
     cmd = LocomotionCommand(0.06, 0.06, 0.0)
     wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
+    # CPU time of this thread beside the wall time: what the code costs when the shared machine
+    # takes the core away part of the time (the wall ratio is what a user sees).
+    cpu = dict.fromkeys(wall, 0.0)
+    clock = time.thread_time
     with LockstepRobot(rate_hz=rate) as sim, LockstepRobot(rate_hz=rate) as replay:
         sim.reset()
         replay.reset()
@@ -108,21 +119,23 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
         n = round(1.0 / rate / m.opt.timestep)
         for start in range(0, ticks, per_chunk):
             k_end = min(start + per_chunk, ticks)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), clock()
             for _ in range(start, k_end):
                 sim.tick(cmd)
                 rec.record()
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), clock()
             wall["walk"] += t1 - t0
+            cpu["walk"] += c1 - c0
             for _ in range(start, k_end):
                 mujoco.mj_step(m, bare, n)
-            t2 = time.perf_counter()
-            wall["bare"] += t2 - t1
-        t0 = time.perf_counter()
+            wall["bare"] += time.perf_counter() - t1
+            cpu["bare"] += clock() - c1
+        t0, c0 = time.perf_counter(), clock()
         rec.stance_margins()
         rec.contact_margins()
         rec.quaternions()
         wall["walk"] += time.perf_counter() - t0
+        cpu["walk"] += clock() - c0
         # Replay: record every tick's command first (not timed), then step bare physics on it.
         replay_cmds = np.empty((ticks, m.nu))
         for k in range(ticks):
@@ -130,15 +143,17 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
             replay_cmds[k] = rd.ctrl
         replay.reset()
         for start in range(0, ticks, per_chunk):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), clock()
             for k in range(start, min(start + per_chunk, ticks)):
                 rd.ctrl[:] = replay_cmds[k]
                 mujoco.mj_step(rm, rd, n)
             wall["walking_physics"] += time.perf_counter() - t0
-            t1 = time.perf_counter()
+            cpu["walking_physics"] += clock() - c0
+            t1, c1 = time.perf_counter(), clock()
             for _ in range(start, min(start + per_chunk, ticks)):
                 mujoco.mj_step(m, bare, n)
             wall["bare"] += time.perf_counter() - t1
+            cpu["bare"] += clock() - c1
     bare_rtf = 2 * seconds / wall["bare"]  # bare ran alongside both
     rtf = {k: seconds / v for k, v in wall.items() if k != "bare"}
     return {
@@ -150,27 +165,36 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
         "ratio_to_walking_physics": round(rtf["walk"] / rtf["walking_physics"], 3),
         "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
         "walk_tick_us": round(wall["walk"] / round(seconds * rate) * 1e6, 1),
+        # bare stepped twice the simulated time (beside the walk and beside the replay)
+        "cpu_time_ratio_to_bare_mj_step": round(cpu["bare"] / (2 * cpu["walk"]), 3),
+        "walk_tick_cpu_us": round(cpu["walk"] / round(seconds * rate) * 1e6, 1),
+        "bare_tick_cpu_us": round(cpu["bare"] / 2 / round(seconds * rate) * 1e6, 1),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
         "what": "salamander walk's loop (tick + record + margins) vs bare mj_step, interleaved "
         "in 0.25 s chunks; walking_physics: the walk's actuator commands replayed on bare mj_step",
     }
 
 
 def walk_rtf(seconds: float) -> dict:
-    import contextlib
-    import io
+    """`salamander walk --seconds S --json` run as its own process, as a user runs it."""
+    import os
+    import subprocess
 
-    from salamander.cli import main
-
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        main(["walk", "--seconds", str(seconds), "--json"])
-    out = json.loads(buf.getvalue())
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])),
+    }
+    cmd = [sys.executable, "-m", "salamander", "walk", "--seconds", f"{seconds:g}", "--json"]
+    out = json.loads(
+        subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
+    )
     return {
         "rtf": round(out["rtf"], 1),
         "seconds": seconds,
         "rate_hz": out["rate_hz"],
         "speed_mps": round(out["speed_mps"], 4),
-        "command": "salamander walk --json",
+        "command": f"salamander walk --seconds {seconds:g} --json (its own process)",
     }
 
 
@@ -191,23 +215,49 @@ def main() -> None:
         "compiled": least_disturbed("compiled", False),
         "python": least_disturbed("python", False),
     }
-    # Interleaved, so that a load change on the shared machine hits both sides alike.
-    bare, walk, walking = [], [], []
+    # Interleaved (bare, CLI walk, walking physics, bare again), so a load change on the shared
+    # machine hits both sides of each ratio alike; the bare figure of a run is the mean of the
+    # two around it.
+    runs = []
+    before = bare_mj_step(a.seconds)
     for _ in range(a.repeats):
-        bare.append(bare_mj_step(10.0))
-        walk.append(walk_rtf(a.seconds))
-        walking.append(walking_physics(10.0))
-    runs = [
-        {
-            **w,
-            "bare_mj_step_rtf": b["rtf"],
-            "ratio_to_bare_mj_step": round(w["rtf"] / b["rtf"], 3),
-            "walking_physics_rtf": p["rtf"],
-            "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
-        }
-        for w, b, p in zip(walk, bare, walking, strict=True)
-    ]
-    mixed = interleaved(a.seconds)
+        w = walk_rtf(a.seconds)
+        p = walking_physics(10.0)
+        after = bare_mj_step(a.seconds)
+        bare_rtf = round((before["rtf"] + after["rtf"]) / 2, 1)
+        runs.append(
+            {
+                **w,
+                "bare_mj_step_rtf": bare_rtf,
+                "ratio_to_bare_mj_step": round(w["rtf"] / bare_rtf, 3),
+                "walking_physics_rtf": p["rtf"],
+                "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
+                "load_avg_1min": round(os.getloadavg()[0], 2),
+            }
+        )
+        before = after
+    # The interleaved run `--repeats` times: the shared machine's load swings within minutes, so
+    # the headline is the median run (by its wall ratio) and every run's ratios are kept.
+    mixed_runs = sorted(
+        (interleaved(a.seconds) for _ in range(a.repeats)),
+        key=lambda r: r["ratio_to_bare_mj_step"],
+    )
+    mixed = {
+        **mixed_runs[len(mixed_runs) // 2],
+        "interleaved_runs": [
+            {
+                k: r[k]
+                for k in (
+                    "ratio_to_bare_mj_step",
+                    "cpu_time_ratio_to_bare_mj_step",
+                    "walk_tick_us",
+                    "walking_physics_to_bare",
+                    "load_avg_1min",
+                )
+            }
+            for r in mixed_runs
+        ],
+    }
     result = {
         "controller_tick": {
             **compiled,
@@ -223,6 +273,9 @@ def main() -> None:
             **mixed,
             "target_ratio_to_bare_mj_step": 0.5,
             "cli_runs": runs,
+            "cli_ratio_median": round(
+                float(np.median([r["ratio_to_bare_mj_step"] for r in runs])), 3
+            ),
             "command": "salamander walk --json (cli_runs); its loop in-process (interleaved)",
         },
     }

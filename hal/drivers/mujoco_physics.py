@@ -114,6 +114,9 @@ class Simulation:
         self._pair_leg = np.full((m.ngeom, m.ngeom), -1)
         for g in np.flatnonzero(self._geom_leg >= 0):
             self._pair_leg[g, world] = self._pair_leg[world, g] = self._geom_leg[g]
+        self._pair_leg_flat = self._pair_leg.reshape(-1)
+        self._pair_stride = np.array((m.ngeom, 1))
+        self._bins = len(self.legs) + 1
 
         # Nominal values that randomization scales and torque-off zeroes.
         self._gain0 = m.actuator_gainprm.copy()
@@ -137,7 +140,6 @@ class Simulation:
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         d = self.data
         self._site_xpos = d.site_xpos
-        self._snapshot_sites = np.concatenate(([self.trunk_site], self.foot_sites))
         self._trunk_xmat = d.site_xmat[self.trunk_site]
         self._trunk_com = d.subtree_com[self.trunk_body]
         self.reset()
@@ -345,9 +347,10 @@ class Simulation:
     def snapshot(
         self, sites: np.ndarray, trunk_xmat: np.ndarray, com: np.ndarray, fresh: bool = True
     ) -> float:
-        """Write the world positions of the trunk site then the foot sites (legs order) into
-        ``sites`` (1 + n_legs, 3), the trunk site's rotation matrix into ``trunk_xmat`` (9,) and
-        the CoM into ``com`` (3,), without allocating: the per-tick recording path.
+        """Write the world positions of all the model's sites into ``sites`` (nsite, 3), the
+        trunk site's rotation matrix into ``trunk_xmat`` (9,) and the CoM into ``com`` (3,),
+        without allocating: the per-tick recording path (:attr:`trunk_site` and
+        :attr:`foot_sites` say which rows are the trunk and the feet).
 
         ``fresh=False`` skips the kinematics pass: after a physics step the values are then those
         of the state at that step's start, ``timestep`` before :attr:`time` (``mj_step`` computed
@@ -356,20 +359,24 @@ class Simulation:
         """
         if fresh:
             self._kinematics()
-        np.take(self._site_xpos, self._snapshot_sites, axis=0, out=sites)
-        trunk_xmat[:] = self._trunk_xmat
-        com[:] = self._trunk_com
+        sites[...] = self._site_xpos
+        trunk_xmat[...] = self._trunk_xmat
+        com[...] = self._trunk_com
         t = self.data.time
         return t - self.timestep if self._kin_stale else t
 
     def contacts_into(self, touching: np.ndarray) -> None:
         """Per leg (legs order), whether its foot touches the floor, into the bool array given."""
-        touching[:] = False
         n = self.data.ncon
-        if n:
-            g = self.data.contact.geom[:n]
-            legs = self._pair_leg[g[:, 0], g[:, 1]]
-            touching[legs[legs >= 0]] = True
+        if not n:
+            touching[:] = False
+            return
+        # Row-major pair codes index the flat table; a counting pass then says which legs appear
+        # (the table's -1, "no foot", lands in the extra first bin).
+        codes = self.data.contact.geom[:n] @ self._pair_stride
+        np.greater(
+            np.bincount(self._pair_leg_flat[codes] + 1, minlength=self._bins)[1:], 0, out=touching
+        )
 
     def foot_contacts(self) -> dict[str, bool]:
         """Whether each foot touches the floor (contacts of the last physics step)."""
