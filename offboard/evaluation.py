@@ -57,11 +57,7 @@ def run_episode(
 ) -> EpisodeResult:
     """Follow ``path`` with ``controller`` from ``start`` until completion, exit or timeout."""
     rng = np.random.default_rng(seed)
-    want_ic = getattr(controller, "integral", None)
-    # A learned policy declares which observation it was trained on; classical controllers don't
-    # care (PI's ``integral`` is its ∫e, not a flag, hence the type check).
-    want_ic = want_ic if isinstance(want_ic, bool) else None
-    tracker = PathTracker(path, cfg.highlevel, want_ic if integral is None else integral)
+    tracker = PathTracker.for_controller(path, cfg.highlevel, controller, integral)
     loop = HighLevelLoop(
         sim,
         path,

@@ -41,7 +41,7 @@ class WindowConfig:
 
 @dataclass(frozen=True)
 class ObservationConfig:
-    """Observation scaling and the integral compensation of SAC-IC (eq. 4-5).
+    """Observation scaling and the integral compensation of SAC-IC (eq. 4-5, or version 3's).
 
     The sums are in metre-steps (one term per control step); each axis is clipped to its bound
     against windup. When the window advances more than ``ic_reset_advance`` points in one update,
@@ -56,6 +56,11 @@ class ObservationConfig:
     ic_reset_advance: int = bounded(3, 0, 1000)
     ic_reset_mode: str = choice("reset", ("reset", "decay"))
     ic_decay: float = bounded(0.5, 0.0, 1.0)
+    # Which integral term (docs/observation.md): 2 sums the first window point (eq. 5), 3 sums
+    # the trunk's signed cross-track error to the path, zero in steady state on any path.
+    version: int = bounded(2, 2, 3)
+    ic_bound_e: float = bounded(0.5, 0.0, 1e6)  # version 3: bound of the sum (m·step)
+    ic_band_m: float = bounded(0.1, 0.0, 1e6)  # version 3: sum only while |error| <= this (m)
 
 
 @dataclass(frozen=True)

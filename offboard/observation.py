@@ -1,6 +1,9 @@
-"""The high-level observation: the robot-frame window (eq. 2-3) and SAC-IC's integral term (eq. 4-5).
+"""The high-level observation: the robot-frame window (eq. 2-3) and SAC-IC's integral term.
 
-The layout is documented in docs/observation.md; bump OBSERVATION_VERSION when it changes.
+Version 2 sums the first window point (eq. 4-5); version 3 sums the trunk's signed cross-track
+error to the path, which is zero in steady state on any path followed exactly
+(``ObservationConfig.version`` picks one). The layouts are documented in docs/observation.md;
+add a version when one changes.
 """
 
 from __future__ import annotations
@@ -12,7 +15,10 @@ import numpy as np
 
 from offboard.highlevel_config import ObservationConfig
 
-OBSERVATION_VERSION = 2
+#: The newest observation version; ``ObservationConfig.version`` picks the one built.
+OBSERVATION_VERSION = 3
+#: Versions this code builds (and so the policies it can run).
+OBSERVATION_VERSIONS = (2, 3)
 
 
 @dataclass(frozen=True)
@@ -33,23 +39,35 @@ class ObservationBuilder:
         if n_points < 1:
             raise ValueError(f"n_points must be >= 1, got {n_points}")
         self.cfg = cfg if cfg is not None else ObservationConfig()
+        if self.cfg.version not in OBSERVATION_VERSIONS:
+            raise ValueError(
+                f"observation version {self.cfg.version} is not built here; "
+                f"use one of {OBSERVATION_VERSIONS}"
+            )
         self.n_points = n_points
-        self._sx = 0.0
-        self._sy = 0.0
-        self.size = 2 * n_points + (2 if self.cfg.integral else 0)
+        self._sums = [0.0, 0.0] if self.cfg.version == 2 else [0.0]
+        self.size = observation_size(self.cfg, n_points)
+
+    @property
+    def needs_cross_track(self) -> bool:
+        """True when :meth:`build` needs the trunk's cross-track error (version 3 with IC)."""
+        return self.cfg.integral and self.cfg.version == 3
 
     def reset(self) -> None:
         """Clear the integral sums (start of an episode or a run)."""
-        self._sx = 0.0
-        self._sy = 0.0
+        self._sums = [0.0] * len(self._sums)
 
     @property
     def integral_sum(self) -> np.ndarray:
-        """The current unscaled sums (sum x_1, sum y_1) in metre-steps (2,), a copy."""
-        return np.array((self._sx, self._sy))
+        """The current unscaled sums in metre-steps, a copy: (sum x_1, sum y_1) in version 2,
+        (sum e_y,) in version 3."""
+        return np.array(self._sums)
 
-    def build(self, window_robot: np.ndarray, advanced: int = 0) -> np.ndarray:
-        """Observation (``size``,) float32 from the window (n, 2) and the points just advanced."""
+    def build(
+        self, window_robot: np.ndarray, advanced: int = 0, cross_track: float | None = None
+    ) -> np.ndarray:
+        """Observation (``size``,) float32 from the window (n, 2), the points just advanced and,
+        in version 3 with IC, the trunk's signed cross-track error (m, left of the path +)."""
         w = np.asarray(window_robot, dtype=float)
         if w.shape != (self.n_points, 2):
             raise ValueError(f"window must have shape ({self.n_points}, 2), got {w.shape}")
@@ -57,24 +75,34 @@ class ObservationBuilder:
         flat = w.ravel().tolist()
         scale = self.cfg.position_scale
         values = [v * scale for v in flat]
-        if self.cfg.integral:
-            cfg = self.cfg
-            sx, sy = self._sx, self._sy
-            if advanced > cfg.ic_reset_advance:
-                # A jump of the window (e.g. a shortcut) makes the old sum meaningless.
-                if cfg.ic_reset_mode == "reset":
-                    sx = sy = 0.0
-                else:
-                    sx *= cfg.ic_decay
-                    sy *= cfg.ic_decay
+        if not self.cfg.integral:
+            return np.array(values, dtype=np.float32)
+        cfg = self.cfg
+        sums = self._sums
+        if advanced > cfg.ic_reset_advance:
+            # A jump of the window (e.g. a shortcut) makes the old sum meaningless.
+            factor = 0.0 if cfg.ic_reset_mode == "reset" else cfg.ic_decay
+            sums = [v * factor for v in sums]
+        if cfg.version == 2:
             x1, y1 = flat[0], flat[1]
             if math.isfinite(x1) and math.isfinite(y1):
                 bx, by = cfg.ic_bound_x, cfg.ic_bound_y
-                sx = min(max(sx + x1, -bx), bx)
-                sy = min(max(sy + y1, -by), by)
-            self._sx, self._sy = sx, sy
-            values.append(sx * cfg.ic_scale)
-            values.append(sy * cfg.ic_scale)
+                sums = [min(max(sums[0] + x1, -bx), bx), min(max(sums[1] + y1, -by), by)]
+        else:
+            if cross_track is None:
+                raise ValueError(
+                    "observation version 3 with integral needs the trunk's cross-track error: "
+                    "pass cross_track (PathTracker does)"
+                )
+            # e_y: where the path lies seen from the trunk, left + (the sign of y1).
+            ey = -float(cross_track)
+            # Conditional integration: far from the path the window already says where it is,
+            # and summing a start offset would only wind the sum up.
+            if math.isfinite(ey) and abs(ey) <= cfg.ic_band_m:
+                b = cfg.ic_bound_e
+                sums = [min(max(sums[0] + ey, -b), b)]
+        self._sums = sums
+        values.extend(v * cfg.ic_scale for v in sums)
         return np.array(values, dtype=np.float32)
 
     def layout(self) -> list[ObservationField]:
@@ -92,7 +120,7 @@ class ObservationBuilder:
                         f"window point {i}, robot frame, {word} (eq. 3)",
                     )
                 )
-        if self.cfg.integral:
+        if self.cfg.integral and self.cfg.version == 2:
             for axis in ("x", "y"):
                 bound = self.cfg.ic_bound_x if axis == "x" else self.cfg.ic_bound_y
                 fields.append(
@@ -104,4 +132,32 @@ class ObservationBuilder:
                         f"running sum of {axis}1 over control steps, clipped to ±{bound:g} (eq. 5)",
                     )
                 )
+        elif self.cfg.integral:
+            fields.append(
+                ObservationField(
+                    len(fields),
+                    "sum_ey",
+                    "m·step",
+                    self.cfg.ic_scale,
+                    "running sum of the path's lateral offset from the trunk (minus the signed "
+                    f"cross-track error) while within ±{self.cfg.ic_band_m:g} m, "
+                    f"clipped to ±{self.cfg.ic_bound_e:g}",
+                )
+            )
         return fields
+
+
+def observation_size(cfg: ObservationConfig, n_points: int) -> int:
+    """Entries of the observation: the window's 2 n, plus 2 (version 2) or 1 (version 3) with IC."""
+    if not cfg.integral:
+        return 2 * n_points
+    return 2 * n_points + (2 if cfg.version == 2 else 1)
+
+
+def mirror_indices(cfg: ObservationConfig, n_points: int) -> list[int]:
+    """Entries that change sign when the scene is mirrored about the robot's sagittal plane:
+    y1 .. yn, and the lateral integral (sum_y1 in version 2, sum_ey in version 3)."""
+    ys = [2 * i + 1 for i in range(n_points)]
+    if not cfg.integral:
+        return ys
+    return [*ys, 2 * n_points + 1] if cfg.version == 2 else [*ys, 2 * n_points]

@@ -25,6 +25,12 @@ _DENSE_STEP_M = 0.002
 _DUPLICATE_M = 1e-9
 # Projections onto more segments than this use numpy; fewer are faster in plain Python.
 _NUMPY_MIN_SEGMENTS = 48
+# Segments searched behind / ahead of the window's first point when projecting the robot onto the
+# path: local, so a self-crossing path (figure-8) never snaps to the other branch. The robot has
+# passed or reached point index - 1 and not passed point index, so its projection is normally on
+# segment index - 1 or index.
+SEARCH_BEHIND = 3
+SEARCH_AHEAD = 3
 
 
 class Projection(NamedTuple):
@@ -169,6 +175,11 @@ class Path2D:
             if d2 < best_d2:
                 best_i, best_t, best_d2, best_dx, best_dy = i, t, d2, dx, dy
         return self._projection(best_i, best_t, best_dx, best_dy)
+
+    def project_near(self, point: np.ndarray, index: int) -> Projection:
+        """:meth:`project` onto the segments around path point ``index`` (the window's first)."""
+        i = min(max(int(index), 0), len(self) - 1)
+        return self.project(point, i - SEARCH_BEHIND, i + SEARCH_AHEAD)
 
     def _project_numpy(self, px: float, py: float, lo: int, hi: int) -> Projection:
         a = self.points[lo : hi + 1]

@@ -21,7 +21,7 @@ import numpy as np
 
 from offboard.arming import CAUSE as ARM_CAUSE
 from offboard.arming import ArmGate
-from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
+from offboard.controllers.base import ControlInput, Controller
 from offboard.fusion import PoseFusion
 from offboard.geometry import Pose2D
 from offboard.metrics import TrackingMetrics, tracking_metrics
@@ -146,10 +146,7 @@ class OffboardService:
         self.recorder = recorder
         self.seconds_max = cfg.planner.loop.seconds_max if seconds_max is None else seconds_max
         self._mono = monotonic
-        want_ic = getattr(controller, "integral", None)
-        self.tracker = PathTracker(
-            path, cfg.planner.highlevel, want_ic if isinstance(want_ic, bool) else None
-        )
+        self.tracker = PathTracker.for_controller(path, cfg.planner.highlevel, controller)
         self.fusion = PoseFusion(off.fusion)
         self.supervisor = Supervisor(off.supervisor)
         self.sender = Sender()
@@ -452,9 +449,8 @@ class OffboardService:
         pose = Pose2D(fused.x, fused.y, fused.yaw) if fused.valid else None
         if control and pose is not None:
             self._step = self.tracker.step(pose)
-            i = self._step.index
-            self._cross_track = self.path.project(
-                (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
+            self._cross_track = self.path.project_near(
+                (pose.x, pose.y), self._step.index
             ).cross_track
             if self._recording:
                 self._ct_sum2 += self._cross_track * self._cross_track

@@ -6,7 +6,7 @@ reward (eq. 7) for one path, so every user gets the same observation from the sa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,17 +33,39 @@ class TrackingStep:
 class PathTracker:
     """Sliding window + observation + reward for one path, updated from a pose."""
 
-    def __init__(self, path: Path2D, cfg: HighLevelConfig, integral: bool | None = None) -> None:
+    def __init__(
+        self,
+        path: Path2D,
+        cfg: HighLevelConfig,
+        integral: bool | None = None,
+        version: int | None = None,
+    ) -> None:
         self.path = path
         self.cfg = cfg
         self.manager = PathManager(path, cfg.window)
         obs_cfg = cfg.observation
         if integral is not None and integral != obs_cfg.integral:
-            from dataclasses import replace
-
             obs_cfg = replace(obs_cfg, integral=integral)
+        if version is not None and version != obs_cfg.version:
+            obs_cfg = replace(obs_cfg, version=version)
         self.observation = ObservationBuilder(obs_cfg, cfg.window.n)
         self.reward = Reward(cfg.reward, cfg.window.n)
+
+    @classmethod
+    def for_controller(
+        cls, path: Path2D, cfg: HighLevelConfig, controller: object, integral: bool | None = None
+    ) -> PathTracker:
+        """The tracker whose observation ``controller`` was trained on.
+
+        A learned policy declares ``integral`` (bool) and ``observation_version``; classical
+        controllers declare neither (PI's ``integral`` is its ∫e, hence the type check) and get
+        the config's observation. ``integral``, if given, overrides the controller's.
+        """
+        want_ic = getattr(controller, "integral", None)
+        want_ic = want_ic if isinstance(want_ic, bool) else None
+        version = getattr(controller, "observation_version", None)
+        version = version if isinstance(version, int) else None
+        return cls(path, cfg, want_ic if integral is None else integral, version)
 
     def reset(self) -> None:
         """Back to the start of the path; integral sums cleared."""
@@ -54,7 +76,10 @@ class PathTracker:
         """Advance the window for ``pose`` and build the observation and reward."""
         advanced = self.manager.update(pose)
         window = self.manager.window_robot(pose)
-        obs = self.observation.build(window, advanced)
+        e = None
+        if self.observation.needs_cross_track:
+            e = self.path.project_near((pose.x, pose.y), self.manager.index).cross_track
+        obs = self.observation.build(window, advanced, e)
         return TrackingStep(
             window, obs, self.reward(window), advanced, self.manager.index, self.manager.completed
         )

@@ -13,13 +13,6 @@ from offboard.geometry import Pose2D
 from offboard.paths import Path2D
 from wire.command import CommandLimits, LocomotionCommand
 
-# Segments searched behind / ahead of the window's first point when projecting the robot onto the
-# path: local, so a self-crossing path (figure-8) never snaps to the other branch. The robot has
-# passed or reached point index - 1 and not passed point index, so its projection is normally on
-# segment index - 1 or index.
-SEARCH_BEHIND = 3
-SEARCH_AHEAD = 3
-
 
 @dataclass(frozen=True)
 class ControlInput:
@@ -54,9 +47,7 @@ class Controller(ABC):
 
 def local_projection(inp: ControlInput):  # -> paths.Projection
     """The robot's projection onto the path segments around the window's first point."""
-    last = len(inp.path) - 1
-    i = min(max(int(inp.path_index), 0), last)
-    return inp.path.project((inp.pose.x, inp.pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD)
+    return inp.path.project_near((inp.pose.x, inp.pose.y), inp.path_index)
 
 
 def differential_command(

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from offboard.controllers.base import ControlInput, Controller
-from offboard.observation import OBSERVATION_VERSION, ObservationBuilder
+from offboard.observation import OBSERVATION_VERSIONS, ObservationBuilder
 from typedconfig import ConfigError
 from wire.command import CommandLimits, LocomotionCommand
 
@@ -51,29 +51,35 @@ class PolicyMismatchError(ConfigError):
     """The policy file's metadata disagrees with the planner config (names the field, both values)."""
 
 
-def interface_metadata(cfg: Any, integral: bool) -> dict[str, str]:
-    """The checked metadata (strings) a policy for planner config ``cfg`` must carry."""
+def _integral_settings(obs_cfg: Any) -> dict[str, Any]:
+    if not obs_cfg.integral:
+        return {}
+    common = {
+        "ic_scale": obs_cfg.ic_scale,
+        "ic_reset_advance": obs_cfg.ic_reset_advance,
+        "ic_reset_mode": obs_cfg.ic_reset_mode,
+        "ic_decay": obs_cfg.ic_decay,
+    }
+    if obs_cfg.version == 2:
+        return {**common, "ic_bound_x": obs_cfg.ic_bound_x, "ic_bound_y": obs_cfg.ic_bound_y}
+    return {**common, "ic_bound_e": obs_cfg.ic_bound_e, "ic_band_m": obs_cfg.ic_band_m}
+
+
+def interface_metadata(cfg: Any, integral: bool, version: int | None = None) -> dict[str, str]:
+    """The checked metadata (strings) a policy for planner config ``cfg`` must carry, with the
+    observation ``version`` (default: the config's)."""
     from dataclasses import replace
 
     hl = cfg.highlevel
     obs_cfg = replace(hl.observation, integral=bool(integral))
+    if version is not None:
+        obs_cfg = replace(obs_cfg, version=version)
     builder = ObservationBuilder(obs_cfg, hl.window.n)
     layout = [{"name": f.name, "unit": f.unit, "scale": f.scale} for f in builder.layout()]
-    ic = (
-        {
-            "ic_scale": obs_cfg.ic_scale,
-            "ic_bound_x": obs_cfg.ic_bound_x,
-            "ic_bound_y": obs_cfg.ic_bound_y,
-            "ic_reset_advance": obs_cfg.ic_reset_advance,
-            "ic_reset_mode": obs_cfg.ic_reset_mode,
-            "ic_decay": obs_cfg.ic_decay,
-        }
-        if integral
-        else {}
-    )
+    ic = _integral_settings(obs_cfg)
     return {
         "format_version": str(POLICY_FORMAT_VERSION),
-        "observation_version": str(OBSERVATION_VERSION),
+        "observation_version": str(obs_cfg.version),
         "observation_size": str(builder.size),
         "observation_layout": json.dumps(layout),
         "window_n": str(hl.window.n),
@@ -106,14 +112,39 @@ def _same_value(a: Any, b: Any) -> bool:
     return a == b
 
 
+def policy_observation_version(meta: dict[str, str], source: str) -> int:
+    """The observation version a policy file declares, refused unless this code builds it."""
+    have = meta.get("observation_version")
+    if have is None:
+        raise PolicyMismatchError(
+            source, "observation_version", "missing from the policy metadata; re-export it"
+        )
+    try:
+        version = int(have)
+    except ValueError:
+        version = None
+    if version not in OBSERVATION_VERSIONS:
+        raise PolicyMismatchError(
+            source,
+            "observation_version",
+            f"policy was trained on observation version {have}, this planner builds "
+            f"{', '.join(map(str, OBSERVATION_VERSIONS))}; retrain or use a matching release",
+        )
+    return version
+
+
 def check_metadata(meta: dict[str, str], cfg: Any, limits: CommandLimits, source: str) -> bool:
-    """Refuse (PolicyMismatchError) a policy whose metadata does not match ``cfg``; its IC flag."""
+    """Refuse (PolicyMismatchError) a policy whose metadata does not match ``cfg``; its IC flag.
+
+    The policy's own IC flag and observation version (any of OBSERVATION_VERSIONS) are taken
+    as given: the tracker builds that observation for it. Everything else must match ``cfg``.
+    """
     if "integral" not in meta:
         raise PolicyMismatchError(
             source, "integral", "no policy metadata in the file; export it with offboard.training"
         )
     integral = meta["integral"] == "true"
-    want = interface_metadata(cfg, integral)
+    want = interface_metadata(cfg, integral, policy_observation_version(meta, source))
     for key in CHECKED:
         have = meta.get(key)
         if have is None:
@@ -191,6 +222,8 @@ class OnnxPolicy(Controller):
         self.metadata = dict(self._sess.get_modelmeta().custom_metadata_map)
         #: whether the policy needs the SAC-IC observation (run_episode reads it)
         self.integral = check_metadata(self.metadata, cfg, limits, str(self.path))
+        #: the observation version the policy was trained on (run_episode builds it)
+        self.observation_version = int(self.metadata["observation_version"])
         self._input = self._sess.get_inputs()[0].name
         self._size = int(self.metadata["observation_size"])
 

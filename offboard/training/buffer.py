@@ -14,11 +14,15 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
 
+from offboard import observation
+from offboard.highlevel_config import ObservationConfig
 
-def mirror_indices(n_points: int, integral: bool) -> list[int]:
-    """Observation entries that change sign in the mirror: y1..yn and sum_y1 (SAC-IC)."""
-    ys = [2 * i + 1 for i in range(n_points)]
-    return [*ys, 2 * n_points + 1] if integral else ys
+
+def mirror_indices(n_points: int, integral: bool, version: int = 2) -> list[int]:
+    """Observation entries that change sign in the mirror: y1..yn and, with IC, the lateral sum
+    (sum_y1 in observation version 2, sum_ey in 3)."""
+    cfg = ObservationConfig(integral=integral, version=version)
+    return observation.mirror_indices(cfg, n_points)
 
 
 def mirror_observation(obs: np.ndarray, y_indices: Sequence[int]) -> np.ndarray:

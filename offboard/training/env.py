@@ -17,6 +17,8 @@ import numpy as np
 
 from offboard.closed_loop import HighLevelLoop
 from offboard.evaluation import start_beside
+from offboard.observation import observation_size
+from offboard.path_generator import PathGeneratorConfig, sample_path
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
 from offboard.tracker import PathTracker
@@ -28,7 +30,7 @@ from offboard.training.randomization import (
 )
 from simulation.lockstep import LockstepRobot, StartPose
 from simulation.mocap_stream import MocapMock
-from typedconfig import ConfigError, bounded
+from typedconfig import ConfigError, bounded, choice
 from wire.command import CommandLimits, LocomotionCommand
 
 #: Periods the robot stands at reset waiting for its first mocap frame before giving up.
@@ -99,6 +101,10 @@ class EpisodeConfig:
         default_factory=lambda: [1.5, 3.0], metadata={"lo": 0.2, "hi": 100.0}
     )
     random_direction: bool = True  # path heading ~ U(-pi, pi); otherwise +x
+    # straight: the paper's straight lines (above); generated: offboard/path_generator.py's
+    # families drawn per episode from the env's generator, with its curriculum.
+    paths: str = choice("straight", ("straight", "generated"))
+    generator: PathGeneratorConfig = field(default_factory=PathGeneratorConfig)
     max_steps: int = bounded(600, 1, 100000)  # truncation (control periods)
     # Eq. 7 is multiplied by reward_scale; a fall or corridor exit costs failure_penalty once,
     # several times what recovering from the worst start costs (about 30 with lateral_weight 8:
@@ -136,8 +142,10 @@ class SalamanderPathEnv(gym.Env):
         self.sim = LockstepRobot(robot, seed=seed)
         self.actions.check_inside(self.sim.controller.limits)
         self._rng = np.random.default_rng(seed)
+        self._episodes = 0  # the curriculum's clock
         self._fixed_path = None if path_spec == "straight" else self._named_path(path_spec)
-        n_obs = 2 * cfg.highlevel.window.n + (2 if self.integral else 0)
+        obs_cfg = replace(cfg.highlevel.observation, integral=self.integral)
+        n_obs = observation_size(obs_cfg, cfg.highlevel.window.n)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.loop: HighLevelLoop | None = None
@@ -157,6 +165,16 @@ class SalamanderPathEnv(gym.Env):
         pts = base.points @ np.array(((c, s), (-s, c)))
         return Path2D(pts, name="straight", start_yaw=yaw)
 
+    def _episode_path(self) -> Path2D:
+        ep = self.episode
+        self._episodes += 1
+        if ep.paths == "straight":
+            return self._straight()
+        spacing = self.cfg.highlevel.path.spacing
+        return sample_path(
+            self._rng, ep.generator, spacing, self._episodes - 1, ep.random_direction
+        )
+
     def _start(self, path: Path2D) -> StartPose:
         ep, rng = self.episode, self._rng
         d = float(rng.uniform(-ep.start_offset_m, ep.start_offset_m))
@@ -170,7 +188,7 @@ class SalamanderPathEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        path = self._fixed_path if self._fixed_path is not None else self._straight()
+        path = self._fixed_path if self._fixed_path is not None else self._episode_path()
         hl, loop_cfg = self.cfg.highlevel, self.cfg.loop
         mocap_cfg = sample_mocap(self.cfg.sim_mocap, self.randomization, self._rng)
         mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))

@@ -253,7 +253,11 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             from offboard.training.buffer import MirroredReplayBuffer, mirror_indices
 
             buffer_class = MirroredReplayBuffer
-            buffer_kwargs = {"mirror_y": mirror_indices(cfg.highlevel.window.n, integral)}
+            buffer_kwargs = {
+                "mirror_y": mirror_indices(
+                    cfg.highlevel.window.n, integral, cfg.highlevel.observation.version
+                )
+            }
         model = SAC(
             "MlpPolicy",
             venv,
