@@ -1,0 +1,54 @@
+"""Fair-comparison runs on the lockstep MuJoCo robot: stride budget, speed matching, sway floor."""
+
+import pytest
+
+from offboard.evaluation import evaluate
+from offboard.fair_comparison import sway_about_line
+from offboard.fair_runs import (
+    base_stride,
+    cycle_figures,
+    open_loop_walk,
+    speed_matched,
+    sway_floor,
+    with_base_stride,
+)
+from offboard.planner_config import load_planner_config
+
+
+def test_the_stride_budget_of_pi_and_pure_pursuit_is_their_base_stride():
+    cfg = load_planner_config()
+    for name in ("pi", "pure-pursuit"):
+        assert base_stride(with_base_stride(cfg, name, 0.07), name) == 0.07
+    with pytest.raises(ValueError, match="'sac-ic' has no stride budget; use one of"):
+        with_base_stride(cfg, "sac-ic", 0.07)
+
+
+def test_a_longer_open_loop_stride_walks_faster_along_a_straight_line():
+    slow = sway_about_line(*open_loop_walk(0.04, 6.0))
+    fast = sway_about_line(*open_loop_walk(0.08, 6.0))
+    assert 0.0 < slow.speed_mps < fast.speed_mps
+    assert 0.0 < fast.rms_m < 0.05
+
+
+@pytest.mark.slow
+def test_pi_is_run_at_the_stride_that_matches_a_reachable_completion_time():
+    cfg = load_planner_config()
+    target = 1.1 * evaluate("straight", "pi", with_base_stride(cfg, "pi", 0.07)).metrics.duration_s
+    run = speed_matched("pi", "straight", target, cfg, max_evals=5)
+    assert run.match.matched
+    assert abs(run.result.metrics.duration_s - target) <= 0.05 * target
+    assert run.result.metrics.duration_s == run.match.value
+
+
+@pytest.mark.slow
+def test_the_sway_floor_walks_at_the_matched_speed_and_its_cycle_average_is_smaller():
+    floor = sway_floor(0.06, seconds=10.0, max_evals=4)
+    assert floor.match.matched
+    assert 0.0 < floor.cycle_rms_m < floor.rms_m
+
+
+def test_cycle_figures_of_an_eval_keep_the_raw_rms_of_its_metrics():
+    res = evaluate("straight", "pure-pursuit", load_planner_config(), seconds_max=12.0)
+    f = cycle_figures(res)
+    assert f.rms_m == pytest.approx(res.metrics.rms_cross_track_m, rel=1e-9)
+    assert f.cycle_rms_m < f.rms_m
