@@ -17,6 +17,7 @@ import numpy as np
 from offboard.closed_loop import HighLevelLoop
 from offboard.controllers.base import ControlInput, Controller
 from offboard.controllers.factory import controller_from_config
+from offboard.fair_comparison import cycle_samples, gait_averaged
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
 from offboard.planner_config import PlannerConfig
@@ -103,14 +104,13 @@ def run_episode(
     wall = time.perf_counter() - wall0
     arr = np.array(xy) if xy else np.zeros((0, 2))
     metrics = tracking_metrics(path, arr, sim.t, completed, reason)
-    return EpisodeResult(
-        metrics,
-        path,
-        arr,
-        np.array(cmds),
-        wall,
-        {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall},
-    )
+    extra = {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall}
+    if len(arr):  # the error without the gait's own sway: its mean over each gait cycle
+        window = cycle_samples(1.0 / sim.controller.cfg.gait.frequency_hz, sim.period)
+        extra["cycle_rms_cross_track_m"] = gait_averaged(
+            path.cross_track_many(arr), window
+        ).cycle_rms_m
+    return EpisodeResult(metrics, path, arr, np.array(cmds), wall, extra)
 
 
 def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> StartPose:

@@ -52,3 +52,10 @@ def test_cycle_figures_of_an_eval_keep_the_raw_rms_of_its_metrics():
     f = cycle_figures(res)
     assert f.rms_m == pytest.approx(res.metrics.rms_cross_track_m, rel=1e-9)
     assert f.cycle_rms_m < f.rms_m
+
+
+def test_the_eval_summary_gives_the_cycle_averaged_rms_beside_the_raw_one():
+    res = evaluate("straight", "pi", load_planner_config(), seconds_max=12.0)
+    out = res.summary()
+    assert out["cycle_rms_cross_track_m"] == pytest.approx(cycle_figures(res).cycle_rms_m)
+    assert out["cycle_rms_cross_track_m"] < out["rms_cross_track_m"]
