@@ -12,6 +12,11 @@ so the curvature bound is exact by construction: |κ| never exceeds ``1 / min_ra
 | spiral | κ linear in s between two values of the same sign (a clothoid piece) |
 | spline | a uniform cubic B-spline of random control values in [-κ_max, κ_max] |
 
+The bound of 1/0.4 m is tighter than the learned action range can turn the robot: walking open
+loop with strides (0, 0.08) m the trunk circles at a radius of 0.51 m (0.46 m with the spine at
+-0.1 rad, the range's end), so the tightest corners cannot be followed exactly and test how a
+controller cuts them.
+
 A training episode draws a family by weight, its parameters, and a direction (:func:`sample_path`);
 the optional curriculum lets κ_max grow with the episode count (:func:`curvature_limit`). The
 validation set (:func:`validation_set`) comes from its own seed sequence, which no training env
