@@ -316,6 +316,12 @@ def train(cfg: PlannerConfig, opts: TrainOptions) -> TrainResult:
             "start_yaw_rad": opts.episode.start_yaw_rad,
             "path_length_m": opts.episode.path_length_m,
             "failure_penalty": opts.episode.failure_penalty,
+            "paths": opts.episode.paths,
+            **(
+                {"generator": dataclasses.asdict(opts.episode.generator)}
+                if opts.episode.paths == "generated"
+                else {}
+            ),
         },
         "reward": dataclasses.asdict(cfg.highlevel.reward),
     }

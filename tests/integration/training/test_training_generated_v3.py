@@ -3,6 +3,7 @@ validation path (a smoke test, not convergence)."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -48,6 +49,9 @@ def test_a_version_3_policy_trained_on_generated_paths_runs_on_a_validation_path
         policy = OnnxPolicy(base, sim.controller.limits, path=res.policy)
         assert policy.observation_version == 3
         assert policy.metadata["observation_size"] == "11"
+        provenance = json.loads(policy.metadata["episode"])
+        assert provenance["paths"] == "generated"
+        assert provenance["generator"]["curriculum_episodes"] == 20
         row = read_manifest(VALIDATION)[4]
         path = make_path(str(VALIDATION / row["file"]), base.highlevel.path.spacing)
         result = run_episode(sim, path, policy, base, seconds_max=5.0)
