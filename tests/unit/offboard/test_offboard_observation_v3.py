@@ -220,3 +220,14 @@ def test_the_shipped_version_2_policy_walks_the_same_under_a_version_3_config():
             policy = SacIcPolicy(cfg, sim.controller.limits)
             runs.append(run_episode(sim, make_path("straight"), policy, cfg, seconds_max=3.0).xy)
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_docs_describe_version_3_with_its_entry_and_defaults():
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[3] / "docs" / "observation.md").read_text()
+    cfg = ObservationConfig()
+    assert "`sum_ey` (version 3)" in doc
+    for key, value in (("ic_bound_e", cfg.ic_bound_e), ("ic_band_m", cfg.ic_band_m)):
+        assert re.search(rf"\| `{key}` \| {value:g} \|", doc)
+    assert re.search(rf"\| `version` \| {cfg.version} \| 2, 3 \|", doc)
