@@ -334,3 +334,64 @@ def read_manifest(folder: str | Path) -> list[dict[str, str]]:
     if missing:
         raise ConfigError(str(f), "header", f"missing columns {missing}")
     return rows
+
+
+#: The committed validation folder of the repository.
+VALIDATION_DIR = Path(__file__).resolve().parents[1] / "validation"
+
+
+@dataclass(frozen=True)
+class ValidationScenario:
+    """One validation run: a waypoint file and the start beside it (paper Fig. 5)."""
+
+    name: str
+    path_file: str
+    start_offset_m: float
+    start_yaw_rad: float
+
+
+def validation_scenarios(folder: str | Path = VALIDATION_DIR) -> list[ValidationScenario]:
+    """The scenarios of a validation folder's manifest, files as absolute paths, for choosing
+    snapshots and seeds (``offboard.evaluation.evaluate(s.path_file, ..., s.start_offset_m)``)."""
+    root = Path(folder).resolve()
+    out = []
+    for n, row in enumerate(read_manifest(root), start=2):
+        f = root / row["file"]
+        if not f.is_file():
+            raise ConfigError(str(root / MANIFEST), f"line {n}", f"{row['file']} not found")
+        try:
+            offset, yaw = float(row["start_offset_m"]), float(row["start_yaw_rad"])
+        except ValueError:
+            raise ConfigError(
+                str(root / MANIFEST), f"line {n}", "start_offset_m, start_yaw_rad must be numbers"
+            ) from None
+        out.append(ValidationScenario(f.stem, str(f), offset, yaw))
+    return out
+
+
+def plot_validation_set(folder: str | Path, out: str | Path) -> None:
+    """All paths of a validation folder on one figure, each from its start (x-y in metres)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from offboard.paths import read_waypoints
+
+    scenarios = validation_scenarios(folder)
+    cols = 5
+    rows = math.ceil(len(scenarios) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.6 * rows), squeeze=False)
+    for ax, sc in zip(axes.ravel(), scenarios, strict=False):
+        pts = read_waypoints(sc.path_file)
+        ax.plot(pts[:, 0], pts[:, 1], "g-", lw=1.5)
+        ax.plot(0.0, sc.start_offset_m, "ko", ms=3)
+        ax.set_title(f"{sc.name} (start {sc.start_offset_m:+.1f} m)", fontsize=7)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.tick_params(labelsize=6)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.ravel()[len(scenarios) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)

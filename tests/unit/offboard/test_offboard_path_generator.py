@@ -17,8 +17,10 @@ from offboard.path_generator import (
     curvature_limit,
     generate,
     integrate_curvature,
+    plot_validation_set,
     read_manifest,
     sample_path,
+    validation_scenarios,
     validation_set,
     write_validation_set,
 )
@@ -170,3 +172,24 @@ def test_validation_csvs_load_as_planner_paths():
 def test_a_missing_manifest_is_an_error_naming_the_file(tmp_path):
     with pytest.raises(ConfigError, match=r"manifest\.csv: validation manifest not found"):
         read_manifest(tmp_path)
+
+
+def test_validation_scenarios_give_each_committed_file_with_its_start():
+    scenarios = validation_scenarios()
+    assert len(scenarios) == len(validation_set())
+    assert all(Path(s.path_file).is_file() for s in scenarios)
+    assert [s.start_offset_m for s in scenarios[:3]] == list(VALIDATION_STARTS_M)
+
+
+def test_a_manifest_naming_a_missing_file_is_an_error_naming_its_line(tmp_path):
+    write_validation_set(tmp_path)
+    (tmp_path / "paths" / "val-01-arc.csv").unlink()
+    with pytest.raises(
+        ConfigError, match=r"manifest\.csv: line 3: paths/val-01-arc\.csv not found"
+    ):
+        validation_scenarios(tmp_path)
+
+
+def test_the_validation_overview_figure_is_written(tmp_path):
+    plot_validation_set(VALIDATION_DIR, tmp_path / "v.png")
+    assert (tmp_path / "v.png").stat().st_size > 5000
