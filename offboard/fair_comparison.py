@@ -7,6 +7,7 @@
   over one gait cycle, beside the raw series' figures.
 - :func:`sway_about_line` is the RMS distance of a trajectory from its best-fit straight line: on
   an open-loop straight walk, the floor no path follower can beat at that speed.
+- :func:`phase_table` is a run's mean command per gait phase, to replay its gait open loop.
 - :func:`pareto_front` and :func:`plot_pareto`: error against completion time, per path.
 """
 
@@ -194,6 +195,38 @@ def sway_about_line(xy: np.ndarray, tick_s: float) -> LineSway:
         float((along[-1] - along[0]) / duration) if duration > 0 else 0.0,
         float(math.atan2(axis[1], axis[0])),
     )
+
+
+def phase_table(
+    commands: np.ndarray,
+    period_s: float,
+    frequency_hz: float,
+    bins: int = 10,
+    skip_s: float = 0.0,
+) -> np.ndarray:
+    """The mean command (bins, 3) per gait-phase bin of a run's commands (K, 3).
+
+    Command k is held from k ``period_s`` on; its bin is the gait phase ``frequency_hz`` t
+    (mod 1) at that time. Commands before ``skip_s`` (the start transient) are left out. Replayed
+    open loop (:func:`offboard.fair_runs.phase_locked_walk`) the table walks the run's gait,
+    modulation within each cycle included, without the feedback.
+    """
+    c = np.asarray(commands, dtype=float).reshape(-1, 3)
+    if bins < 1:
+        raise ValueError(f"bins must be >= 1, got {bins}")
+    t = np.arange(len(c)) * period_s
+    keep = t >= skip_s
+    b = np.minimum(((t * frequency_hz) % 1.0 * bins).astype(int), bins - 1)
+    table = np.empty((bins, 3))
+    for i in range(bins):
+        rows = c[keep & (b == i)]
+        if len(rows) == 0:
+            raise ValueError(
+                f"no command in gait-phase bin {i} of {bins} after {skip_s} s; "
+                "use fewer bins or a longer run"
+            )
+        table[i] = rows.mean(axis=0)
+    return table
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from offboard.fair_comparison import (
     cycle_samples,
     gait_averaged,
     match_stride,
+    phase_table,
     sway_about_line,
 )
 from offboard.planner_config import PlannerConfig
@@ -171,6 +172,60 @@ def sway_floor(
     return SwayFloor(
         speed_mps, m, line.rms_m, gait_averaged(lateral, cycle_samples(period, tick)).cycle_rms_m
     )
+
+
+@dataclass(frozen=True)
+class GaitFloor:
+    """A run's gait replayed open loop (its mean command per gait phase): speed and sway."""
+
+    table: np.ndarray  # (bins, 3) command per gait-phase bin
+    speed_mps: float
+    rms_m: float  # RMS distance of the trunk from the walk's best-fit line
+    heading_drift_rad: float  # heading of the best-fit line against the start heading
+
+
+def phase_locked_walk(
+    table: np.ndarray,
+    seconds: float,
+    control_period_s: float,
+    robot: str = "salamander",
+) -> tuple[np.ndarray, float]:
+    """Trunk xy (N, 2) after SETTLE_S of an open-loop walk holding, each control period, the
+    ``table`` row of the gait phase at the period's start; and the tick period (s)."""
+    bins = len(table)
+    with LockstepRobot(robot) as sim:
+        sim.reset()
+        f = sim.controller.cfg.gait.frequency_hz
+        per_period = max(1, round(control_period_s / sim.period))
+        settle = round(SETTLE_S / sim.period)
+        xy = []
+        cmd = LocomotionCommand()
+        for i in range(settle + round(seconds / sim.period)):
+            if i % per_period == 0:
+                row = table[min(int((sim.t * f) % 1.0 * bins), bins - 1)]
+                cmd = LocomotionCommand(float(row[0]), float(row[1]), float(row[2]))
+            sim.tick(cmd)
+            if i >= settle:
+                p = sim.trunk_pose().position
+                xy.append((float(p[0]), float(p[1])))
+        return np.array(xy), sim.period
+
+
+def gait_floor(
+    result: EpisodeResult,
+    control_period_s: float,
+    seconds: float = 40.0,
+    bins: int = 10,
+    robot: str = "salamander",
+) -> GaitFloor:
+    """The sway floor of the gait a run walked at its own speed: its commands averaged per gait
+    phase (:func:`phase_table`, after SETTLE_S) and replayed open loop on the nominal robot."""
+    with LockstepRobot(robot) as sim:
+        f = sim.controller.cfg.gait.frequency_hz
+    table = phase_table(result.commands, control_period_s, f, bins, SETTLE_S)
+    xy, tick = phase_locked_walk(table, seconds, control_period_s, robot)
+    line = sway_about_line(xy, tick)
+    return GaitFloor(table, line.speed_mps, line.rms_m, line.heading_rad)
 
 
 #: Controllers of a comparison by default: the learned ones first, then the classical ones.

@@ -7,6 +7,7 @@ from offboard.fair_comparison import sway_about_line
 from offboard.fair_runs import (
     base_stride,
     cycle_figures,
+    gait_floor,
     open_loop_walk,
     speed_matched,
     sway_floor,
@@ -59,3 +60,14 @@ def test_the_eval_summary_gives_the_cycle_averaged_rms_beside_the_raw_one():
     out = res.summary()
     assert out["cycle_rms_cross_track_m"] == pytest.approx(cycle_figures(res).cycle_rms_m)
     assert out["cycle_rms_cross_track_m"] < out["rms_cross_track_m"]
+
+
+@pytest.mark.slow
+def test_the_shipped_sac_ic_gait_replayed_open_loop_walks_at_its_speed_along_a_line():
+    cfg = load_planner_config()
+    res = evaluate("straight", "sac-ic", cfg)
+    own = sway_about_line(res.xy[800:], 0.005)
+    floor = gait_floor(res, cfg.loop.control_period_s, seconds=20.0)
+    assert floor.speed_mps == pytest.approx(own.speed_mps, rel=0.05)
+    assert abs(floor.heading_drift_rad) < 0.05
+    assert 0.0 < floor.rms_m <= res.metrics.rms_cross_track_m

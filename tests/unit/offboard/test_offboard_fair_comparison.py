@@ -15,6 +15,7 @@ from offboard.fair_comparison import (
     match_stride,
     moving_average,
     pareto_front,
+    phase_table,
     plot_pareto,
     sway_about_line,
 )
@@ -156,3 +157,26 @@ def test_pareto_plot_writes_one_figure_per_path(tmp_path):
 def test_figure_names_are_safe_file_names():
     assert figure_name("figure-8") == "pareto_figure-8.png"
     assert figure_name("a b/c d.csv") == "pareto_c-d.png"
+
+
+def test_phase_table_averages_the_commands_of_each_gait_phase():
+    period, freq, bins = 0.1, 0.5, 8  # 20 commands per gait cycle
+    k = np.arange(200)
+    phase = (k * period * freq) % 1.0
+    cmds = np.column_stack((phase, 1.0 - phase, np.where(phase < 0.5, 0.1, -0.1)))
+    table = phase_table(cmds, period, freq, bins=bins)
+    lo = np.arange(bins) / bins
+    assert np.all((lo - 1e-9 <= table[:, 0]) & (table[:, 0] < lo + 1 / bins))
+    np.testing.assert_allclose(table[:, 0] + table[:, 1], 1.0)
+    np.testing.assert_allclose(table[:, 2], [0.1] * 4 + [-0.1] * 4)
+
+
+def test_phase_table_leaves_out_the_start_transient():
+    cmds = np.zeros((100, 3))
+    cmds[:40] = 1.0
+    np.testing.assert_allclose(phase_table(cmds, 0.1, 0.5, bins=4, skip_s=4.0), 0.0)
+
+
+def test_phase_table_refuses_a_run_too_short_to_fill_its_bins():
+    with pytest.raises(ValueError, match=r"no command in gait-phase bin \d+ of 10"):
+        phase_table(np.zeros((3, 3)), 0.1, 0.5, bins=10)
