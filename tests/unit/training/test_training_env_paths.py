@@ -76,3 +76,10 @@ def test_an_env_on_observation_version_3_steps_with_its_11_entries():
         assert obs.shape == (11,) and np.all(np.isfinite(obs))
     finally:
         env.close()
+
+
+def test_mirrored_replay_negates_the_version_3_lateral_integral():
+    from offboard.training.buffer import mirror_indices
+
+    assert mirror_indices(5, integral=True, version=3) == [1, 3, 5, 7, 9, 10]
+    assert mirror_indices(5, integral=True) == [1, 3, 5, 7, 9, 11]
