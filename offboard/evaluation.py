@@ -19,6 +19,7 @@ from hal.types import Pose2D
 from offboard.closed_loop import HighLevelLoop
 from offboard.controllers import controller_from_config
 from offboard.controllers.base import Controller
+from offboard.fair_comparison import cycle_samples, gait_averaged
 from offboard.metrics import TrackingMetrics, tracking_metrics
 from offboard.paths import Path2D, make_path
 from offboard.simulated_config import SimulatedOffboardConfig
@@ -90,6 +91,11 @@ def run_episode(
     metrics = tracking_metrics(path, arr, sim.t, completed, reason)
     extra = {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall}
     extra.update(highlevel.figures())
+    if len(arr):  # the error without the gait's own sway: its mean over each gait cycle
+        window = cycle_samples(1.0 / sim.controller.cfg.gait.frequency_hz, sim.period)
+        extra["cycle_rms_cross_track_m"] = gait_averaged(
+            path.cross_track_many(arr), window
+        ).cycle_rms_m
     return EpisodeResult(metrics, path, arr, np.array(cmds), wall, extra)
 
 

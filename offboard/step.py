@@ -21,7 +21,7 @@ from typing import Any
 
 from hal.types import Pose2D
 from offboard.config import OffboardConfig
-from offboard.controllers.base import SEARCH_AHEAD, SEARCH_BEHIND, ControlInput, Controller
+from offboard.controllers.base import ControlInput, Controller
 from offboard.fusion import FusedPose, PoseFusion
 from offboard.mocap.base import MocapSample
 from offboard.paths import Path2D
@@ -109,9 +109,8 @@ class HighLevelStep:
         needs (:attr:`Controller.observation_integral`), else as the planner config says.
         ``commands_per_period`` defaults to the section's (lockstep runs use 1).
         """
-        wants = controller.observation_integral if integral is None else integral
         section = cfg.offboard
-        tracker = PathTracker(path, cfg.highlevel, wants)
+        tracker = PathTracker.for_controller(path, cfg.highlevel, controller, integral)
         return cls(
             path,
             tracker,
@@ -216,10 +215,7 @@ class HighLevelStep:
     def _track(self, pose: Pose2D) -> None:
         tracking = self.tracker.step(pose)
         self._tracking = tracking
-        i = tracking.index
-        self._cross_track = self.path.project(
-            (pose.x, pose.y), i - SEARCH_BEHIND, i + SEARCH_AHEAD
-        ).cross_track
+        self._cross_track = self.path.project_near((pose.x, pose.y), tracking.index).cross_track
         self.completed = self.completed or tracking.completed
 
     def figures(self) -> dict[str, Any]:

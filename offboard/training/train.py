@@ -261,7 +261,11 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
             from offboard.training.buffer import MirroredReplayBuffer, mirror_indices
 
             buffer_class = MirroredReplayBuffer
-            buffer_kwargs = {"mirror_y": mirror_indices(cfg.highlevel.window.n, integral)}
+            buffer_kwargs = {
+                "mirror_y": mirror_indices(
+                    cfg.highlevel.window.n, integral, cfg.highlevel.observation.version
+                )
+            }
         model = SAC(
             "MlpPolicy",
             venv,
@@ -320,6 +324,12 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
             "start_yaw_rad": opts.episode.start_yaw_rad,
             "path_length_m": opts.episode.path_length_m,
             "failure_penalty": opts.episode.failure_penalty,
+            "paths": opts.episode.paths,
+            **(
+                {"generator": dataclasses.asdict(opts.episode.generator)}
+                if opts.episode.paths == "generated"
+                else {}
+            ),
         },
         "reward": dataclasses.asdict(cfg.highlevel.reward),
     }
