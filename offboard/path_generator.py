@@ -20,7 +20,7 @@ controller cuts them.
 A training episode draws a family by weight, its parameters, and a direction (:func:`sample_path`);
 the optional curriculum lets κ_max grow with the episode count (:func:`curvature_limit`). The
 validation set (:func:`validation_set`) comes from its own seed sequence, which no training env
-seed produces, and is committed as CSV files (``validation/``, :func:`write_validation_set`).
+seed produces, and is committed as CSV files (``offboard/validation/``, :func:`write_validation_set`).
 """
 
 from __future__ import annotations
@@ -337,7 +337,7 @@ def read_manifest(folder: str | Path) -> list[dict[str, str]]:
 
 
 #: The committed validation folder of the repository.
-VALIDATION_DIR = Path(__file__).resolve().parents[1] / "validation"
+VALIDATION_DIR = Path(__file__).resolve().parent / "validation"
 
 
 @dataclass(frozen=True)

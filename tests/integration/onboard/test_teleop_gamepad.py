@@ -11,7 +11,7 @@ import pytest
 
 from tests.integration.onboard.conftest import free_port
 from tests.integration.onboard.test_onboard_cli import START_TIMEOUT_S, Onboard, salamander
-from tests.unit.gamepad.capture import (
+from tests.unit.offboard.gamepad.capture import (
     ABS_Y,
     BTN_EAST,
     BTN_START,

@@ -18,7 +18,7 @@ from offboard.training.env import EpisodeConfig
 from offboard.training.train import TrainOptions, train
 from simulation.lockstep import LockstepRobot
 
-VALIDATION = Path(__file__).resolve().parents[3] / "validation"
+VALIDATION = Path(__file__).resolve().parents[3] / "offboard" / "validation"
 
 
 @pytest.mark.smoke

@@ -27,7 +27,7 @@ from offboard.path_generator import (
 from offboard.paths import make_path, read_waypoints
 from typedconfig import ConfigError
 
-VALIDATION_DIR = Path(__file__).resolve().parents[3] / "validation"
+VALIDATION_DIR = Path(__file__).resolve().parents[3] / "offboard" / "validation"
 
 
 def menger_curvature(points: np.ndarray) -> np.ndarray:

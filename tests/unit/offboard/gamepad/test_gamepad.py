@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from offboard.gamepad.evdev import EventSource, unpack_all
 from offboard.gamepad.mapping import GamepadTeleop, load_gamepad_map, normalise
-from tests.unit.gamepad.capture import (
+from tests.unit.offboard.gamepad.capture import (
     ABS_RX,
     ABS_X,
     ABS_Y,
