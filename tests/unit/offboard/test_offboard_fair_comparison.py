@@ -147,7 +147,9 @@ def test_pareto_plot_writes_one_figure_per_path(tmp_path):
     pts = [
         ComparisonPoint("straight", "sac-ic", 28.1, 0.0245, 0.055),
         ComparisonPoint("straight", "pi", 54.1, 0.021, 0.037),
-        ComparisonPoint("offboard/validation/paths/val-04-corner.csv", "pi", 90.0, 0.05, 0.2, False),
+        ComparisonPoint(
+            "offboard/validation/paths/val-04-corner.csv", "pi", 90.0, 0.05, 0.2, False
+        ),
     ]
     files = plot_pareto(pts, tmp_path)
     assert [f.name for f in files] == ["pareto_straight.png", "pareto_val-04-corner.png"]
