@@ -26,6 +26,7 @@ from offboard.simulated_config import SimulatedOffboardConfig
 from offboard.step import HighLevelStep
 from simulation.lockstep import LockstepRobot
 from simulation.mocap_stream import MocapMock
+from wire.command import STOP
 
 #: How a run that ended on a supervisor latch is reported (the rest report the verdict's reason).
 COMPLETE = "complete"
@@ -33,7 +34,8 @@ COMPLETE = "complete"
 
 @dataclass
 class EpisodeResult:
-    """Metrics and the recorded run (true trunk xy at every tick, commands per high-level step)."""
+    """Metrics and the recorded run (true trunk xy at every tick, commands per high-level step);
+    ``start_s``: controller time of the first step (the stand before it, see run_episode)."""
 
     metrics: TrackingMetrics
     path: Path2D
@@ -41,6 +43,7 @@ class EpisodeResult:
     commands: np.ndarray
     wall_s: float
     extra: dict = field(default_factory=dict)
+    start_s: float = 0.0
 
     def summary(self) -> dict:
         """The JSON object `salamander eval --json` prints."""
@@ -62,19 +65,24 @@ def run_episode(
 ) -> EpisodeResult:
     """Follow ``path`` with ``controller`` from ``start`` until completion, a stop, or timeout.
 
-    The step runs once per control period, with the fusion, supervisor and recovery of the
-    config's ``offboard:`` section.
+    The robot first stands ``cfg.sim_start.stand_s`` with its mocap streaming, as the robot does
+    before it is armed; then the step runs once per control period, with the fusion, supervisor
+    and recovery of the config's ``offboard:`` section. ``seconds_max`` and the duration count
+    from the first step.
     """
     rng = np.random.default_rng(seed)
     highlevel = HighLevelStep.from_config(path, controller, cfg, 1, integral)
     loop = HighLevelLoop(sim, highlevel, MocapMock(cfg.sim_mocap, rng))
     loop.reset(path.start_pose if start is None else start)
+    for _ in range(round(cfg.sim_start.stand_s / loop.period)):
+        loop.advance(STOP)
+    t0 = sim.t  # the run's clock starts at the first step, after the stand
     limit = cfg.loop.seconds_max if seconds_max is None else seconds_max
     xy: list[tuple[float, float]] = []
     cmds: list[tuple[float, float, float]] = []
     reason, completed = "timeout", False
     wall0 = time.perf_counter()
-    while sim.t < limit:
+    while sim.t - t0 < limit:
         res = loop.step()
         if res.verdict.latched:
             completed = res.verdict.cause == COMPLETE
@@ -88,15 +96,15 @@ def run_episode(
             break
     wall = time.perf_counter() - wall0
     arr = np.array(xy) if xy else np.zeros((0, 2))
-    metrics = tracking_metrics(path, arr, sim.t, completed, reason)
-    extra = {"clamped": sim.driver.counters.total, "sim_per_wall": sim.t / wall}
+    metrics = tracking_metrics(path, arr, sim.t - t0, completed, reason)
+    extra = {"clamped": sim.driver.counters.total, "sim_per_wall": (sim.t - t0) / wall}
     extra.update(highlevel.figures())
     if len(arr):  # the error without the gait's own sway: its mean over each gait cycle
         window = cycle_samples(1.0 / sim.controller.cfg.gait.frequency_hz, sim.period)
         extra["cycle_rms_cross_track_m"] = gait_averaged(
             path.cross_track_many(arr), window
         ).cycle_rms_m
-    return EpisodeResult(metrics, path, arr, np.array(cmds), wall, extra)
+    return EpisodeResult(metrics, path, arr, np.array(cmds), wall, extra, t0)
 
 
 def start_beside(path: Path2D, offset_m: float = 0.0, yaw_rad: float = 0.0) -> Pose2D:

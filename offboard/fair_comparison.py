@@ -203,11 +203,13 @@ def phase_table(
     frequency_hz: float,
     bins: int = 10,
     skip_s: float = 0.0,
+    start_s: float = 0.0,
 ) -> np.ndarray:
     """The mean command (bins, 3) per gait-phase bin of a run's commands (K, 3).
 
-    Command k is held from k ``period_s`` on; its bin is the gait phase ``frequency_hz`` t
-    (mod 1) at that time. Commands before ``skip_s`` (the start transient) are left out. Replayed
+    Command k is held from ``start_s`` + k ``period_s`` on (controller time: the run's first step
+    came ``start_s`` after the reset); its bin is the gait phase ``frequency_hz`` t (mod 1) at that
+    time. Commands of the run's first ``skip_s`` (the start transient) are left out. Replayed
     open loop (:func:`offboard.fair_runs.phase_locked_walk`) the table walks the run's gait,
     modulation within each cycle included, without the feedback.
     """
@@ -216,7 +218,7 @@ def phase_table(
         raise ValueError(f"bins must be >= 1, got {bins}")
     t = np.arange(len(c)) * period_s
     keep = t >= skip_s
-    b = np.minimum(((t * frequency_hz) % 1.0 * bins).astype(int), bins - 1)
+    b = np.minimum((((start_s + t) * frequency_hz) % 1.0 * bins).astype(int), bins - 1)
     table = np.empty((bins, 3))
     for i in range(bins):
         rows = c[keep & (b == i)]

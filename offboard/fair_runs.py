@@ -220,7 +220,7 @@ def gait_floor(
     phase (:func:`phase_table`, after SETTLE_S) and replayed open loop on the nominal robot."""
     with LockstepRobot(robot) as sim:
         f = sim.controller.cfg.gait.frequency_hz
-    table = phase_table(result.commands, control_period_s, f, bins, SETTLE_S)
+    table = phase_table(result.commands, control_period_s, f, bins, SETTLE_S, result.start_s)
     xy, tick = phase_locked_walk(table, seconds, control_period_s, robot)
     line = sway_about_line(xy, tick)
     return GaitFloor(table, line.speed_mps, line.rms_m, line.heading_rad)

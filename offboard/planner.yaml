@@ -19,4 +19,6 @@ offboard:
   supervisor:                        # offboard/supervisor.py
     corridor_m: 0.5                  # the one corridor: eval, training and the service
 # The simulated runs (eval, training, demo) also read sim_mocap (offboard/simulated_config.py):
-# rate_hz 100, noise_m, noise_rad, latency_s, dropout_prob 0 by default.
+# rate_hz 100, noise_m, noise_rad, latency_s, dropout_prob 0 by default; and sim_start: stand_s 2
+# (a lockstep run's robot stands this long, mocap streaming, before the first step, as the robot
+# does while the planner starts and arms it).

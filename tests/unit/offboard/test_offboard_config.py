@@ -179,3 +179,12 @@ def test_a_mocap_source_entry_declares_the_config_class_its_source_is_built_with
     from offboard.mocap.base import SOURCES, source_class
 
     assert SOURCES.config_class(name) is source_class(name).config_class
+
+
+def test_a_simulated_run_stands_two_seconds_before_its_first_step_by_default():
+    assert load_simulated_config().sim_start.stand_s == 2.0
+
+
+def test_a_negative_stand_time_names_the_key_and_range(tmp_path: Path):
+    with pytest.raises(ConfigError, match=r"sim_start\.stand_s.*\[0"):
+        load_simulated_config(_file(tmp_path, {"sim_start": {"stand_s": -1.0}}))
