@@ -49,6 +49,7 @@ class EpisodeResult:
         """The JSON object `salamander eval --json` prints."""
         out = self.metrics.as_dict()
         out["wall_s"] = self.wall_s
+        out["stand_s"] = round(self.start_s, 6)  # simulated time stood before the first step
         out.update(self.extra)
         return out
 

@@ -27,3 +27,7 @@ def test_the_robot_stands_still_before_the_first_step():
     assert len(standing.commands) == len(at_once.commands)
     # standing, the trunk stays where the keyframe put it on the path
     assert abs(standing.xy[0][0] - at_once.xy[0][0]) < 0.01
+
+
+def test_eval_json_says_how_long_the_robot_stood():
+    assert _run(1.5).summary()["stand_s"] == pytest.approx(1.5)

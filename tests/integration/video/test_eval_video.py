@@ -57,8 +57,8 @@ def test_eval_writes_a_playable_video_of_the_run(tmp_path: Path) -> None:
     assert tuple(meta["size"]) == (160, 120)
     assert all(len(f) == 160 * 120 * 3 for f in decoded)
     assert len(decoded) == out["video"]["frames"]
-    # one frame per 1/10 s of simulated time, from t = 0 to the end of the run
-    assert abs(len(decoded) - out["duration_s"] * 10) <= 2
+    # one frame per 1/10 s of simulated time, from t = 0 (the stand first) to the end of the run
+    assert abs(len(decoded) - (out["stand_s"] + out["duration_s"]) * 10) <= 2
     assert meta["fps"] == pytest.approx(10.0)
     assert len({bytes(f) for f in decoded}) > 1  # the robot moves: frames differ
 
