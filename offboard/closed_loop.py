@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from hal.rotations import quat_to_rpy
@@ -23,7 +24,12 @@ FALL_ANGLE = math.radians(30.0)
 
 
 class HighLevelLoop:
-    """Lockstep robot + mocap mock + high-level step, advanced one control period per command."""
+    """Lockstep robot + mocap mock + high-level step, advanced one control period per command.
+
+    A period's controller ticks run ahead of its physics (the controller is open loop), and the
+    lockstep robot then walks them in one call, reading the true trunk pose only at the ticks
+    where the mocap takes a frame and at the period's last tick (the fall check).
+    """
 
     def __init__(self, sim: LockstepRobot, highlevel: HighLevelStep, mocap: MocapMock) -> None:
         self.sim = sim
@@ -34,7 +40,10 @@ class HighLevelLoop:
         self.n_ll = max(1, round(self.period / sim.period))
         self.last_xy = np.zeros(2)
         self._sample: MocapSample | None = None
-        self._pose = None
+        self._xpos = np.zeros((self.n_ll, 3))
+        self._xmat = np.zeros((self.n_ll, 9))
+        self._quat = np.zeros(4)
+        self._quats = np.zeros((self.n_ll, 4))
 
     def reset(self, start: Pose2D) -> None:
         """Robot at ``start``, step and mocap cleared, no sample yet."""
@@ -47,9 +56,9 @@ class HighLevelLoop:
     def step(self, force_stop: bool = False) -> StepResult:
         """The high-level step now, on the newest mocap frame delivered by now."""
         t = self.sim.t
-        frames = self.mocap.ready(t)
-        if frames:
-            self._sample = frames[-1]  # the newest, as a service's source keeps it
+        frame = self.mocap.newest(t)
+        if frame is not None:
+            self._sample = frame  # the newest, as a service's source keeps it
         return self.highlevel.step(t, self._sample, force_stop=force_stop)
 
     def advance(self, cmd: LocomotionCommand, trajectory: list | None = None) -> str | None:
@@ -57,32 +66,35 @@ class HighLevelLoop:
 
         ``trajectory``, if given, receives the true trunk (x, y) of every tick.
         """
-        for i in range(self.n_ll):
-            self.sim.tick(cmd)
-            self.after_tick(i, trajectory)
-        return self.end_period()
+        return self.walk(self.sim.plan(cmd, self.n_ll), trajectory)
 
-    def after_tick(self, i: int, trajectory: list | None = None) -> None:
-        """The mocap's part of tick ``i`` (0 .. n_ll - 1) of the period, after the robot ticked
-        (:meth:`advance` in pieces, for a batch that ticks several robots at once)."""
-        sim, mocap = self.sim, self.mocap
-        # The pose costs a kinematics pass: only read it when something uses it.
-        if trajectory is None and i != self.n_ll - 1 and not mocap.due(sim.t):
-            return
-        pose = sim.trunk_pose()
-        mocap.capture(sim.t, pose)
+    def walk(self, targets: np.ndarray, trajectory: list | None = None) -> str | None:
+        """:meth:`advance` with the period's controller targets (n_ll, joints) planned already
+        (a batch plans several robots' periods in one call)."""
+        sim, n = self.sim, self.n_ll
+        times = (sim.ticks + 1 + np.arange(n)) * sim.period  # sim.t after each tick
+        due = self.mocap.due_at(times)
+        read = due.copy() if trajectory is None else np.ones(n, dtype=bool)
+        read[-1] = True  # the fall check's pose
+        sim.walk(targets, read, self._xpos, self._xmat)
+        frames = np.flatnonzero(due)
+        quats = self._quats[: len(frames)]
+        for k, i in enumerate(frames.tolist()):
+            mujoco.mju_mat2Quat(quats[k], self._xmat[i])
+        self.mocap.capture_frames(times[frames], self._xpos[frames], quats)
         if trajectory is not None:
-            trajectory.append((float(pose.position[0]), float(pose.position[1])))
-        self._pose = pose
+            trajectory.extend((float(x), float(y)) for x, y in self._xpos[:, :2].tolist())
+        return self.end_period()
 
     def end_period(self) -> str | None:
         """After the period's last tick: "fell" if the trunk tilted past 30 degrees, else None.
 
         Leaving the corridor is the supervisor's to judge, on the measured pose, in :meth:`step`.
         """
-        pose = self._pose
-        self.last_xy = np.array((float(pose.position[0]), float(pose.position[1])))
-        roll, pitch, _ = quat_to_rpy(pose.quaternion)
+        xpos = self._xpos[-1]
+        self.last_xy = np.array((float(xpos[0]), float(xpos[1])))
+        mujoco.mju_mat2Quat(self._quat, self._xmat[-1])
+        roll, pitch, _ = quat_to_rpy(self._quat)
         if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
             return "fell"
         return None

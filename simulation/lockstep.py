@@ -11,8 +11,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from hal.errors import TargetError
 from hal.robot import RobotDescription, load_robot
 from hal.types import Pose, Pose2D
+from onboard.locomotion import kernel
 from onboard.locomotion.config import LocomotionConfig
 from onboard.locomotion.controller import LocomotionController
 from onboard.locomotion.kinematics import LEG_ORDER
@@ -25,6 +27,36 @@ from simulation.walk_metrics import (
 from wire.command import LocomotionCommand
 
 CCW_LEGS = ("LF", "LH", "RH", "RF")
+
+_plan_compiled = None
+
+
+def _plan(n, ticks, period, targets, t, cmd, state, q, err, stance, out, static):
+    """``n`` controller ticks of robots r at times ``(ticks[r] + i) * period``, targets into
+    ``targets[i, r]``: the controller does not read the robot's state, so a control period's
+    ticks can run ahead of its physics (compiled with the controller's kernel)."""
+    for i in range(n):
+        for r in range(t.shape[0]):
+            t[r] = (ticks[r] + i) * period
+        kernel.tick(t, cmd, state, q, err, stance, out, *static)
+        for r in range(out.shape[0]):
+            for j in range(out.shape[1]):
+                targets[i, r, j] = out[r, j]
+
+
+def plan_ticks(
+    tick_args: tuple, ticks: np.ndarray, period: float, n: int, targets: np.ndarray
+) -> None:
+    """The compiled controller's next ``n`` ticks for robots at tick counts ``ticks`` (int64,
+    one per robot) into ``targets`` (n, robots, joints), in one call; ``tick_args`` are the
+    kernel's arguments (times, commands, state, ... and the static configuration)."""
+    global _plan_compiled
+    if _plan_compiled is None:
+        import numba
+
+        kernel.load()
+        _plan_compiled = numba.njit(cache=True, nogil=True)(_plan)
+    _plan_compiled(n, ticks, period, targets, *tick_args[:7], tuple(tick_args[7:]))
 
 
 class LockstepRobot:
@@ -72,6 +104,38 @@ class LockstepRobot:
         was sent. :meth:`tick` without the controller, for a batch that ticks it elsewhere."""
         sent = self.driver.write_targets(targets)
         self.ticks += 1
+        return sent
+
+    def plan(self, cmd: LocomotionCommand, n: int) -> np.ndarray:
+        """The controller's targets (n, joints) for the next ``n`` ticks with ``cmd`` held,
+        ticked ahead of the physics (the controller is open loop): :meth:`walk` sends them."""
+        c = self.controller
+        if c.kernel != "compiled":
+            return np.array([c.step((self.ticks + i) * self.period, cmd) for i in range(n)])
+        c.load_command(cmd)
+        targets = np.empty((n, 1, len(self.robot.joint_names)))
+        plan_ticks(c._tick_args(), np.array([self.ticks]), self.period, n, targets)
+        c.invalidate_status()
+        return targets[:, 0]
+
+    def walk(
+        self,
+        targets: np.ndarray,
+        read: np.ndarray,
+        trunk_xpos: np.ndarray,
+        trunk_xmat: np.ndarray,
+    ) -> np.ndarray:
+        """Send planned ``targets`` (n, joints), one tick each, as :meth:`write` would one by
+        one; after each tick whose ``read`` flag is set, the trunk site's world position and
+        rotation matrix into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9)."""
+        core = self.driver.sim
+        before = core.steps
+        try:
+            sent = self.driver.write_sequence(targets, read, trunk_xpos, trunk_xmat)
+        except TargetError:
+            self.ticks += (core.steps - before) // self.driver.substeps
+            raise
+        self.ticks += targets.shape[0]
         return sent
 
     def run(self, cmd: LocomotionCommand, seconds: float) -> None:

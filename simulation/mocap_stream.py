@@ -9,7 +9,6 @@ sees the same kind of measurement as eval and training.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -45,6 +44,8 @@ class MocapMock:
 
     Frames are :class:`~hal.types.MocapSample` of ``body`` on the simulation's clock: captured at
     ``t_capture``, received at ``t_capture + latency_s``; an untracked frame keeps the true pose.
+    Frames in flight wait in a preallocated ring (it grows only when more are in flight than
+    ever before), so capturing allocates nothing; a sample is built when a frame is handed out.
     """
 
     def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator, body: str = "trunk") -> None:
@@ -52,38 +53,151 @@ class MocapMock:
         self.rng = rng
         self.body = body
         self._next_capture = 0.0
-        self._queue: deque[MocapSample] = deque()
+        self._interval = 1.0 / cfg.rate_hz
+        self._offset = np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
+        self._noise = np.empty(3)
+        cap = max(4, int(cfg.latency_s * cfg.rate_hz) + 2)
+        self._t = np.empty((cap, 2))  # t_capture, t_receive
+        self._pos = np.empty((cap, 3))
+        self._quat = np.empty((cap, 4))
+        self._tracked = np.empty(cap, dtype=bool)
+        self._head = 0
+        self._count = 0
 
     def reset(self, t: float = 0.0) -> None:
         """Forget queued frames; the next capture is at ``t``."""
-        self._queue.clear()
+        self._count = 0
         self._next_capture = t
 
     def due(self, t: float) -> bool:
         """Whether :meth:`capture` at time ``t`` would take a frame (callers can skip the pose)."""
         return t + 1e-12 >= self._next_capture
 
+    def due_at(self, times: np.ndarray) -> np.ndarray:
+        """Which of the increasing ``times`` would take a frame when offered in turn (no state
+        changes): a caller stepping several ticks at once reads the pose at those only."""
+        nxt, interval = self._next_capture, self._interval
+        out = np.zeros(len(times), dtype=bool)
+        for i, t in enumerate(times.tolist()):
+            if t + 1e-12 >= nxt:
+                out[i] = True
+                nxt = max(nxt + interval, t)
+        return out
+
     def capture(self, t: float, pose: Pose) -> None:
         """Offer the true pose at time ``t``; it is captured if a frame is due."""
-        if not self.due(t):
+        self.capture_arrays(t, pose.position, pose.quaternion)
+
+    def capture_arrays(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """:meth:`capture` of a pose given as its position (3,) and quaternion (4,), copied."""
+        if not t + 1e-12 >= self._next_capture:
             return
-        self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
-        cfg = self.cfg
-        tracked = not (cfg.dropout_prob > 0.0 and self.rng.random() < cfg.dropout_prob)
-        pos = np.array(pose.position, float) + np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
-        quat = np.array(pose.quaternion, float)
+        self._next_capture = max(self._next_capture + self._interval, t)
+        cfg, rng = self.cfg, self.rng
+        tracked = not (cfg.dropout_prob > 0.0 and rng.random() < cfg.dropout_prob)
+        if self._count == len(self._tracked):
+            self._grow()
+        k = (self._head + self._count) % len(self._tracked)
+        self._count += 1
+        pos, quat = self._pos[k], self._quat[k]
+        np.add(position, self._offset, out=pos)
         if cfg.noise_m > 0.0:
-            pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
+            # normal(0, s) draws s * standard_normal: the same numbers without an array each.
+            noise = rng.standard_normal(out=self._noise)
+            noise *= cfg.noise_m
+            pos += noise
         if cfg.noise_rad > 0.0:
-            quat = quat_mul(quat_from_yaw(float(self.rng.normal(0.0, cfg.noise_rad))), quat)
-        self._queue.append(MocapSample(self.body, t, t + cfg.latency_s, pos, quat, tracked))
+            quat[:] = quat_mul(quat_from_yaw(float(rng.normal(0.0, cfg.noise_rad))), quaternion)
+        else:
+            quat[:] = quaternion
+        self._t[k, 0] = t
+        self._t[k, 1] = t + cfg.latency_s
+        self._tracked[k] = tracked
+
+    def capture_frames(
+        self, times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray
+    ) -> None:
+        """:meth:`capture_arrays` for each row in turn (``times`` increasing): the same frames
+        and random draws, written in one pass when no per-frame draw decides a frame's fate
+        (no dropouts, no yaw noise)."""
+        cfg = self.cfg
+        if cfg.dropout_prob > 0.0 or cfg.noise_rad > 0.0:
+            for k, t in enumerate(times.tolist()):
+                self.capture_arrays(t, positions[k], quaternions[k])
+            return
+        nxt, interval = self._next_capture, self._interval
+        taken = []
+        for k, t in enumerate(times.tolist()):
+            if t + 1e-12 >= nxt:
+                taken.append(k)
+                nxt = max(nxt + interval, t)
+        self._next_capture = nxt
+        if not taken:
+            return
+        while self._count + len(taken) > len(self._tracked):
+            self._grow()
+        rows = (self._head + self._count + np.arange(len(taken))) % len(self._tracked)
+        self._count += len(taken)
+        pos = positions[taken] + self._offset
+        if cfg.noise_m > 0.0:
+            # normal(0, s) draws s * standard_normal, element after element: one call draws
+            # the frames' noise in their order.
+            pos += self.rng.standard_normal((len(taken), 3)) * cfg.noise_m
+        self._pos[rows] = pos
+        self._quat[rows] = quaternions[taken]
+        t = times[taken]
+        self._t[rows, 0] = t
+        self._t[rows, 1] = t + cfg.latency_s
+        self._tracked[rows] = True
+
+    def _grow(self) -> None:
+        """Double the ring, the queued frames first."""
+        order = (self._head + np.arange(self._count)) % len(self._tracked)
+        extra = 2 * len(self._tracked) - self._count
+        for name in ("_t", "_pos", "_quat", "_tracked"):
+            a = getattr(self, name)
+            setattr(
+                self, name, np.concatenate((a[order], np.empty((extra, *a.shape[1:]), a.dtype)))
+            )
+        self._head = 0
+
+    def _delivered(self, t: float) -> int:
+        """How many of the oldest queued frames are delivered by ``t``."""
+        n, cap, k = 0, len(self._tracked), self._head
+        while n < self._count and self._t[(k + n) % cap, 1] <= t + 1e-12:
+            n += 1
+        return n
+
+    def _sample(self, k: int) -> MocapSample:
+        return MocapSample(
+            self.body,
+            float(self._t[k, 0]),
+            float(self._t[k, 1]),
+            self._pos[k].copy(),
+            self._quat[k].copy(),
+            bool(self._tracked[k]),
+        )
+
+    def _pop(self, n: int) -> None:
+        self._head = (self._head + n) % len(self._tracked)
+        self._count -= n
 
     def ready(self, t: float) -> list[MocapSample]:
         """Frames whose delivery time has come by ``t``, oldest first."""
-        out = []
-        while self._queue and self._queue[0].t_receive <= t + 1e-12:
-            out.append(self._queue.popleft())
+        n, cap = self._delivered(t), len(self._tracked)
+        out = [self._sample((self._head + i) % cap) for i in range(n)]
+        self._pop(n)
         return out
+
+    def newest(self, t: float) -> MocapSample | None:
+        """The newest frame delivered by ``t`` (None: none delivered since the last call); the
+        older ones are dropped, as a source that keeps the newest frame does."""
+        n = self._delivered(t)
+        if not n:
+            return None
+        sample = self._sample((self._head + n - 1) % len(self._tracked))
+        self._pop(n)
+        return sample
 
 
 #: The onboard config file's section of the simulated mocap stream (docs/onboard.md).

@@ -25,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from hal.clamp import MAX_ABS_TARGET_RAD
 from hal.driver import Driver
+from hal.drivers import mujoco_kernel
 from hal.drivers.mujoco_physics import Scale, Simulation
-from hal.errors import DriverIOError, LifecycleError
+from hal.errors import DriverIOError, LifecycleError, TargetError
 from hal.robot import RobotDescription
 from hal.types import DriverState, JointState, Pose
 from typedconfig import ConfigError
@@ -130,6 +132,11 @@ class MujocoDriver(Driver):
             return self._sim.time
 
     @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return self._substeps
+
+    @property
     def latency(self) -> float:
         """The command latency in effect (s), possibly randomized."""
         return self._sim.latency
@@ -190,6 +197,108 @@ class MujocoDriver(Driver):
         periods = round(seconds / self.period)
         for _ in range(periods):
             self._guard(self._step_period)
+
+    def write_sequence(
+        self,
+        targets: np.ndarray,
+        read: np.ndarray,
+        trunk_xpos: np.ndarray,
+        trunk_xmat: np.ndarray,
+    ) -> np.ndarray:
+        """Lockstep only: :meth:`write_targets` for each row of ``targets`` (n, joints) in turn,
+        one control period each; returns what was sent (n, joints).
+
+        After each row whose ``read`` flag (n,) is set, the trunk site's world position and
+        rotation matrix go into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9), so
+        a caller sampling the pose at some ticks needs no call per tick. Clamping, counters,
+        errors and physics are those of the writes one by one: a refused row raises after the
+        rows before it have run.
+        """
+        if self.mode != "lockstep":
+            raise LifecycleError("write_sequence() is for lockstep mode")
+        if self.state is not DriverState.ENABLED:
+            self._require(DriverState.ENABLED, "write_sequence")
+        n = targets.shape[0]
+        sent = np.empty((n, len(self.joint_names)))
+        if self.step_hook is None and self._viewer is None and mujoco_kernel.AVAILABLE:
+            self._guard(self._write_compiled, targets, sent, read, trunk_xpos, trunk_xmat)
+            return sent
+        clamp, counters, names = self.clamp, self.counters, self.joint_names
+        prev, refused = self._last_target, None
+        for i in range(n):
+            try:
+                changed = clamp.limit(targets[i], prev, self.period, sent[i])
+            except TargetError as exc:
+                refused, n = exc, i
+                break
+            if changed:
+                pos, rate = clamp.position_clamped, clamp.rate_clamped
+                counters.position += int(np.count_nonzero(pos))
+                counters.rate += int(np.count_nonzero(rate))
+                for j in np.flatnonzero(pos | rate):
+                    counters.per_joint[names[j]] += 1
+            prev = sent[i]
+        if n:
+            if self.step_hook is not None or self._viewer is not None:
+                self._write_rows(sent[:n], read, trunk_xpos, trunk_xmat)
+            else:
+                true_targets = sent[:n] if self._identity else self._to_true(sent[:n])
+                self._guard(self._run_rows, true_targets, read, trunk_xpos, trunk_xmat)
+            self._last_target = sent[n - 1]
+        if refused is not None:
+            raise refused
+        return sent
+
+    def _write_compiled(self, targets, sent, read, trunk_xpos, trunk_xmat) -> None:
+        if self._thread_error is not None:
+            self._raise_thread_error()
+        c = self.clamp
+        limits = np.array((c.lower, c.upper, c.max_speed), dtype=float)
+        targets = np.ascontiguousarray(targets, dtype=float)
+        counts = np.zeros((3, len(self.joint_names)), dtype=np.int64)
+        with self._lock:
+            status, rows = self._sim.run_clamped(
+                targets,
+                self._substeps,
+                self._last_target,
+                limits,
+                self.period,
+                MAX_ABS_TARGET_RAD,
+                sent,
+                counts,
+                (self._identity, self._direction, self._offset),
+                read,
+                trunk_xpos,
+                trunk_xmat,
+            )
+        if counts[2].any():
+            c = self.counters
+            c.position += int(counts[0].sum())
+            c.rate += int(counts[1].sum())
+            for j in np.flatnonzero(counts[2]).tolist():
+                c.per_joint[self.joint_names[j]] += int(counts[2, j])
+        if rows:
+            self._last_target = sent[rows - 1]
+        if status == mujoco_kernel.REFUSED:
+            self.clamp.check_finite(targets[rows])  # raises, naming the joints
+        if status == mujoco_kernel.DIVERGED:
+            self._sim.check()
+
+    def _run_rows(self, true_targets, read, trunk_xpos, trunk_xmat) -> None:
+        if self._thread_error is not None:
+            self._raise_thread_error()
+        with self._lock:
+            self._sim.run(true_targets, self._substeps, read, trunk_xpos, trunk_xmat)
+
+    def _write_rows(self, sent, read, trunk_xpos, trunk_xmat) -> None:
+        # With a step hook or a viewer, each period goes through the per-write path.
+        for i in range(sent.shape[0]):
+            self._guard(self._write, sent[i])
+            if read[i]:
+                with self._lock:
+                    self._sim.trunk_pose()  # the kinematics pass of this state
+                    trunk_xpos[i] = self._sim.data.site_xpos[self._sim.trunk_site]
+                    trunk_xmat[i] = self._sim.data.site_xmat[self._sim.trunk_site]
 
     def inject_fault(self, joint: str, message: str) -> None:
         """Make the next read report a servo fault on ``joint`` (tests the FAULT path)."""

@@ -8,7 +8,6 @@ All model arrays are addressed through index arrays resolved once by name (dm_co
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from hal.drivers import mujoco_kernel
 from hal.errors import DriverIOError
 from hal.robot import RobotDescription
 from hal.types import Pose
@@ -27,6 +27,7 @@ Scale = float | tuple[float, float]
 _QPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _QVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_DIVERGENCE = np.array((_QPOS, _QVEL, _QACC), dtype=np.int64)
 _BAD_STATE = (
     (_QPOS, "mjWARN_BADQPOS (NaN, Inf or huge joint position)"),
     (_QVEL, "mjWARN_BADQVEL (NaN, Inf or huge joint velocity)"),
@@ -132,7 +133,14 @@ class Simulation:
         self.nominal_latency = self._check_latency(latency)
         self.latency = self.nominal_latency
         self._latency_steps = self._steps_for(self.latency)
-        self._pending: deque[tuple[int, np.ndarray]] = deque()
+        # The delay line: a ring of (physics step it acts at, targets), oldest at _head; it grows
+        # (rarely: only when more commands are in flight than ever before) instead of allocating
+        # per command.
+        self._due = np.zeros(8, dtype=np.int64)
+        self._queued = np.zeros((8, len(self.joint_names)))
+        self._head = 0
+        self._count = 0
+        self._flags = np.zeros((2, len(self.joint_names)), dtype=bool)
         self._step = 0
         self._kin_stale = True
         # Live views into MjData (its buffers never move), to save attribute look-ups per tick.
@@ -224,7 +232,7 @@ class Simulation:
             self.data.qpos[adr : adr + 2] = (x, y)
             self.data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         self._apply_gains()
-        self._pending.clear()
+        self._count = 0
         self._step = 0
         mujoco.mj_forward(self.model, self.data)
         self._kin_stale = False
@@ -253,35 +261,165 @@ class Simulation:
 
     def hold(self) -> None:
         """Make the servos hold where the joints are now, dropping queued commands."""
-        self._pending.clear()
+        self._count = 0
         self._ctrl[self.actuator_ids] = self._qpos[self.qpos_adr]
 
     def command(self, targets: np.ndarray) -> None:
         """Queue joint targets (true joint angles, joint order) to act after the latency."""
         if self._latency_steps == 0:
             self._ctrl[self.actuator_ids] = targets
-        else:
-            self._pending.append((self._step + self._latency_steps, np.array(targets, dtype=float)))
+            return
+        cap = self._due.shape[0]
+        if self._count == cap:
+            self._grow()
+            cap = self._due.shape[0]
+        k = (self._head + self._count) % cap
+        self._due[k] = self._step + self._latency_steps
+        self._queued[k] = targets
+        self._count += 1
+
+    def _grow(self) -> None:
+        """Double the delay line's ring, the queued commands first."""
+        order = (self._head + np.arange(self._count)) % self._due.shape[0]
+        extra = 2 * self._due.shape[0] - self._count
+        self._due = np.concatenate((self._due[order], np.zeros(extra, dtype=np.int64)))
+        self._queued = np.concatenate(
+            (self._queued[order], np.zeros((extra, self._queued.shape[1])))
+        )
+        self._head = 0
+
+    @property
+    def steps(self) -> int:
+        """Physics steps taken since the last reset."""
+        return self._step
+
+    @property
+    def pending(self) -> int:
+        """Commands queued in the delay line, not acting yet."""
+        return self._count
 
     def advance(self, nsteps: int) -> None:
         """Step the physics ``nsteps`` times, applying queued commands when they fall due."""
-        m, d, q = self.model, self.data, self._pending
-        if not q:  # no delayed command pending (always so without latency): one call
+        m, d = self.model, self.data
+        if not self._count:  # no delayed command pending (always so without latency): one call
             mujoco.mj_step(m, d, nsteps)
             self._step += nsteps
         else:
-            remaining = nsteps
+            due, queued, cap = self._due, self._queued, self._due.shape[0]
+            step, remaining = self._step, nsteps
             while remaining > 0:
-                while q and q[0][0] <= self._step:
-                    self._ctrl[self.actuator_ids] = q.popleft()[1]
-                chunk = min(remaining, q[0][0] - self._step) if q else remaining
+                head, count = self._head, self._count
+                while count and due[head] <= step:
+                    self._ctrl[self.actuator_ids] = queued[head]
+                    head = (head + 1) % cap
+                    count -= 1
+                self._head, self._count = head, count
+                chunk = min(remaining, int(due[head]) - step) if count else remaining
                 mujoco.mj_step(m, d, chunk)
-                self._step += chunk
+                step += chunk
                 remaining -= chunk
+            self._step = step
         self._kin_stale = True
         w = self._warn  # mj_step resets a diverged state, so its warning counters are the evidence
         if w[_QPOS] or w[_QVEL] or w[_QACC]:
             self._diverged()
+
+    def run_clamped(
+        self,
+        targets: np.ndarray,
+        nsteps: int,
+        previous: np.ndarray,
+        clamp: np.ndarray,
+        dt: float,
+        max_abs: float,
+        sent: np.ndarray,
+        counts: np.ndarray,
+        mapping: tuple[bool, np.ndarray, np.ndarray],
+        read: np.ndarray,
+        trunk_xpos: np.ndarray,
+        trunk_xmat: np.ndarray,
+    ) -> tuple[int, int]:
+        """The compiled lockstep periods (:func:`hal.drivers.mujoco_kernel.run`): each row of
+        ``targets`` clamped into ``sent`` (from ``previous``; ``clamp`` the lower, upper and max
+        speed rows, ``counts`` the per-joint clamp counts it adds to), mapped to true angles by
+        ``mapping`` (identity, direction, offset), commanded and stepped one period, the trunk
+        pose read after the rows ``read`` flags. Returns ``(status, rows done)``, the status one
+        of ``mujoco_kernel``'s OK, REFUSED (row ``rows done`` was not finite), DIVERGED; each
+        row steps ``nsteps`` physics steps."""
+        kern = mujoco_kernel
+        kern.load()
+        step_fn, kinematics_fn = kern.c_functions()
+        identity, direction, offset = mapping
+        ring = np.array((self._head, self._count, self._step, 0), dtype=np.int64)
+        site = self.trunk_site
+        while True:
+            status, rows = kern.run(
+                step_fn,
+                kinematics_fn,
+                self.model._address,
+                self.data._address,
+                targets,
+                previous,
+                clamp,
+                dt,
+                max_abs,
+                sent,
+                self._flags,
+                counts,
+                identity,
+                direction,
+                offset,
+                self._ctrl,
+                self.actuator_ids,
+                self._due,
+                self._queued,
+                ring,
+                self._latency_steps,
+                nsteps,
+                self._warn,
+                _DIVERGENCE,
+                read,
+                self._site_xpos[site],
+                self.data.site_xmat[site],
+                trunk_xpos,
+                trunk_xmat,
+            )
+            self._head, self._count, self._step = int(ring[0]), int(ring[1]), int(ring[2])
+            if status != kern.RING_FULL:
+                break
+            self._grow()
+            ring[0] = 0
+        self._kin_stale = True
+        return status, rows
+
+    def run(
+        self,
+        targets: np.ndarray,
+        nsteps: int,
+        read: np.ndarray,
+        trunk_xpos: np.ndarray,
+        trunk_xmat: np.ndarray,
+    ) -> None:
+        """For each row of ``targets`` (true joint angles): :meth:`command` it, then
+        :meth:`advance` ``nsteps``; after each row whose ``read`` flag is set, the trunk site's
+        world position and rotation matrix (of the state reached, as :meth:`trunk_pose` gives
+        them) go into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9).
+
+        The lockstep driver's period in one call: the same physics as row-by-row calls, without
+        their per-call overhead.
+        """
+        m, d = self.model, self.data
+        site = self.trunk_site
+        xpos, xmat = d.site_xpos[site], d.site_xmat[site]
+        kinematics = mujoco.mj_kinematics
+        for i in range(targets.shape[0]):
+            self.command(targets[i])
+            self.advance(nsteps)
+            if read[i]:
+                # Only the site pose is read: mj_comPos (which _kinematics adds) is not needed.
+                kinematics(m, d)
+                trunk_xpos[i] = xpos
+                trunk_xmat[i] = xmat
 
     def check(self) -> None:
         """Raise DriverIOError if the physics state is not finite (MuJoCo warnings or NaN)."""

@@ -111,11 +111,15 @@ class ActionRanges:
 
 
 def scale_action(action: np.ndarray, ranges: ActionRanges) -> LocomotionCommand:
-    """Map a normalized action in [-1, 1]^3 (clipped) to the command inside ``ranges``."""
-    a = np.clip(np.nan_to_num(np.asarray(action, dtype=float), nan=0.0), -1.0, 1.0)
-    lo, hi = ranges.low, ranges.high
-    v = lo + 0.5 * (a + 1.0) * (hi - lo)
-    return LocomotionCommand(float(v[0]), float(v[1]), float(v[2]))
+    """Map a normalized action in [-1, 1]^3 (clipped; NaN as 0) to the command inside ``ranges``."""
+    lo, hi = ranges.low.tolist(), ranges.high.tolist()
+    v = []
+    # Per component in floats: the same arithmetic as clipping and scaling the array, without
+    # the temporaries (one call per env step).
+    for k, x in enumerate(np.asarray(action, dtype=float).tolist()):
+        a = 0.0 if x != x else min(max(x, -1.0), 1.0)
+        v.append(lo[k] + 0.5 * (a + 1.0) * (hi[k] - lo[k]))
+    return LocomotionCommand(v[0], v[1], v[2])
 
 
 @dataclass(frozen=True)

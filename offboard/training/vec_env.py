@@ -39,6 +39,7 @@ from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 from offboard.training.env import SalamanderPathEnv
 from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
+from simulation.lockstep import plan_ticks
 
 
 def default_threads() -> int:
@@ -93,16 +94,34 @@ class BatchedPathVecEnv(DummyVecEnv):
 
     def _walk(self, lo: int, hi: int, cmds: list) -> list[tuple]:
         envs = self.path_envs[lo:hi]
-        sims = [e.sim for e in envs]
         loops = [e.loop for e in envs]
-        n_ll = loops[0].n_ll
-        batch = self.batch
-        for i in range(n_ll):
-            targets = batch.step(lo, hi, [s.t for s in sims], cmds)
-            for k, sim in enumerate(sims):
-                sim.write(targets[k])
-                loops[k].after_tick(i)
-        return [e.finish_step(loop.end_period()) for e, loop in zip(envs, loops, strict=True)]
+        targets = self._plan(lo, hi, cmds, loops[0].n_ll)
+        return [
+            e.finish_step(loop.walk(targets[:, k]))
+            for k, (e, loop) in enumerate(zip(envs, loops, strict=True))
+        ]
+
+    def _plan(self, lo: int, hi: int, cmds: list, n: int) -> np.ndarray:
+        """The next ``n`` controller targets (n, hi - lo, joints) of envs ``lo:hi`` holding
+        ``cmds``: one compiled call for the lane's period (the controllers are open loop)."""
+        envs, batch = self.path_envs[lo:hi], self.batch
+        if not batch.compiled:
+            return np.stack([e.sim.plan(c, n) for e, c in zip(envs, cmds, strict=True)], axis=1)
+        ctrls = batch.controllers[lo:hi]
+        for c, cmd in zip(ctrls, cmds, strict=True):
+            c.load_command(cmd)
+        targets = np.empty((n, hi - lo, batch.out.shape[1]))
+        lane = (batch.t, batch.cmd, batch.state, batch.q, batch.err, batch.stance, batch.out)
+        plan_ticks(
+            (*(a[lo:hi] for a in lane), *batch._args),
+            np.array([e.sim.ticks for e in envs]),
+            envs[0].sim.period,
+            n,
+            targets,
+        )
+        for c in ctrls:
+            c.invalidate_status()
+        return targets
 
     def step_wait(self):  # -> VecEnvStepReturn
         """Collect the lanes; finished episodes reset as in DummyVecEnv (``terminal_observation``)."""

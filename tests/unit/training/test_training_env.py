@@ -188,3 +188,13 @@ def test_the_learner_sits_in_the_controllers_place_of_the_step():
         assert e.agent.command == cmd
     finally:
         e.close()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3))
+def test_scaled_action_equals_clipping_and_scaling_the_array(a):
+    r = ActionRanges()
+    clipped = np.clip(np.nan_to_num(np.array(a, dtype=float), nan=0.0), -1.0, 1.0)
+    want = r.low + 0.5 * (clipped + 1.0) * (r.high - r.low)
+    cmd = scale_action(np.array(a), r)
+    assert (cmd.left, cmd.right, cmd.spine) == tuple(want.tolist())

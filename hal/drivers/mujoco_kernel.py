@@ -1,0 +1,168 @@
+"""The lockstep driver's control periods as one compiled call (numba), when numba is installed.
+
+:func:`run` does for each row of targets what a ``write_targets`` does in lockstep mode: the
+driver's clamp (the arithmetic of :func:`hal.clamp_kernel.limit`), the miscalibration mapping,
+the command delay line, the period's physics steps and the divergence check; and, where asked,
+the trunk site's pose after the period. It calls MuJoCo's C ``mj_step`` and ``mj_kinematics``
+directly (through ctypes, on the model and data the Python bindings own), without the GIL, so
+the ticks cost what their physics costs and simulation threads step in parallel. The Python
+path of :class:`~hal.drivers.mujoco_physics.Simulation` stays the reference and the fallback.
+
+A MuJoCo fatal error (``mju_error``, e.g. an exhausted arena) cannot become a Python exception
+on this path: the process stops with MuJoCo's message.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+from pathlib import Path
+from typing import Any
+
+#: Whether the compiled path can be used in this environment.
+AVAILABLE = importlib.util.find_spec("numba") is not None
+
+#: What :func:`run` returns as its status, with the rows it completed.
+OK, REFUSED, DIVERGED, RING_FULL = range(4)
+
+_functions: tuple[Any, Any] | None = None
+_clamp: Any = None
+_loaded = False
+
+
+def c_functions() -> tuple[Any, Any]:
+    """``mj_step`` and ``mj_kinematics`` of the MuJoCo library the bindings loaded, as ctypes."""
+    global _functions
+    if _functions is None:
+        import mujoco
+
+        libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+        if not libs:
+            raise ImportError(f"no libmujoco.so beside {mujoco.__file__}")
+        lib = ctypes.CDLL(str(libs[0]))
+        fns = []
+        for name in ("mj_step", "mj_kinematics"):
+            fn = getattr(lib, name)
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+            fn.restype = None
+            fns.append(fn)
+        _functions = (fns[0], fns[1])
+    return _functions
+
+
+def load() -> None:
+    """Compile :func:`run` (or load it from numba's on-disk cache); first call only."""
+    global _loaded
+    if _loaded:
+        return
+    import numba
+
+    from hal import clamp_kernel
+
+    clamp_kernel.load()
+    g = globals()
+    g["_clamp"] = clamp_kernel.limit  # the compiled clamp, resolved when run() compiles
+    g["run"] = numba.njit(cache=True, nogil=True)(run)
+    _loaded = True
+
+
+def run(
+    step_fn,
+    kinematics_fn,
+    model,
+    data,
+    targets,
+    previous,
+    clamp,
+    dt,
+    max_abs,
+    sent,
+    flags,
+    counts,
+    identity,
+    direction,
+    offset,
+    ctrl,
+    actuator_ids,
+    due,
+    queued,
+    ring,
+    latency_steps,
+    substeps,
+    warn,
+    warn_idx,
+    read,
+    site_xpos,
+    site_xmat,
+    trunk_xpos,
+    trunk_xmat,
+):
+    """Rows of ``targets`` (n, joints) from row ``ring[3]`` on, one period each; returns
+    ``(status, rows done)``.
+
+    ``clamp`` (3, joints): lower, upper and max speed; ``flags`` (2, joints) scratch for the
+    position and rate flags; ``counts`` (3, joints) adds, per joint, position clamps, rate
+    clamps and writes with either. ``ring`` (4,) int64: the delay line's head, count and physics
+    step, then the next row; ``due`` / ``queued`` the delay line's ring. ``warn`` the data's
+    warning counters, ``warn_idx`` the ones that mean divergence. ``site_xpos`` / ``site_xmat``:
+    the trunk site's rows of the data, copied into row i of ``trunk_xpos`` / ``trunk_xmat``
+    after row i when ``read[i]``.
+    """
+    limit = _clamp
+    n, nj = targets.shape
+    cap = due.shape[0]
+    head, count, step = ring[0], ring[1], ring[2]
+    true = sent[0].copy()
+    i = ring[3]
+    status = 0
+    while i < n:
+        if latency_steps > 0 and count == cap:
+            status = 3
+            break
+        prev = previous if i == 0 else sent[i - 1]
+        changed = limit(
+            targets[i], prev, clamp[0], clamp[1], clamp[2], dt, max_abs, sent[i], flags[0], flags[1]
+        )
+        if changed < 0:
+            status = 1
+            break
+        if changed > 0:
+            for j in range(nj):
+                counts[0, j] += flags[0, j]
+                counts[1, j] += flags[1, j]
+                counts[2, j] += 1 if flags[0, j] or flags[1, j] else 0
+        for j in range(nj):
+            true[j] = sent[i, j] if identity else direction[j] * (sent[i, j] - offset[j])
+        if latency_steps == 0:
+            for j in range(nj):
+                ctrl[actuator_ids[j]] = true[j]
+        else:
+            k = (head + count) % cap
+            due[k] = step + latency_steps
+            for j in range(nj):
+                queued[k, j] = true[j]
+            count += 1
+        remaining = substeps
+        while remaining > 0:
+            while count > 0 and due[head] <= step:
+                for j in range(nj):
+                    ctrl[actuator_ids[j]] = queued[head, j]
+                head = (head + 1) % cap
+                count -= 1
+            chunk = min(remaining, due[head] - step) if count > 0 else remaining
+            for _ in range(chunk):
+                step_fn(model, data)
+            step += chunk
+            remaining -= chunk
+        i += 1
+        if warn[warn_idx[0]] or warn[warn_idx[1]] or warn[warn_idx[2]]:
+            status = 2
+            break
+        if read[i - 1]:
+            kinematics_fn(model, data)
+            for j in range(3):
+                trunk_xpos[i - 1, j] = site_xpos[j]
+            for j in range(9):
+                trunk_xmat[i - 1, j] = site_xmat[j]
+    ring[0], ring[1], ring[2], ring[3] = head, count, step, i
+    return status, i
