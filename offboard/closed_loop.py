@@ -44,6 +44,7 @@ class HighLevelLoop:
         self._xmat = np.zeros((self.n_ll, 9))
         self._quat = np.zeros(4)
         self._quats = np.zeros((self.n_ll, 4))
+        self._after = np.arange(1, self.n_ll + 1)
 
     def reset(self, start: Pose2D) -> None:
         """Robot at ``start``, step and mocap cleared, no sample yet."""
@@ -72,7 +73,7 @@ class HighLevelLoop:
         """:meth:`advance` with the period's controller targets (n_ll, joints) planned already
         (a batch plans several robots' periods in one call)."""
         sim, n = self.sim, self.n_ll
-        times = (sim.ticks + 1 + np.arange(n)) * sim.period  # sim.t after each tick
+        times = (sim.ticks + self._after) * sim.period  # sim.t after each tick
         due = self.mocap.due_at(times)
         read = due.copy() if trajectory is None else np.ones(n, dtype=bool)
         read[-1] = True  # the fall check's pose

@@ -44,8 +44,9 @@ class MocapMock:
 
     Frames are :class:`~hal.types.MocapSample` of ``body`` on the simulation's clock: captured at
     ``t_capture``, received at ``t_capture + latency_s``; an untracked frame keeps the true pose.
-    Frames in flight wait in a preallocated ring (it grows only when more are in flight than
-    ever before), so capturing allocates nothing; a sample is built when a frame is handed out.
+    Frames in flight wait in preallocated arrays (rows ``head`` to ``tail``; compacted, or grown
+    when more are in flight than ever before), so capturing allocates no object per frame; a
+    sample is built when a frame is handed out.
     """
 
     def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator, body: str = "trunk") -> None:
@@ -56,17 +57,17 @@ class MocapMock:
         self._interval = 1.0 / cfg.rate_hz
         self._offset = np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
         self._noise = np.empty(3)
-        cap = max(4, int(cfg.latency_s * cfg.rate_hz) + 2)
+        cap = 2 * (int(cfg.latency_s * cfg.rate_hz) + 16)
         self._t = np.empty((cap, 2))  # t_capture, t_receive
         self._pos = np.empty((cap, 3))
         self._quat = np.empty((cap, 4))
         self._tracked = np.empty(cap, dtype=bool)
         self._head = 0
-        self._count = 0
+        self._tail = 0
 
     def reset(self, t: float = 0.0) -> None:
         """Forget queued frames; the next capture is at ``t``."""
-        self._count = 0
+        self._head = self._tail = 0
         self._next_capture = t
 
     def due(self, t: float) -> bool:
@@ -95,10 +96,7 @@ class MocapMock:
         self._next_capture = max(self._next_capture + self._interval, t)
         cfg, rng = self.cfg, self.rng
         tracked = not (cfg.dropout_prob > 0.0 and rng.random() < cfg.dropout_prob)
-        if self._count == len(self._tracked):
-            self._grow()
-        k = (self._head + self._count) % len(self._tracked)
-        self._count += 1
+        k = self._reserve(1)
         pos, quat = self._pos[k], self._quat[k]
         np.add(position, self._offset, out=pos)
         if cfg.noise_m > 0.0:
@@ -132,39 +130,46 @@ class MocapMock:
                 taken.append(k)
                 nxt = max(nxt + interval, t)
         self._next_capture = nxt
-        if not taken:
+        n = len(taken)
+        if not n:
             return
-        while self._count + len(taken) > len(self._tracked):
-            self._grow()
-        rows = (self._head + self._count + np.arange(len(taken))) % len(self._tracked)
-        self._count += len(taken)
-        pos = positions[taken] + self._offset
+        if n < len(times):
+            times, positions, quaternions = times[taken], positions[taken], quaternions[taken]
+        a = self._reserve(n)
+        b = a + n
+        pos = self._pos[a:b]
+        np.add(positions, self._offset, out=pos)
         if cfg.noise_m > 0.0:
             # normal(0, s) draws s * standard_normal, element after element: one call draws
             # the frames' noise in their order.
-            pos += self.rng.standard_normal((len(taken), 3)) * cfg.noise_m
-        self._pos[rows] = pos
-        self._quat[rows] = quaternions[taken]
-        t = times[taken]
-        self._t[rows, 0] = t
-        self._t[rows, 1] = t + cfg.latency_s
-        self._tracked[rows] = True
+            pos += self.rng.standard_normal((n, 3)) * cfg.noise_m
+        self._quat[a:b] = quaternions
+        self._t[a:b, 0] = times
+        np.add(times, cfg.latency_s, out=self._t[a:b, 1])
+        self._tracked[a:b] = True
 
-    def _grow(self) -> None:
-        """Double the ring, the queued frames first."""
-        order = (self._head + np.arange(self._count)) % len(self._tracked)
-        extra = 2 * len(self._tracked) - self._count
-        for name in ("_t", "_pos", "_quat", "_tracked"):
-            a = getattr(self, name)
-            setattr(
-                self, name, np.concatenate((a[order], np.empty((extra, *a.shape[1:]), a.dtype)))
-            )
-        self._head = 0
+    def _reserve(self, n: int) -> int:
+        """Room for ``n`` more frames at the tail; the first new row."""
+        cap = len(self._tracked)
+        if self._tail + n > cap:
+            live = slice(self._head, self._tail)
+            count = self._tail - self._head
+            if count + n > cap // 2:  # grow: double, or more
+                cap = 2 * max(cap, count + n)
+            for name in ("_t", "_pos", "_quat", "_tracked"):
+                a = getattr(self, name)
+                fresh = np.empty((cap, *a.shape[1:]), a.dtype)
+                fresh[:count] = a[live]
+                setattr(self, name, fresh)
+            self._head, self._tail = 0, count
+        k = self._tail
+        self._tail += n
+        return k
 
     def _delivered(self, t: float) -> int:
         """How many of the oldest queued frames are delivered by ``t``."""
-        n, cap, k = 0, len(self._tracked), self._head
-        while n < self._count and self._t[(k + n) % cap, 1] <= t + 1e-12:
+        n, head, tail, receive = 0, self._head, self._tail, self._t[:, 1]
+        while head + n < tail and receive[head + n] <= t + 1e-12:
             n += 1
         return n
 
@@ -178,16 +183,11 @@ class MocapMock:
             bool(self._tracked[k]),
         )
 
-    def _pop(self, n: int) -> None:
-        self._head = (self._head + n) % len(self._tracked)
-        self._count -= n
-
     def ready(self, t: float) -> list[MocapSample]:
         """Frames whose delivery time has come by ``t``, oldest first."""
-        n, cap = self._delivered(t), len(self._tracked)
-        out = [self._sample((self._head + i) % cap) for i in range(n)]
-        self._pop(n)
-        return out
+        n, head = self._delivered(t), self._head
+        self._head += n
+        return [self._sample(head + i) for i in range(n)]
 
     def newest(self, t: float) -> MocapSample | None:
         """The newest frame delivered by ``t`` (None: none delivered since the last call); the
@@ -195,9 +195,8 @@ class MocapMock:
         n = self._delivered(t)
         if not n:
             return None
-        sample = self._sample((self._head + n - 1) % len(self._tracked))
-        self._pop(n)
-        return sample
+        self._head += n
+        return self._sample(self._head - 1)
 
 
 #: The onboard config file's section of the simulated mocap stream (docs/onboard.md).

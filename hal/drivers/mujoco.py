@@ -86,6 +86,8 @@ class MujocoDriver(Driver):
         self._faults: list[str] = []
         #: realtime mode: how often the physics thread fell more than MAX_LAG behind
         self.overruns = 0
+        self._limits_of: object = None  # the clamp whose limits _limits holds
+        self._limits = np.zeros((3, len(self.joint_names)))
 
     def _per_joint(
         self, values: Mapping[str, float] | None, default: float, what: str
@@ -253,7 +255,9 @@ class MujocoDriver(Driver):
         if self._thread_error is not None:
             self._raise_thread_error()
         c = self.clamp
-        limits = np.array((c.lower, c.upper, c.max_speed), dtype=float)
+        if self._limits_of is not c:
+            self._limits = np.array((c.lower, c.upper, c.max_speed), dtype=float)
+            self._limits_of = c
         targets = np.ascontiguousarray(targets, dtype=float)
         counts = np.zeros((3, len(self.joint_names)), dtype=np.int64)
         with self._lock:
@@ -261,7 +265,7 @@ class MujocoDriver(Driver):
                 targets,
                 self._substeps,
                 self._last_target,
-                limits,
+                self._limits,
                 self.period,
                 MAX_ABS_TARGET_RAD,
                 sent,

@@ -29,7 +29,6 @@ import os
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from copy import deepcopy
 from typing import Any
 
 import numpy as np
@@ -148,7 +147,9 @@ class BatchedPathVecEnv(DummyVecEnv):
             self._obs_from_buf(),
             np.copy(self.buf_rews),
             np.copy(self.buf_dones),
-            deepcopy(self.buf_infos),
+            # Each step's infos are fresh dicts (the envs build them), so handing out the list
+            # shares nothing a later step changes: no deep copy needed.
+            list(self.buf_infos),
         )
 
     def close(self) -> None:
