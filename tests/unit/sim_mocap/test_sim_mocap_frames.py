@@ -1,0 +1,69 @@
+"""The mocap mock's frames: captured several at once or one by one, the same frames and draws."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hal.types import Pose
+from simulation.mocap_stream import MocapMock, SimMocapConfig
+
+CONFIGS = {
+    "perfect": SimMocapConfig(),
+    "noisy, delayed": SimMocapConfig(noise_m=0.002, latency_s=0.013, world_x_m=1.0),
+    "dropouts and yaw noise": SimMocapConfig(noise_m=0.001, noise_rad=0.01, dropout_prob=0.2),
+    "more in flight than the first buffer": SimMocapConfig(rate_hz=400.0, latency_s=0.4),
+}
+TICK = 0.005
+
+
+def poses(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(1)
+    t = np.arange(1, n + 1) * TICK
+    q = rng.normal(size=(n, 4))
+    return t, rng.normal(size=(n, 3)), q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def frames(mock: MocapMock, t: float) -> list[tuple]:
+    return [
+        (f.t_capture, f.t_receive, *f.position.tolist(), *f.quaternion.tolist(), f.tracked)
+        for f in mock.ready(t)
+    ]
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_frames_captured_per_period_equal_frames_captured_per_tick(name) -> None:
+    cfg = CONFIGS[name]
+    one, many = MocapMock(cfg, np.random.default_rng(3)), MocapMock(cfg, np.random.default_rng(3))
+    t, pos, quat = poses(400)
+    got, want = [], []
+    for lo in range(0, 400, 20):
+        for k in range(lo, lo + 20):
+            one.capture(float(t[k]), Pose(float(t[k]), pos[k], quat[k]))
+        due = many.due_at(t[lo : lo + 20])
+        rows = lo + np.flatnonzero(due)
+        many.capture_frames(t[rows], pos[rows], quat[rows])
+        want += frames(one, float(t[lo + 19]))
+        got += frames(many, float(t[lo + 19]))
+    assert len(want) > 50
+    assert got == want
+
+
+def test_due_at_says_which_ticks_capture_without_taking_a_frame() -> None:
+    mock = MocapMock(SimMocapConfig(rate_hz=100.0), np.random.default_rng(0))
+    t = np.arange(1, 9) * TICK
+    assert mock.due_at(t).tolist() == [True, True, False, True, False, True, False, True]
+    assert mock.due_at(t).tolist() == mock.due_at(t).tolist()
+    assert mock.ready(1.0) == []
+
+
+def test_newest_hands_out_the_last_delivered_frame_and_drops_the_older_ones() -> None:
+    mock = MocapMock(SimMocapConfig(latency_s=0.01), np.random.default_rng(0))
+    for k in range(6):
+        mock.capture(k * 0.01, Pose(k * 0.01, np.array([k, 0.0, 0.0]), np.array([1.0, 0, 0, 0])))
+    frame = mock.newest(0.035)
+    assert frame is not None
+    assert frame.t_capture == pytest.approx(0.02)
+    assert frame.position[0] == 2.0
+    assert [f.t_capture for f in mock.ready(1.0)] == pytest.approx([0.03, 0.04, 0.05])
+    assert mock.newest(1.0) is None
