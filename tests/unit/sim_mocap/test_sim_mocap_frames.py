@@ -12,7 +12,7 @@ CONFIGS = {
     "perfect": SimMocapConfig(),
     "noisy, delayed": SimMocapConfig(noise_m=0.002, latency_s=0.013, world_x_m=1.0),
     "dropouts and yaw noise": SimMocapConfig(noise_m=0.001, noise_rad=0.01, dropout_prob=0.2),
-    "more in flight than the first buffer": SimMocapConfig(rate_hz=400.0, latency_s=0.4),
+    "every tick, long latency": SimMocapConfig(rate_hz=400.0, latency_s=0.4),
 }
 TICK = 0.005
 
@@ -67,3 +67,16 @@ def test_newest_hands_out_the_last_delivered_frame_and_drops_the_older_ones() ->
     assert frame.position[0] == 2.0
     assert [f.t_capture for f in mock.ready(1.0)] == pytest.approx([0.03, 0.04, 0.05])
     assert mock.newest(1.0) is None
+
+
+def test_frames_nobody_collects_are_all_kept_in_order() -> None:
+    cfg = SimMocapConfig(rate_hz=200.0, noise_m=0.001)
+    one, many = MocapMock(cfg, np.random.default_rng(2)), MocapMock(cfg, np.random.default_rng(2))
+    t, pos, quat = poses(300)
+    for k in range(300):
+        one.capture_arrays(float(t[k]), pos[k], quat[k])
+    for lo in range(0, 300, 20):
+        many.capture_frames(t[lo : lo + 20], pos[lo : lo + 20], quat[lo : lo + 20])
+    got, want = frames(many, 10.0), frames(one, 10.0)
+    assert len(got) == 300
+    assert got == want
