@@ -1,23 +1,21 @@
-"""Many training envs in one process: one compiled controller call per tick for a lane of robots,
-physics stepped by one thread per core (MuJoCo releases the GIL while it steps).
+"""Many training envs in one process: one compiled controller call per control period for a lane
+of robots, physics stepped by one thread per core (without the GIL).
 
 ``BatchedPathVecEnv`` is a Stable-Baselines3 VecEnv over :class:`SalamanderPathEnv` instances.
 The envs are split into contiguous lanes, one per thread; each lane walks its robots through the
-control period together: per tick one batched kernel call for the lane's controllers
-(:class:`ControllerBatch`), then each robot's clamped write and physics, then its mocap. With
-one thread the lane is every robot. Each env keeps its own random streams and state, so the
+control period together: one compiled call plans the period's controller ticks for all of the
+lane's robots (the controllers are open loop, :func:`simulation.lockstep.plan_ticks`), then each
+robot walks them, clamped writes, physics and trunk-pose reads in one compiled call that holds no
+GIL (:mod:`hal.drivers.mujoco_kernel`), then its mocap takes the period's frames. With one
+thread the lane is every robot. Each env keeps its own random streams and state, so the
 transitions are those of the same envs stepped one by one with the same seeds.
 
 ``step_async`` starts the lanes and ``step_wait`` collects them, so work between the two (SAC's
 updates, :mod:`offboard.training.overlap`) runs while the robots simulate.
 
 ``WorkerVecEnv`` runs the lanes in worker processes instead, one per core by default: each
-worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so the GIL
-no longer serialises the lanes and each step costs one message per worker, not per env.
-
-More threads pay only where the physics outweighs the ticks' GIL-holding Python part and the
-hand-overs between threads: on the shared 2-core development machine one thread was faster
-(docs/training.md), which is why `salamander train` uses one by default.
+worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no GIL
+is shared between the lanes at all and each step costs one message per worker, not per env.
 """
 
 from __future__ import annotations
