@@ -4,7 +4,7 @@
 driver's clamp (the arithmetic of :func:`hal.clamp_kernel.limit`), the miscalibration mapping,
 the command delay line, the period's physics steps and the divergence check; and, where asked,
 the trunk site's pose after the period. It calls MuJoCo's C ``mj_step`` and ``mj_kinematics``
-directly (through ctypes, on the model and data the Python bindings own), without the GIL, so
+directly (on the model and data the Python bindings own), without the GIL, so
 the ticks cost what their physics costs and simulation threads step in parallel. The Python
 path of :class:`~hal.drivers.mujoco_physics.Simulation` stays the reference and the fallback.
 
@@ -14,7 +14,6 @@ on this path: the process stops with MuJoCo's message.
 
 from __future__ import annotations
 
-import ctypes
 import importlib.util
 from pathlib import Path
 from typing import Any
@@ -25,50 +24,44 @@ AVAILABLE = importlib.util.find_spec("numba") is not None
 #: What :func:`run` returns as its status, with the rows it completed.
 OK, REFUSED, DIVERGED, RING_FULL = range(4)
 
-_functions: tuple[Any, Any] | None = None
+# Resolved by load(): the compiled clamp and MuJoCo's C functions, as run() calls them.
 _clamp: Any = None
+_mj_step: Any = None
+_mj_kinematics: Any = None
 _loaded = False
 
 
-def c_functions() -> tuple[Any, Any]:
-    """``mj_step`` and ``mj_kinematics`` of the MuJoCo library the bindings loaded, as ctypes."""
-    global _functions
-    if _functions is None:
-        import mujoco
-
-        libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
-        if not libs:
-            raise ImportError(f"no libmujoco.so beside {mujoco.__file__}")
-        lib = ctypes.CDLL(str(libs[0]))
-        fns = []
-        for name in ("mj_step", "mj_kinematics"):
-            fn = getattr(lib, name)
-            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-            fn.restype = None
-            fns.append(fn)
-        _functions = (fns[0], fns[1])
-    return _functions
-
-
 def load() -> None:
-    """Compile :func:`run` (or load it from numba's on-disk cache); first call only."""
+    """Compile :func:`run` (or load it from numba's on-disk cache); first call only.
+
+    MuJoCo's C functions are linked by name from the library the Python bindings loaded, so the
+    cached machine code holds no addresses of this process.
+    """
     global _loaded
     if _loaded:
         return
+    import llvmlite.binding
+    import mujoco
     import numba
+    from numba import types
 
     from hal import clamp_kernel
 
+    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+    if not libs:
+        raise ImportError(f"no libmujoco.so beside {mujoco.__file__}")
+    llvmlite.binding.load_library_permanently(str(libs[0]))
+    signature = types.void(types.voidptr, types.voidptr)
     clamp_kernel.load()
     g = globals()
-    g["_clamp"] = clamp_kernel.limit  # the compiled clamp, resolved when run() compiles
+    g["_clamp"] = clamp_kernel.limit
+    g["_mj_step"] = types.ExternalFunction("mj_step", signature)
+    g["_mj_kinematics"] = types.ExternalFunction("mj_kinematics", signature)
     g["run"] = numba.njit(cache=True, nogil=True)(run)
     _loaded = True
 
 
 def run(
-    step_fn,
-    kinematics_fn,
     model,
     data,
     targets,
@@ -108,7 +101,7 @@ def run(
     the trunk site's rows of the data, copied into row i of ``trunk_xpos`` / ``trunk_xmat``
     after row i when ``read[i]``.
     """
-    limit = _clamp
+    limit, step_fn, kinematics_fn = _clamp, _mj_step, _mj_kinematics
     n, nj = targets.shape
     cap = due.shape[0]
     head, count, step = ring[0], ring[1], ring[2]

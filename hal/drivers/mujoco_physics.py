@@ -348,14 +348,11 @@ class Simulation:
         row steps ``nsteps`` physics steps."""
         kern = mujoco_kernel
         kern.load()
-        step_fn, kinematics_fn = kern.c_functions()
         identity, direction, offset = mapping
         ring = np.array((self._head, self._count, self._step, 0), dtype=np.int64)
         site = self.trunk_site
         while True:
             status, rows = kern.run(
-                step_fn,
-                kinematics_fn,
                 self.model._address,
                 self.data._address,
                 targets,
