@@ -9,7 +9,6 @@ sees the same kind of measurement as eval and training.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -45,6 +44,9 @@ class MocapMock:
 
     Frames are :class:`~hal.types.MocapSample` of ``body`` on the simulation's clock: captured at
     ``t_capture``, received at ``t_capture + latency_s``; an untracked frame keeps the true pose.
+    Frames in flight wait in preallocated arrays (rows ``head`` to ``tail``; compacted, or grown
+    when more are in flight than ever before), so capturing allocates no object per frame; a
+    sample is built when a frame is handed out.
     """
 
     def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator, body: str = "trunk") -> None:
@@ -52,38 +54,149 @@ class MocapMock:
         self.rng = rng
         self.body = body
         self._next_capture = 0.0
-        self._queue: deque[MocapSample] = deque()
+        self._interval = 1.0 / cfg.rate_hz
+        self._offset = np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
+        self._noise = np.empty(3)
+        cap = 2 * (int(cfg.latency_s * cfg.rate_hz) + 16)
+        self._t = np.empty((cap, 2))  # t_capture, t_receive
+        self._pos = np.empty((cap, 3))
+        self._quat = np.empty((cap, 4))
+        self._tracked = np.empty(cap, dtype=bool)
+        self._head = 0
+        self._tail = 0
 
     def reset(self, t: float = 0.0) -> None:
         """Forget queued frames; the next capture is at ``t``."""
-        self._queue.clear()
+        self._head = self._tail = 0
         self._next_capture = t
 
     def due(self, t: float) -> bool:
         """Whether :meth:`capture` at time ``t`` would take a frame (callers can skip the pose)."""
         return t + 1e-12 >= self._next_capture
 
+    def due_at(self, times: np.ndarray) -> np.ndarray:
+        """Which of the increasing ``times`` would take a frame when offered in turn (no state
+        changes): a caller stepping several ticks at once reads the pose at those only."""
+        nxt, interval = self._next_capture, self._interval
+        out = np.zeros(len(times), dtype=bool)
+        for i, t in enumerate(times.tolist()):
+            if t + 1e-12 >= nxt:
+                out[i] = True
+                nxt = max(nxt + interval, t)
+        return out
+
     def capture(self, t: float, pose: Pose) -> None:
         """Offer the true pose at time ``t``; it is captured if a frame is due."""
-        if not self.due(t):
+        self.capture_arrays(t, pose.position, pose.quaternion)
+
+    def capture_arrays(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """:meth:`capture` of a pose given as its position (3,) and quaternion (4,), copied."""
+        if not t + 1e-12 >= self._next_capture:
             return
-        self._next_capture = max(self._next_capture + 1.0 / self.cfg.rate_hz, t)
-        cfg = self.cfg
-        tracked = not (cfg.dropout_prob > 0.0 and self.rng.random() < cfg.dropout_prob)
-        pos = np.array(pose.position, float) + np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
-        quat = np.array(pose.quaternion, float)
+        self._next_capture = max(self._next_capture + self._interval, t)
+        cfg, rng = self.cfg, self.rng
+        tracked = not (cfg.dropout_prob > 0.0 and rng.random() < cfg.dropout_prob)
+        k = self._reserve(1)
+        pos, quat = self._pos[k], self._quat[k]
+        np.add(position, self._offset, out=pos)
         if cfg.noise_m > 0.0:
-            pos = pos + self.rng.normal(0.0, cfg.noise_m, 3)
+            # normal(0, s) draws s * standard_normal: the same numbers without an array each.
+            noise = rng.standard_normal(out=self._noise)
+            noise *= cfg.noise_m
+            pos += noise
         if cfg.noise_rad > 0.0:
-            quat = quat_mul(quat_from_yaw(float(self.rng.normal(0.0, cfg.noise_rad))), quat)
-        self._queue.append(MocapSample(self.body, t, t + cfg.latency_s, pos, quat, tracked))
+            quat[:] = quat_mul(quat_from_yaw(float(rng.normal(0.0, cfg.noise_rad))), quaternion)
+        else:
+            quat[:] = quaternion
+        self._t[k, 0] = t
+        self._t[k, 1] = t + cfg.latency_s
+        self._tracked[k] = tracked
+
+    def capture_frames(
+        self, times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray
+    ) -> None:
+        """:meth:`capture_arrays` for each row in turn (``times`` increasing): the same frames
+        and random draws, written in one pass when no per-frame draw decides a frame's fate
+        (no dropouts, no yaw noise)."""
+        cfg = self.cfg
+        if cfg.dropout_prob > 0.0 or cfg.noise_rad > 0.0:
+            for k, t in enumerate(times.tolist()):
+                self.capture_arrays(t, positions[k], quaternions[k])
+            return
+        nxt, interval = self._next_capture, self._interval
+        taken = []
+        for k, t in enumerate(times.tolist()):
+            if t + 1e-12 >= nxt:
+                taken.append(k)
+                nxt = max(nxt + interval, t)
+        self._next_capture = nxt
+        n = len(taken)
+        if not n:
+            return
+        if n < len(times):
+            times, positions, quaternions = times[taken], positions[taken], quaternions[taken]
+        a = self._reserve(n)
+        b = a + n
+        pos = self._pos[a:b]
+        np.add(positions, self._offset, out=pos)
+        if cfg.noise_m > 0.0:
+            # normal(0, s) draws s * standard_normal, element after element: one call draws
+            # the frames' noise in their order.
+            pos += self.rng.standard_normal((n, 3)) * cfg.noise_m
+        self._quat[a:b] = quaternions
+        self._t[a:b, 0] = times
+        np.add(times, cfg.latency_s, out=self._t[a:b, 1])
+        self._tracked[a:b] = True
+
+    def _reserve(self, n: int) -> int:
+        """Room for ``n`` more frames at the tail; the first new row."""
+        cap = len(self._tracked)
+        if self._tail + n > cap:
+            live = slice(self._head, self._tail)
+            count = self._tail - self._head
+            if count + n > cap // 2:  # grow: double, or more
+                cap = 2 * max(cap, count + n)
+            for name in ("_t", "_pos", "_quat", "_tracked"):
+                a = getattr(self, name)
+                fresh = np.empty((cap, *a.shape[1:]), a.dtype)
+                fresh[:count] = a[live]
+                setattr(self, name, fresh)
+            self._head, self._tail = 0, count
+        k = self._tail
+        self._tail += n
+        return k
+
+    def _delivered(self, t: float) -> int:
+        """How many of the oldest queued frames are delivered by ``t``."""
+        n, head, tail, receive = 0, self._head, self._tail, self._t[:, 1]
+        while head + n < tail and receive[head + n] <= t + 1e-12:
+            n += 1
+        return n
+
+    def _sample(self, k: int) -> MocapSample:
+        return MocapSample(
+            self.body,
+            float(self._t[k, 0]),
+            float(self._t[k, 1]),
+            self._pos[k].copy(),
+            self._quat[k].copy(),
+            bool(self._tracked[k]),
+        )
 
     def ready(self, t: float) -> list[MocapSample]:
         """Frames whose delivery time has come by ``t``, oldest first."""
-        out = []
-        while self._queue and self._queue[0].t_receive <= t + 1e-12:
-            out.append(self._queue.popleft())
-        return out
+        n, head = self._delivered(t), self._head
+        self._head += n
+        return [self._sample(head + i) for i in range(n)]
+
+    def newest(self, t: float) -> MocapSample | None:
+        """The newest frame delivered by ``t`` (None: none delivered since the last call); the
+        older ones are dropped, as a source that keeps the newest frame does."""
+        n = self._delivered(t)
+        if not n:
+            return None
+        self._head += n
+        return self._sample(self._head - 1)
 
 
 #: The onboard config file's section of the simulated mocap stream (docs/onboard.md).

@@ -1,23 +1,21 @@
-"""Many training envs in one process: one compiled controller call per tick for a lane of robots,
-physics stepped by one thread per core (MuJoCo releases the GIL while it steps).
+"""Many training envs in one process: one compiled controller call per control period for a lane
+of robots, physics stepped by one thread per core (without the GIL).
 
 ``BatchedPathVecEnv`` is a Stable-Baselines3 VecEnv over :class:`SalamanderPathEnv` instances.
 The envs are split into contiguous lanes, one per thread; each lane walks its robots through the
-control period together: per tick one batched kernel call for the lane's controllers
-(:class:`ControllerBatch`), then each robot's clamped write and physics, then its mocap. With
-one thread the lane is every robot. Each env keeps its own random streams and state, so the
+control period together: one compiled call plans the period's controller ticks for all of the
+lane's robots (the controllers are open loop, :func:`simulation.lockstep.plan_ticks`), then each
+robot walks them, clamped writes, physics and trunk-pose reads in one compiled call that holds no
+GIL (:mod:`hal.drivers.mujoco_kernel`), then its mocap takes the period's frames. With one
+thread the lane is every robot. Each env keeps its own random streams and state, so the
 transitions are those of the same envs stepped one by one with the same seeds.
 
 ``step_async`` starts the lanes and ``step_wait`` collects them, so work between the two (SAC's
 updates, :mod:`offboard.training.overlap`) runs while the robots simulate.
 
 ``WorkerVecEnv`` runs the lanes in worker processes instead, one per core by default: each
-worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so the GIL
-no longer serialises the lanes and each step costs one message per worker, not per env.
-
-More threads pay only where the physics outweighs the ticks' GIL-holding Python part and the
-hand-overs between threads: on the shared 2-core development machine one thread was faster
-(docs/training.md), which is why `salamander train` uses one by default.
+worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no GIL
+is shared between the lanes at all and each step costs one message per worker, not per env.
 """
 
 from __future__ import annotations
@@ -29,7 +27,6 @@ import os
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from copy import deepcopy
 from typing import Any
 
 import numpy as np
@@ -39,6 +36,7 @@ from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 from offboard.training.env import SalamanderPathEnv
 from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
+from simulation.lockstep import plan_ticks
 
 
 def default_threads() -> int:
@@ -93,16 +91,34 @@ class BatchedPathVecEnv(DummyVecEnv):
 
     def _walk(self, lo: int, hi: int, cmds: list) -> list[tuple]:
         envs = self.path_envs[lo:hi]
-        sims = [e.sim for e in envs]
         loops = [e.loop for e in envs]
-        n_ll = loops[0].n_ll
-        batch = self.batch
-        for i in range(n_ll):
-            targets = batch.step(lo, hi, [s.t for s in sims], cmds)
-            for k, sim in enumerate(sims):
-                sim.write(targets[k])
-                loops[k].after_tick(i)
-        return [e.finish_step(loop.end_period()) for e, loop in zip(envs, loops, strict=True)]
+        targets = self._plan(lo, hi, cmds, loops[0].n_ll)
+        return [
+            e.finish_step(loop.walk(targets[:, k]))
+            for k, (e, loop) in enumerate(zip(envs, loops, strict=True))
+        ]
+
+    def _plan(self, lo: int, hi: int, cmds: list, n: int) -> np.ndarray:
+        """The next ``n`` controller targets (n, hi - lo, joints) of envs ``lo:hi`` holding
+        ``cmds``: one compiled call for the lane's period (the controllers are open loop)."""
+        envs, batch = self.path_envs[lo:hi], self.batch
+        if not batch.compiled:
+            return np.stack([e.sim.plan(c, n) for e, c in zip(envs, cmds, strict=True)], axis=1)
+        ctrls = batch.controllers[lo:hi]
+        for c, cmd in zip(ctrls, cmds, strict=True):
+            c.load_command(cmd)
+        targets = np.empty((n, hi - lo, batch.out.shape[1]))
+        lane = (batch.t, batch.cmd, batch.state, batch.q, batch.err, batch.stance, batch.out)
+        plan_ticks(
+            (*(a[lo:hi] for a in lane), *batch._args),
+            np.array([e.sim.ticks for e in envs]),
+            envs[0].sim.period,
+            n,
+            targets,
+        )
+        for c in ctrls:
+            c.invalidate_status()
+        return targets
 
     def step_wait(self):  # -> VecEnvStepReturn
         """Collect the lanes; finished episodes reset as in DummyVecEnv (``terminal_observation``)."""
@@ -129,7 +145,9 @@ class BatchedPathVecEnv(DummyVecEnv):
             self._obs_from_buf(),
             np.copy(self.buf_rews),
             np.copy(self.buf_dones),
-            deepcopy(self.buf_infos),
+            # Each step's infos are fresh dicts (the envs build them), so handing out the list
+            # shares nothing a later step changes: no deep copy needed.
+            list(self.buf_infos),
         )
 
     def close(self) -> None:
