@@ -18,6 +18,7 @@ hands a same-host sample over through it whole, around the reassembly limit.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -217,10 +218,8 @@ class Link:
         if self._closed:
             return
         self._closed = True
-        for sub in self._subscribers:
-            sub.undeclare()
-        for pub in self._publishers.values():
-            pub.undeclare()
+        for entity in (*self._subscribers, *self._publishers.values()):
+            _undeclare(entity)
         self.session.close()
 
     def __enter__(self) -> Link:
@@ -228,3 +227,20 @@ class Link:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _undeclare(entity: Any, attempts: int = 200) -> None:
+    """Undeclare a publisher or subscriber that another thread may be using this instant.
+
+    The binding refuses an undeclare while a ``put`` on the same publisher is running in another
+    thread ("Already borrowed"): wait for that call to return. Past ``attempts`` ms the entity is
+    left to ``session.close()``, which undeclares whatever is left.
+    """
+    for _ in range(attempts):
+        try:
+            entity.undeclare()
+            return
+        except RuntimeError as exc:
+            if "borrowed" not in str(exc):
+                raise
+            time.sleep(0.001)
