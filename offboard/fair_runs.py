@@ -6,6 +6,7 @@ run the simulated robot (`offboard.evaluation`) and hands them over.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -124,6 +125,25 @@ class SwayFloor:
     cycle_rms_m: float  # the same after the one-cycle moving average (the line's own wobble)
 
 
+def _walk_after_settle(
+    sim: LockstepRobot, seconds: float, command: Callable[[int], LocomotionCommand | None]
+) -> tuple[np.ndarray, float]:
+    """Tick ``sim`` from its reset for SETTLE_S + ``seconds``, ``command(i)`` giving tick i's new
+    command (None: hold the last); trunk xy (N, 2) after SETTLE_S and the tick period (s)."""
+    settle = round(SETTLE_S / sim.period)
+    xy = []
+    cmd = LocomotionCommand()
+    for i in range(settle + round(seconds / sim.period)):
+        new = command(i)
+        if new is not None:
+            cmd = new
+        sim.tick(cmd)
+        if i >= settle:
+            p = sim.trunk_pose().position
+            xy.append((float(p[0]), float(p[1])))
+    return np.array(xy), sim.period
+
+
 def open_loop_walk(
     stride: float, seconds: float, robot: str = "salamander"
 ) -> tuple[np.ndarray, float]:
@@ -132,14 +152,7 @@ def open_loop_walk(
     with LockstepRobot(robot) as sim:
         sim.reset()
         cmd = LocomotionCommand(stride, stride, 0.0)
-        settle = round(SETTLE_S / sim.period)
-        xy = []
-        for i in range(settle + round(seconds / sim.period)):
-            sim.tick(cmd)
-            if i >= settle:
-                p = sim.trunk_pose().position
-                xy.append((float(p[0]), float(p[1])))
-        return np.array(xy), sim.period
+        return _walk_after_settle(sim, seconds, lambda _i: cmd)
 
 
 def sway_floor(
@@ -195,18 +208,14 @@ def phase_locked_walk(
         sim.reset()
         f = sim.controller.cfg.gait.frequency_hz
         per_period = max(1, round(control_period_s / sim.period))
-        settle = round(SETTLE_S / sim.period)
-        xy = []
-        cmd = LocomotionCommand()
-        for i in range(settle + round(seconds / sim.period)):
-            if i % per_period == 0:
-                row = table[min(int((sim.t * f) % 1.0 * bins), bins - 1)]
-                cmd = LocomotionCommand(float(row[0]), float(row[1]), float(row[2]))
-            sim.tick(cmd)
-            if i >= settle:
-                p = sim.trunk_pose().position
-                xy.append((float(p[0]), float(p[1])))
-        return np.array(xy), sim.period
+
+        def command(i: int) -> LocomotionCommand | None:
+            if i % per_period:
+                return None
+            row = table[min(int((sim.t * f) % 1.0 * bins), bins - 1)]
+            return LocomotionCommand(float(row[0]), float(row[1]), float(row[2]))
+
+        return _walk_after_settle(sim, seconds, command)
 
 
 def gait_floor(
