@@ -18,8 +18,20 @@ import importlib.util
 from pathlib import Path
 from typing import Any
 
+
+def _mujoco_library() -> Path | None:
+    """The MuJoCo shared library the Python bindings load (beside their package), if found."""
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    libs = sorted(Path(next(iter(spec.submodule_search_locations))).glob("libmujoco.so*"))
+    return libs[0] if libs else None
+
+
+#: The library whose ``mj_step`` :func:`run` calls (None: not found; the Python path runs).
+LIBRARY = _mujoco_library()
 #: Whether the compiled path can be used in this environment.
-AVAILABLE = importlib.util.find_spec("numba") is not None
+AVAILABLE = importlib.util.find_spec("numba") is not None and LIBRARY is not None
 
 #: What :func:`run` returns as its status, with the rows it completed.
 OK, REFUSED, DIVERGED, RING_FULL = range(4)
@@ -47,10 +59,9 @@ def load() -> None:
 
     from hal import clamp_kernel
 
-    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
-    if not libs:
+    if LIBRARY is None:
         raise ImportError(f"no libmujoco.so beside {mujoco.__file__}")
-    llvmlite.binding.load_library_permanently(str(libs[0]))
+    llvmlite.binding.load_library_permanently(str(LIBRARY))
     signature = types.void(types.voidptr, types.voidptr)
     clamp_kernel.load()
     g = globals()
