@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
-from hal.rotations import quat_to_rpy
 from hal.types import MocapSample, Pose2D
 from offboard.step import HighLevelStep, StepResult
 from simulation.lockstep import LockstepRobot
@@ -42,8 +40,6 @@ class HighLevelLoop:
         self._sample: MocapSample | None = None
         self._xpos = np.zeros((self.n_ll, 3))
         self._xmat = np.zeros((self.n_ll, 9))
-        self._quat = np.zeros(4)
-        self._quats = np.zeros((self.n_ll, 4))
         self._after = np.arange(1, self.n_ll + 1)
 
     def reset(self, start: Pose2D) -> None:
@@ -72,17 +68,16 @@ class HighLevelLoop:
     def walk(self, targets: np.ndarray, trajectory: list | None = None) -> str | None:
         """:meth:`advance` with the period's controller targets (n_ll, joints) planned already
         (a batch plans several robots' periods in one call)."""
-        sim, n = self.sim, self.n_ll
+        sim = self.sim
         times = (sim.ticks + self._after) * sim.period  # sim.t after each tick
-        due = self.mocap.due_at(times)
-        read = due.copy() if trajectory is None else np.ones(n, dtype=bool)
+        read = self.mocap.due_at(times)
+        if trajectory is not None:
+            read[:] = True
         read[-1] = True  # the fall check's pose
         sim.walk(targets, read, self._xpos, self._xmat)
-        frames = np.flatnonzero(due)
-        quats = self._quats[: len(frames)]
-        for k, i in enumerate(frames.tolist()):
-            mujoco.mju_mat2Quat(quats[k], self._xmat[i])
-        self.mocap.capture_frames(times[frames], self._xpos[frames], quats)
+        # The mock takes the due rows only (the others may be stale), and converts a frame's
+        # rotation to a quaternion only if the frame is ever handed out.
+        self.mocap.capture_matrices(times, self._xpos, self._xmat)
         if trajectory is not None:
             trajectory.extend((float(x), float(y)) for x, y in self._xpos[:, :2].tolist())
         return self.end_period()
@@ -92,10 +87,12 @@ class HighLevelLoop:
 
         Leaving the corridor is the supervisor's to judge, on the measured pose, in :meth:`step`.
         """
-        xpos = self._xpos[-1]
-        self.last_xy = np.array((float(xpos[0]), float(xpos[1])))
-        mujoco.mju_mat2Quat(self._quat, self._xmat[-1])
-        roll, pitch, _ = quat_to_rpy(self._quat)
+        xpos = self._xpos[-1].tolist()
+        self.last_xy = np.array(xpos[:2])
+        # Roll and pitch (as quat_to_rpy gives them) from the rotation's last row, read already.
+        r20, r21, r22 = self._xmat[-1, 6:].tolist()
+        roll = math.atan2(r21, r22)
+        pitch = math.asin(max(-1.0, min(1.0, -r20)))
         if abs(roll) > FALL_ANGLE or abs(pitch) > FALL_ANGLE:
             return "fell"
         return None

@@ -21,11 +21,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
-import numpy as np
-
-from hal.rotations import wrap_angle, yaw_from_quat
-from offboard.mocap.base import MocapSample, finite_pose
+from hal.rotations import wrap_angle
+from offboard.mocap.base import MocapSample
 from typedconfig import bounded, choice
 
 
@@ -80,15 +79,31 @@ class FusionCounters:
     restarts: int = 0
 
 
-@dataclass(frozen=True)
-class _Anchor:
-    x: float
-    y: float
-    yaw_raw: float
-    yaw: float  # unwrapped
-    t_capture: float  # source clock
-    t_local: float  # estimated capture instant on the local clock
-    t_receive: float
+# The last accepted sample: x, y, raw and unwrapped yaw, capture time on the source clock, the
+# estimated capture instant on the local clock, receive time. A tuple: built once per sample.
+_X, _Y, _YAW_RAW, _YAW, _T_CAPTURE, _T_LOCAL, _T_RECEIVE = range(7)
+
+
+def _floats(values: Any) -> list[float]:
+    """The entries of an array or sequence as Python floats."""
+    tolist = getattr(values, "tolist", None)
+    return tolist() if tolist is not None else [float(v) for v in values]
+
+
+def _finite_pose(position: list[float], quaternion: list[float]) -> bool:
+    """:func:`offboard.mocap.base.finite_pose` on floats: every coordinate finite and the
+    quaternion's norm finite and above 1e-6."""
+    isfinite = math.isfinite
+    for v in position:
+        if not isfinite(v):
+            return False
+    sq = 0.0
+    for v in quaternion:
+        if not isfinite(v):
+            return False
+        sq += v * v
+    norm = math.sqrt(sq)
+    return isfinite(norm) and norm > 1e-6
 
 
 class PoseFusion:
@@ -101,8 +116,8 @@ class PoseFusion:
 
     def reset(self) -> None:
         """Forget the track (the counters are kept)."""
-        self._anchor: _Anchor | None = None
-        self._v = np.zeros(3)  # vx, vy, yaw rate
+        self._anchor: tuple[float, ...] | None = None
+        self._v = (0.0, 0.0, 0.0)  # vx, vy, yaw rate
         self._have_v = False
         self._offset: float | None = None
         self._rejects_in_row = 0
@@ -117,7 +132,7 @@ class PoseFusion:
     def measured_xy(self) -> tuple[float, float] | None:
         """Position (m) of the last accepted sample, as measured (no prediction); None before."""
         a = self._anchor
-        return None if a is None else (a.x, a.y)
+        return None if a is None else (a[_X], a[_Y])
 
     @property
     def clock_offset(self) -> float | None:
@@ -126,107 +141,126 @@ class PoseFusion:
 
     def step(self, sample: MocapSample | None, now: float) -> FusedPose:
         """For a loop tick: feed ``sample`` if it is new since the last call, return the pose at ``now``."""
-        if sample is not None and (sample.t_capture, sample.t_receive) != self._last_seen:
-            self._last_seen = (sample.t_capture, sample.t_receive)
-            self.update(sample, now)
+        if sample is not None:
+            seen = (sample.t_capture, sample.t_receive)
+            if seen != self._last_seen:
+                self._last_seen = seen
+                self._accept(sample)
         return self.predict(now)
 
     def update(self, sample: MocapSample, now: float) -> FusedPose | None:
         """Feed one sample; the pose at ``now`` if it was accepted, None if it was dropped."""
+        return self.predict(now) if self._accept(sample) else None
+
+    def _accept(self, sample: MocapSample) -> bool:
+        """Gate ``sample`` and, if it passes, make it the anchor; whether it was accepted."""
         cfg = self.config
         c = self._counters
-        times_ok = math.isfinite(sample.t_capture) and math.isfinite(sample.t_receive)
-        if not (sample.tracked and times_ok and finite_pose(sample.position, sample.quaternion)):
+        t_capture, t_receive = sample.t_capture, sample.t_receive
+        times_ok = math.isfinite(t_capture) and math.isfinite(t_receive)
+        if not (sample.tracked and times_ok):
             c.dropouts += 1
-            return None
-        x, y = float(sample.position[0]), float(sample.position[1])
-        yaw_raw = yaw_from_quat(sample.quaternion)
+            return False
+        position = _floats(sample.position)
+        quaternion = _floats(sample.quaternion)
+        if not _finite_pose(position, quaternion):
+            c.dropouts += 1
+            return False
+        x, y = position[0], position[1]
+        w, qx, qy, qz = quaternion
+        yaw_raw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         a = self._anchor
         if a is not None:
-            if sample.t_capture == a.t_capture:
+            if t_capture == a[_T_CAPTURE]:
                 c.duplicates += 1
-                return None
-            if sample.t_capture < a.t_capture:
-                if a.t_capture - sample.t_capture <= cfg.clock_reset_s:
+                return False
+            if t_capture < a[_T_CAPTURE]:
+                if a[_T_CAPTURE] - t_capture <= cfg.clock_reset_s:
                     c.out_of_order += 1
-                    return None
+                    return False
                 self._restart()  # the source clock restarted (e.g. a new QTM measurement)
                 a = None
-        t_local = self._local_capture_time(sample, a)
+        t_local = self._local_capture_time(t_capture, t_receive, a)
         if a is not None:
-            dt = sample.t_capture - a.t_capture
-            dist = math.hypot(x - a.x, y - a.y)
-            dyaw = abs(wrap_angle(yaw_raw - a.yaw_raw))
-            reason = None
+            dt = t_capture - a[_T_CAPTURE]
+            dist = math.hypot(x - a[_X], y - a[_Y])
+            dyaw = abs(wrap_angle(yaw_raw - a[_YAW_RAW]))
+            rejected = True
             if dist > cfg.max_speed * dt + cfg.gate_margin_m:
-                reason = "rejected_speed"
+                c.rejected_speed += 1
             elif dyaw > cfg.max_yaw_rate * dt + cfg.gate_margin_rad:
-                reason = "rejected_yaw"
-            if reason is not None:
-                setattr(c, reason, getattr(c, reason) + 1)
+                c.rejected_yaw += 1
+            else:
+                rejected = False
+            if rejected:
                 self._rejects_in_row += 1
                 if self._rejects_in_row < cfg.max_consecutive_rejects:
-                    return None
+                    return False
                 self._restart()
                 a = None
         if a is None:
             yaw = yaw_raw
         else:
-            yaw = a.yaw + wrap_angle(yaw_raw - a.yaw_raw)
-            dt = sample.t_capture - a.t_capture
-            measured = np.array([(x - a.x) / dt, (y - a.y) / dt, (yaw - a.yaw) / dt])
+            yaw = a[_YAW] + wrap_angle(yaw_raw - a[_YAW_RAW])
+            dt = t_capture - a[_T_CAPTURE]
+            mx, my, mw = (x - a[_X]) / dt, (y - a[_Y]) / dt, (yaw - a[_YAW]) / dt
             if self._have_v:
-                self._v = self._v + cfg.velocity_alpha * (measured - self._v)
+                alpha = cfg.velocity_alpha
+                vx, vy, vw = self._v
+                self._v = (vx + alpha * (mx - vx), vy + alpha * (my - vy), vw + alpha * (mw - vw))
             else:
-                self._v, self._have_v = measured, True
-        self._anchor = _Anchor(x, y, yaw_raw, yaw, sample.t_capture, t_local, sample.t_receive)
+                self._v, self._have_v = (mx, my, mw), True
+        self._anchor = (x, y, yaw_raw, yaw, t_capture, t_local, t_receive)
         self._rejects_in_row = 0
         c.accepted += 1
-        return self.predict(now)
+        return True
 
     def predict(self, now: float) -> FusedPose:
         """The pose at local time ``now``, predicted at constant velocity (held once stale)."""
         a = self._anchor
         if a is None:
             return FusedPose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf, True, now, 0.0, valid=False)
-        cfg = self.config
-        age = now - a.t_receive
+        timeout = self.config.mocap_timeout
+        t_local, t_receive = a[_T_LOCAL], a[_T_RECEIVE]
+        age = now - t_receive
         # Extrapolate no further than mocap_timeout past the last receipt: after that, hold.
-        horizon = min(max(0.0, now - a.t_local), (a.t_receive - a.t_local) + cfg.mocap_timeout)
-        vx, vy, wz = (float(v) for v in self._v)
-        yaw = a.yaw + wz * horizon
+        horizon = min(max(0.0, now - t_local), (t_receive - t_local) + timeout)
+        vx, vy, wz = self._v
+        yaw = a[_YAW] + wz * horizon
         return FusedPose(
-            x=a.x + vx * horizon,
-            y=a.y + vy * horizon,
-            yaw=wrap_angle(yaw),
-            vx=vx,
-            vy=vy,
-            yaw_rate=wz,
-            age_s=age,
-            stale=age > cfg.mocap_timeout,
-            t=now,
-            yaw_continuous=yaw,
+            a[_X] + vx * horizon,
+            a[_Y] + vy * horizon,
+            (yaw + math.pi) % (2.0 * math.pi) - math.pi,  # wrap_angle, inlined on this path
+            vx,
+            vy,
+            wz,
+            age,
+            age > timeout,
+            now,
+            yaw,
         )
 
     # ----------------------------------------------------------------------------------------
     def _restart(self) -> None:
         self._counters.restarts += 1
         self._anchor = None
-        self._v = np.zeros(3)
+        self._v = (0.0, 0.0, 0.0)
         self._have_v = False
         self._offset = None
         self._rejects_in_row = 0
 
-    def _local_capture_time(self, sample: MocapSample, a: _Anchor | None) -> float:
+    def _local_capture_time(
+        self, t_capture: float, t_receive: float, a: tuple[float, ...] | None
+    ) -> float:
         cfg = self.config
         if cfg.latency_mode == "fixed":
-            return sample.t_receive - cfg.latency_s
-        d = sample.t_receive - sample.t_capture
+            return t_receive - cfg.latency_s
+        d = t_receive - t_capture
         if self._offset is None or a is None:
             off = d
         else:
             # Leaky minimum: the fastest delivery seen, allowed to creep up with clock drift.
-            leak = cfg.clock_drift * max(0.0, sample.t_receive - a.t_receive)
+            leak = cfg.clock_drift * max(0.0, t_receive - a[_T_RECEIVE])
             off = min(d, self._offset + leak)
         self._offset = off
-        return sample.t_capture + off - cfg.latency_s
+        return t_capture + off - cfg.latency_s

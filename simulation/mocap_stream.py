@@ -13,6 +13,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import mujoco
 import numpy as np
 
 from hal.rotations import quat_from_yaw, quat_mul
@@ -46,7 +47,9 @@ class MocapMock:
     ``t_capture``, received at ``t_capture + latency_s``; an untracked frame keeps the true pose.
     Frames in flight wait in preallocated arrays (rows ``head`` to ``tail``; compacted, or grown
     when more are in flight than ever before), so capturing allocates no object per frame; a
-    sample is built when a frame is handed out.
+    sample is built when a frame is handed out. A frame captured with its rotation matrix
+    (:meth:`capture_matrices`) gets its quaternion then too, so the frames :meth:`newest` drops
+    unread cost no conversion.
     """
 
     def __init__(self, cfg: SimMocapConfig, rng: np.random.Generator, body: str = "trunk") -> None:
@@ -57,11 +60,16 @@ class MocapMock:
         self._interval = 1.0 / cfg.rate_hz
         self._offset = np.array([cfg.world_x_m, cfg.world_y_m, 0.0])
         self._noise = np.empty(3)
+        # Per-frame random draws (dropouts, yaw noise) decide frames one at a time.
+        self._per_frame = cfg.dropout_prob > 0.0 or cfg.noise_rad > 0.0
         cap = 2 * (int(cfg.latency_s * cfg.rate_hz) + 16)
         self._t = np.empty((cap, 2))  # t_capture, t_receive
         self._pos = np.empty((cap, 3))
         self._quat = np.empty((cap, 4))
         self._tracked = np.empty(cap, dtype=bool)
+        self._mat = np.empty((cap, 9))  # the rotation of a frame whose quaternion is pending
+        self._from_mat = np.zeros(cap, dtype=bool)
+        self._yaw_noise = np.zeros(cap)  # drawn at capture, applied with a pending quaternion
         self._head = 0
         self._tail = 0
 
@@ -94,20 +102,31 @@ class MocapMock:
         if not t + 1e-12 >= self._next_capture:
             return
         self._next_capture = max(self._next_capture + self._interval, t)
+        self._capture_one(t, position, quaternion, False)
+
+    def _capture_one(
+        self, t: float, position: np.ndarray, orientation: np.ndarray, matrix: bool
+    ) -> None:
+        """Store one due frame with its random draws: dropout, position noise, yaw noise."""
         cfg, rng = self.cfg, self.rng
         tracked = not (cfg.dropout_prob > 0.0 and rng.random() < cfg.dropout_prob)
         k = self._reserve(1)
-        pos, quat = self._pos[k], self._quat[k]
+        pos = self._pos[k]
         np.add(position, self._offset, out=pos)
         if cfg.noise_m > 0.0:
             # normal(0, s) draws s * standard_normal: the same numbers without an array each.
             noise = rng.standard_normal(out=self._noise)
             noise *= cfg.noise_m
             pos += noise
-        if cfg.noise_rad > 0.0:
-            quat[:] = quat_mul(quat_from_yaw(float(rng.normal(0.0, cfg.noise_rad))), quaternion)
+        yaw_noise = float(rng.normal(0.0, cfg.noise_rad)) if cfg.noise_rad > 0.0 else 0.0
+        if matrix:
+            self._mat[k] = orientation
+            self._yaw_noise[k] = yaw_noise
+        elif cfg.noise_rad > 0.0:
+            self._quat[k] = quat_mul(quat_from_yaw(yaw_noise), orientation)
         else:
-            quat[:] = quaternion
+            self._quat[k] = orientation
+        self._from_mat[k] = matrix
         self._t[k, 0] = t
         self._t[k, 1] = t + cfg.latency_s
         self._tracked[k] = tracked
@@ -118,11 +137,19 @@ class MocapMock:
         """:meth:`capture_arrays` for each row in turn (``times`` increasing): the same frames
         and random draws, written in one pass when no per-frame draw decides a frame's fate
         (no dropouts, no yaw noise)."""
-        cfg = self.cfg
-        if cfg.dropout_prob > 0.0 or cfg.noise_rad > 0.0:
-            for k, t in enumerate(times.tolist()):
-                self.capture_arrays(t, positions[k], quaternions[k])
-            return
+        self._capture_rows(times, positions, quaternions, False)
+
+    def capture_matrices(
+        self, times: np.ndarray, positions: np.ndarray, matrices: np.ndarray
+    ) -> None:
+        """:meth:`capture_frames` with each orientation given as its rotation matrix (row-major,
+        (n, 9)); a frame's quaternion (``mju_mat2Quat``, then its yaw noise) is computed when it
+        is handed out. Rows that are not due are never read."""
+        self._capture_rows(times, positions, matrices, True)
+
+    def _capture_rows(
+        self, times: np.ndarray, positions: np.ndarray, orientations: np.ndarray, matrix: bool
+    ) -> None:
         nxt, interval = self._next_capture, self._interval
         taken = []
         for k, t in enumerate(times.tolist()):
@@ -133,8 +160,13 @@ class MocapMock:
         n = len(taken)
         if not n:
             return
+        if self._per_frame:
+            for k in taken:
+                self._capture_one(float(times[k]), positions[k], orientations[k], matrix)
+            return
         if n < len(times):
-            times, positions, quaternions = times[taken], positions[taken], quaternions[taken]
+            times, positions, orientations = times[taken], positions[taken], orientations[taken]
+        cfg = self.cfg
         a = self._reserve(n)
         b = a + n
         pos = self._pos[a:b]
@@ -143,7 +175,11 @@ class MocapMock:
             # normal(0, s) draws s * standard_normal, element after element: one call draws
             # the frames' noise in their order.
             pos += self.rng.standard_normal((n, 3)) * cfg.noise_m
-        self._quat[a:b] = quaternions
+        if matrix:
+            self._mat[a:b] = orientations
+        else:
+            self._quat[a:b] = orientations
+        self._from_mat[a:b] = matrix
         self._t[a:b, 0] = times
         np.add(times, cfg.latency_s, out=self._t[a:b, 1])
         self._tracked[a:b] = True
@@ -156,7 +192,7 @@ class MocapMock:
             count = self._tail - self._head
             if count + n > cap // 2:  # grow: double, or more
                 cap = 2 * max(cap, count + n)
-            for name in ("_t", "_pos", "_quat", "_tracked"):
+            for name in ("_t", "_pos", "_quat", "_tracked", "_mat", "_from_mat", "_yaw_noise"):
                 a = getattr(self, name)
                 fresh = np.empty((cap, *a.shape[1:]), a.dtype)
                 fresh[:count] = a[live]
@@ -174,12 +210,19 @@ class MocapMock:
         return n
 
     def _sample(self, k: int) -> MocapSample:
+        quat = self._quat[k]
+        if self._from_mat[k]:
+            mujoco.mju_mat2Quat(quat, self._mat[k])
+            if self.cfg.noise_rad > 0.0:
+                quat[:] = quat_mul(quat_from_yaw(float(self._yaw_noise[k])), quat)
+            self._from_mat[k] = False
+        t_capture, t_receive = self._t[k].tolist()
         return MocapSample(
             self.body,
-            float(self._t[k, 0]),
-            float(self._t[k, 1]),
+            t_capture,
+            t_receive,
             self._pos[k].copy(),
-            self._quat[k].copy(),
+            quat.copy(),
             bool(self._tracked[k]),
         )
 

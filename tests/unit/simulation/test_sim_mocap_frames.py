@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -24,11 +25,14 @@ def poses(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, rng.normal(size=(n, 3)), q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
+def row(f) -> tuple | None:
+    if f is None:
+        return None
+    return (f.t_capture, f.t_receive, *f.position.tolist(), *f.quaternion.tolist(), f.tracked)
+
+
 def frames(mock: MocapMock, t: float) -> list[tuple]:
-    return [
-        (f.t_capture, f.t_receive, *f.position.tolist(), *f.quaternion.tolist(), f.tracked)
-        for f in mock.ready(t)
-    ]
+    return [row(f) for f in mock.ready(t)]
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
@@ -79,4 +83,30 @@ def test_frames_nobody_collects_are_all_kept_in_order() -> None:
         many.capture_frames(t[lo : lo + 20], pos[lo : lo + 20], quat[lo : lo + 20])
     got, want = frames(many, 10.0), frames(one, 10.0)
     assert len(got) == 300
+    assert got == want
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_frames_captured_with_rotation_matrices_equal_frames_captured_with_quaternions(
+    name,
+) -> None:
+    cfg = CONFIGS[name]
+    by_quat = MocapMock(cfg, np.random.default_rng(4))
+    by_mat = MocapMock(cfg, np.random.default_rng(4))
+    t, pos, _ = poses(400)
+    mats = np.random.default_rng(5).normal(size=(400, 9))
+    quats = np.empty((400, 4))
+    for k in range(400):
+        mujoco.mju_mat2Quat(quats[k], mats[k])
+    got, want = [], []
+    for lo in range(0, 400, 20):
+        rows = slice(lo, lo + 20)
+        by_quat.capture_frames(t[rows], pos[rows], quats[rows])
+        by_mat.capture_matrices(t[rows], pos[rows], mats[rows])
+        if lo % 40:  # some periods hand out the newest frame only, dropping the older ones
+            got += [row(by_mat.newest(float(t[lo + 19])))]
+            want += [row(by_quat.newest(float(t[lo + 19])))]
+        want += frames(by_quat, float(t[lo + 19]))
+        got += frames(by_mat, float(t[lo + 19]))
+    assert len(want) > 50
     assert got == want
