@@ -95,8 +95,14 @@ class ObservationBuilder:
         w = np.asarray(window_robot, dtype=float)
         if w.shape != (self.n_points, 2):
             raise ValueError(f"window must have shape ({self.n_points}, 2), got {w.shape}")
+        return self.build_flat(w.ravel().tolist(), advanced, cross_track)
+
+    def build_flat(
+        self, flat: list[float], advanced: int = 0, cross_track: float | None = None
+    ) -> np.ndarray:
+        """:meth:`build` from the window as the flat list x1, y1, ..., xn, yn of 2 n floats
+        (unchecked: :class:`~offboard.tracker.PathTracker` builds it)."""
         # Plain floats: on a 10-value vector numpy's per-call overhead dominates.
-        flat = w.ravel().tolist()
         scale = self.cfg.position_scale
         values = [v * scale for v in flat]
         if not self.cfg.integral:

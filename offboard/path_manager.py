@@ -94,6 +94,10 @@ class PathManager:
 
     def window_robot(self, pose: Pose2D) -> np.ndarray:
         """The window's n points in the robot frame of ``pose`` (n, 2): eq. 2-3."""
+        return np.array(self.window_robot_flat(pose)).reshape(self.cfg.n, 2)
+
+    def window_robot_flat(self, pose: Pose2D) -> list[float]:
+        """:meth:`window_robot` as the flat list x1, y1, ..., xn, yn of floats."""
         # Same as world_to_robot(pose, self.window_world()), in plain floats: 4x faster at n = 5.
         c = math.cos(pose.yaw)
         s = math.sin(pose.yaw)
@@ -104,4 +108,4 @@ class PathManager:
             dy = py - y
             flat.append(c * dx + s * dy)
             flat.append(c * dy - s * dx)
-        return np.array(flat).reshape(self.cfg.n, 2)
+        return flat

@@ -79,12 +79,14 @@ class PathTracker:
 
     def step(self, pose: Pose2D) -> TrackingStep:
         """Advance the window for ``pose`` and build the observation and reward."""
-        advanced = self.manager.update(pose)
-        window = self.manager.window_robot(pose)
+        manager = self.manager
+        advanced = manager.update(pose)
+        flat = manager.window_robot_flat(pose)
+        window = np.array(flat).reshape(-1, 2)
         e = None
         if self.observation.needs_cross_track:
-            e = self.path.project_near((pose.x, pose.y), self.manager.index).cross_track
-        obs = self.observation.build(window, advanced, e)
+            e = self.path.project_near((pose.x, pose.y), manager.index).cross_track
+        obs = self.observation.build_flat(flat, advanced, e)
         return TrackingStep(
-            window, obs, self.reward(window), advanced, self.manager.index, self.manager.completed
+            window, obs, self.reward(window), advanced, manager.index, manager.completed
         )

@@ -165,7 +165,8 @@ class MocapMock:
                 self._capture_one(float(times[k]), positions[k], orientations[k], matrix)
             return
         if n < len(times):
-            times, positions, orientations = times[taken], positions[taken], orientations[taken]
+            rows = _as_slice(taken)
+            times, positions, orientations = times[rows], positions[rows], orientations[rows]
         cfg = self.cfg
         a = self._reserve(n)
         b = a + n
@@ -240,6 +241,16 @@ class MocapMock:
             return None
         self._head += n
         return self._sample(self._head - 1)
+
+
+def _as_slice(rows: list[int]) -> slice | list[int]:
+    """``rows`` (increasing) as a slice when evenly spaced, as a mocap slower than the control
+    rate takes them: a view instead of a copy per array."""
+    first, n = rows[0], len(rows)
+    step = rows[1] - first if n > 1 else 1
+    if rows[-1] - first == step * (n - 1) and rows == list(range(first, rows[-1] + 1, step)):
+        return slice(first, rows[-1] + 1, step)
+    return rows
 
 
 #: The onboard config file's section of the simulated mocap stream (docs/onboard.md).

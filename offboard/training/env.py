@@ -112,7 +112,11 @@ class ActionRanges:
 
 def scale_action(action: np.ndarray, ranges: ActionRanges) -> LocomotionCommand:
     """Map a normalized action in [-1, 1]^3 (clipped; NaN as 0) to the command inside ``ranges``."""
-    lo, hi = ranges.low.tolist(), ranges.high.tolist()
+    return _scale(action, ranges.low.tolist(), ranges.high.tolist())
+
+
+def _scale(action: np.ndarray, lo: list[float], hi: list[float]) -> LocomotionCommand:
+    """:func:`scale_action` with the ranges' bounds as lists of floats."""
     v = []
     # Per component in floats: the same arithmetic as clipping and scaling the array, without
     # the temporaries (one call per env step).
@@ -172,6 +176,7 @@ class SalamanderPathEnv(gym.Env):
         self.actions = actions if actions is not None else ActionRanges()
         self.sim = LockstepRobot(robot, seed=seed)
         self.actions.check_inside(self.sim.controller.limits)
+        self._bounds = (self.actions.low.tolist(), self.actions.high.tolist())
         self._rng = np.random.default_rng(seed)
         self._episodes = 0  # the curriculum's clock
         self._fixed_path = None if path_spec == "straight" else self._named_path(path_spec)
@@ -254,7 +259,7 @@ class SalamanderPathEnv(gym.Env):
         scaled action, or STOP while the high-level step's verdict stops the robot."""
         if self.loop is None or self._result is None:
             raise RuntimeError("call reset() before step()")
-        cmd = scale_action(action, self.actions)
+        cmd = _scale(action, *self._bounds)
         self.agent.command = cmd
         return cmd if self._result.walking else STOP
 
