@@ -49,29 +49,42 @@ def bare_mj_step(sim_seconds: float) -> dict[str, float]:
     return {"timestep_s": float(model.opt.timestep), "steps": n, "wall_s": wall}
 
 
-def bench_env(steps: int, integral: bool) -> dict[str, float]:
-    """Env steps per second with random actions (resets included), shipped randomization."""
+def bench_env(steps: int, integral: bool, chunks: int = 6) -> dict[str, float]:
+    """Env steps per second with random actions (resets included), shipped randomization,
+    against bare mj_step of the same simulated time, alternating in chunks so a load change
+    hits both alike."""
     env = SalamanderPathEnv(load_simulated_config(), integral=integral, randomize=SHIPPED, seed=0)
+    period = env.cfg.loop.control_period_s
     rng = np.random.default_rng(0)
+    per_chunk = max(1, steps // chunks)
+    wall = bare_wall = 0.0
+    timestep = 0.0
     try:
         env.reset(seed=0)
         resets = 0
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            a = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3), -1, 1).astype(np.float32)
-            _o, _r, term, trunc, _i = env.step(a)
-            if term or trunc:
-                env.reset()
-                resets += 1
-        wall = time.perf_counter() - t0
+        for _ in range(chunks):
+            t0 = time.perf_counter()
+            for _ in range(per_chunk):
+                a = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3), -1, 1).astype(np.float32)
+                _o, _r, term, trunc, _i = env.step(a)
+                if term or trunc:
+                    env.reset()
+                    resets += 1
+            wall += time.perf_counter() - t0
+            bare = bare_mj_step(per_chunk * period)
+            bare_wall += bare["wall_s"]
+            timestep = bare["timestep_s"]
     finally:
         env.close()
+    n = chunks * per_chunk
     return {
-        "steps": steps,
+        "steps": n,
         "resets": resets,
         "wall_s": wall,
-        "steps_per_s": steps / wall,
-        "step_ms": wall / steps * 1e3,
+        "bare_wall_s": bare_wall,
+        "timestep_s": timestep,
+        "steps_per_s": n / wall,
+        "step_ms": wall / n * 1e3,
     }
 
 
@@ -233,8 +246,13 @@ def main() -> int:
 
     n_envs = default_envs() if args.envs is None else args.envs
     period = load_simulated_config().loop.control_period_s
+    load_before = round(os.getloadavg()[0], 2)
     env = bench_env(args.steps, integral=True)
-    bare = bare_mj_step(args.steps * period)
+    threads = default_threads()
+    layouts = [(1, 1), (2, 1), (threads, threads), (default_vec_envs(), threads)]
+    in_one_process = [bench_batched(args.steps, n, t) for n, t in dict.fromkeys(layouts)]
+    multi = [r for r in in_one_process if r["threads"] == threads and threads > 1]
+    best = max(multi, key=lambda r: r["ratio_to_bare_mj_step"]) if multi else None
     out = {
         "command": "python benchmarks/bench_env.py"
         + (f" --steps {args.steps}" if args.steps != 2000 else ""),
@@ -245,27 +263,34 @@ def main() -> int:
             "python": platform.python_version(),
         },
         "what": "SalamanderPathEnv (sac-ic observation, shipped randomization, random forward "
-        "actions, resets included); one step = one 0.1 s control period",
+        "actions, resets included); one step = one 0.1 s control period; each figure against "
+        "bare mj_step of the home keyframe for the same simulated time on the same threads or "
+        "processes, alternating in chunks",
         "env_steps_per_s": round(env["steps_per_s"], 1),
-        "env_step_ms": round(env["step_ms"], 2),
+        "env_step_ms": round(env["step_ms"], 3),
         "sim_seconds_per_wall_second": round(env["steps_per_s"] * period, 1),
-        "bare_mj_step_same_sim_time_ms_per_env_step": round(bare["wall_s"] / args.steps * 1e3, 3),
-        "ratio_env_to_bare_mj_step": round(env["wall_s"] / bare["wall_s"], 2),
-        "mj_timestep_s": bare["timestep_s"],
+        "bare_mj_step_same_sim_time_ms_per_env_step": round(
+            env["bare_wall_s"] / env["steps"] * 1e3, 3
+        ),
+        "ratio_env_to_bare_mj_step": round(env["wall_s"] / env["bare_wall_s"], 2),
+        "mj_timestep_s": env["timestep_s"],
         "resets": env["resets"],
-        "ratio_to_bare_mj_step": round(bare["wall_s"] / env["wall_s"], 3),
+        "ratio_to_bare_mj_step": round(env["bare_wall_s"] / env["wall_s"], 3),
+        "in_one_process": in_one_process,
+        # The issue's figure on all cores: the best in-process layout over every core.
+        "all_cores": None
+        if best is None
+        else {
+            "layout": f"{best['envs']} envs on {best['threads']} threads in one process",
+            "ratio_to_bare_mj_step": best["ratio_to_bare_mj_step"],
+            "env_steps_per_s": best["env_steps_per_s"],
+        },
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
         "worker_processes": [
             bench_workers(args.steps, n, w)
-            for n, w in (
-                (default_threads(), default_threads()),
-                (default_vec_envs(), default_threads()),
-            )
+            for n, w in dict.fromkeys(((threads, threads), (default_vec_envs(), threads)))
         ],
-        "in_one_process": [
-            bench_batched(args.steps, n, t)
-            for n, t in ((1, 1), (default_vec_envs(), default_threads()))
-        ],
+        "load_avg_1min_before": load_before,
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(out, indent=2))
