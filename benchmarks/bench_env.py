@@ -2,10 +2,13 @@
 
 One env step is one high-level control period (0.1 s): 20 onboard controller ticks at 200 Hz on
 the MuJoCo driver, the mocap mock, the path tracker and the reward. Run:
-``python benchmarks/bench_env.py [--steps N]``. Measures one env alone, env processes, the
-training's worker processes (``WorkerVecEnv``, one per core) and the in-process batched env, each
-against bare ``mj_step`` of the home keyframe for the same simulated time on the same cores.
-Merges its result into benchmarks/results.json under ``"env"`` (other keys are kept).
+``python benchmarks/bench_env.py [--steps N] [--note TEXT]``. Measures one env alone, env
+processes, the training's worker processes (``WorkerVecEnv``, one per core) and the in-process
+batched env on one and on every core's thread, each against bare ``mj_step`` of the home
+keyframe for the same simulated time on the same threads or processes, alternating in chunks.
+``all_cores`` is the best layout over every core (in-process threads or worker processes).
+Merges its result into benchmarks/results.json under ``"env"`` (other keys are kept); ``--note``
+stores what else ran on the machine.
 """
 
 from __future__ import annotations
@@ -190,6 +193,7 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 6) -> dic
         "env_steps_per_s": round(env_rate, 1),
         "bare_mj_step_env_steps_per_s_on_those_threads": round(bare, 1),
         "ratio_to_bare_mj_step": round(env_rate / bare, 3),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
     }
 
 
@@ -240,6 +244,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--envs", type=int, default=None, help="vectorised env size (default: cores)")
+    ap.add_argument("--note", default="", help="what else ran on the machine, stored with it")
     args = ap.parse_args()
     from offboard.training.train import default_envs
     from offboard.training.vec_env import default_threads, default_vec_envs
@@ -251,8 +256,16 @@ def main() -> int:
     threads = default_threads()
     layouts = [(1, 1), (2, 1), (threads, threads), (default_vec_envs(), threads)]
     in_one_process = [bench_batched(args.steps, n, t) for n, t in dict.fromkeys(layouts)]
-    multi = [r for r in in_one_process if r["threads"] == threads and threads > 1]
-    best = max(multi, key=lambda r: r["ratio_to_bare_mj_step"]) if multi else None
+    workers = [
+        bench_workers(args.steps, n, w)
+        for n, w in dict.fromkeys(((threads, threads), (default_vec_envs(), threads)))
+    ]
+    multi = [
+        (f"{r['envs']} envs on {r['threads']} threads in one process", r)
+        for r in in_one_process
+        if r["threads"] == threads
+    ] + [(f"{r['envs']} envs on {r['worker_processes']} worker processes", r) for r in workers]
+    layout, best = max(multi, key=lambda lr: lr[1]["ratio_to_bare_mj_step"])
     out = {
         "command": "python benchmarks/bench_env.py"
         + (f" --steps {args.steps}" if args.steps != 2000 else ""),
@@ -277,20 +290,17 @@ def main() -> int:
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(env["bare_wall_s"] / env["wall_s"], 3),
         "in_one_process": in_one_process,
-        # The issue's figure on all cores: the best in-process layout over every core.
-        "all_cores": None
-        if best is None
-        else {
-            "layout": f"{best['envs']} envs on {best['threads']} threads in one process",
+        # The figure on every core: the best of the layouts over all of them.
+        "all_cores": {
+            "cores": threads,
+            "layout": layout,
             "ratio_to_bare_mj_step": best["ratio_to_bare_mj_step"],
             "env_steps_per_s": best["env_steps_per_s"],
         },
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
-        "worker_processes": [
-            bench_workers(args.steps, n, w)
-            for n, w in dict.fromkeys(((threads, threads), (default_vec_envs(), threads)))
-        ],
+        "worker_processes": workers,
         "load_avg_1min_before": load_before,
+        "note": args.note,
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(out, indent=2))
