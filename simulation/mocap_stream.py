@@ -26,6 +26,55 @@ if TYPE_CHECKING:
     from onboard.service import ServiceOutputs
 
 
+def _take(times, nxt, interval, rows):
+    """The rows of increasing ``times`` that take a frame when offered in turn from next
+    capture time ``nxt``, into ``rows``; returns how many and the next capture time after."""
+    n = 0
+    for k in range(times.shape[0]):
+        t = times[k]
+        if t + 1e-12 >= nxt:
+            rows[n] = k
+            n += 1
+            nxt = max(nxt + interval, t)
+    return n, nxt
+
+
+def _store(rows, n, times, positions, orientations, offset, noise, noise_m, latency, a, out):
+    """Frames of ``rows[:n]`` into rows ``a`` on of the mock's arrays ``out`` (times, positions,
+    orientations): position plus world offset plus ``noise`` times ``noise_m`` (each rounded
+    as the array form rounds it), receive time capture time plus ``latency``."""
+    t_out, pos_out, ori_out = out
+    for i in range(n):
+        k = rows[i]
+        r = a + i
+        for j in range(3):
+            v = positions[k, j] + offset[j]
+            if noise_m > 0.0:
+                v = v + noise[i, j] * noise_m
+            pos_out[r, j] = v
+        for j in range(orientations.shape[1]):
+            ori_out[r, j] = orientations[k, j]
+        t_out[r, 0] = times[k]
+        t_out[r, 1] = times[k] + latency
+
+
+# The compiled (_take, _store) once loaded, False without numba: the numpy path runs instead.
+_kernels: Any = None
+
+
+def _compiled() -> Any:
+    global _kernels
+    if _kernels is None:
+        try:
+            import numba
+        except ImportError:
+            _kernels = False
+        else:
+            jit = numba.njit(cache=True, nogil=True)
+            _kernels = (jit(_take), jit(_store))
+    return _kernels
+
+
 @dataclass(frozen=True)
 class SimMocapConfig:
     """How the simulated mocap degrades the true trunk pose."""
@@ -70,6 +119,8 @@ class MocapMock:
         self._mat = np.empty((cap, 9))  # the rotation of a frame whose quaternion is pending
         self._from_mat = np.zeros(cap, dtype=bool)
         self._yaw_noise = np.zeros(cap)  # drawn at capture, applied with a pending quaternion
+        self._rows = np.empty(0, dtype=np.int64)  # scratch of the compiled capture
+        self._noise_none = np.zeros((0, 3))
         self._head = 0
         self._tail = 0
 
@@ -85,8 +136,14 @@ class MocapMock:
     def due_at(self, times: np.ndarray) -> np.ndarray:
         """Which of the increasing ``times`` would take a frame when offered in turn (no state
         changes): a caller stepping several ticks at once reads the pose at those only."""
-        nxt, interval = self._next_capture, self._interval
         out = np.zeros(len(times), dtype=bool)
+        kernels = _compiled()
+        if kernels:
+            rows = np.empty(len(times), dtype=np.int64)
+            n, _ = kernels[0](times, self._next_capture, self._interval, rows)
+            out[rows[:n]] = True
+            return out
+        nxt, interval = self._next_capture, self._interval
         for i, t in enumerate(times.tolist()):
             if t + 1e-12 >= nxt:
                 out[i] = True
@@ -150,6 +207,10 @@ class MocapMock:
     def _capture_rows(
         self, times: np.ndarray, positions: np.ndarray, orientations: np.ndarray, matrix: bool
     ) -> None:
+        kernels = _compiled()
+        if kernels and not self._per_frame:
+            self._capture_compiled(kernels, times, positions, orientations, matrix)
+            return
         nxt, interval = self._next_capture, self._interval
         taken = []
         for k, t in enumerate(times.tolist()):
@@ -184,6 +245,42 @@ class MocapMock:
         self._t[a:b, 0] = times
         np.add(times, cfg.latency_s, out=self._t[a:b, 1])
         self._tracked[a:b] = True
+
+    def _capture_compiled(
+        self,
+        kernels: Any,
+        times: np.ndarray,
+        positions: np.ndarray,
+        orientations: np.ndarray,
+        matrix: bool,
+    ) -> None:
+        """The one-pass capture of :meth:`_capture_rows` in two compiled calls: the due rows,
+        then (after the noise of exactly those frames is drawn) their copy into the arrays."""
+        take, store = kernels
+        rows = self._rows if len(self._rows) >= len(times) else np.empty(len(times), np.int64)
+        self._rows = rows
+        n, self._next_capture = take(times, self._next_capture, self._interval, rows)
+        if not n:
+            return
+        cfg = self.cfg
+        a = self._reserve(n)
+        noise = self.rng.standard_normal((n, 3)) if cfg.noise_m > 0.0 else self._noise_none
+        ori = self._mat if matrix else self._quat
+        store(
+            rows,
+            n,
+            np.ascontiguousarray(times, dtype=float),
+            np.ascontiguousarray(positions, dtype=float),
+            np.ascontiguousarray(orientations, dtype=float),
+            self._offset,
+            noise,
+            cfg.noise_m,
+            cfg.latency_s,
+            a,
+            (self._t, self._pos, ori),
+        )
+        self._from_mat[a : a + n] = matrix
+        self._tracked[a : a + n] = True
 
     def _reserve(self, n: int) -> int:
         """Room for ``n`` more frames at the tail; the first new row."""

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from hal.types import Pose
+from simulation import mocap_stream
 from simulation.mocap_stream import MocapMock, SimMocapConfig
 
 CONFIGS = {
@@ -16,6 +17,16 @@ CONFIGS = {
     "every tick, long latency": SimMocapConfig(rate_hz=400.0, latency_s=0.4),
 }
 TICK = 0.005
+
+
+@pytest.fixture(autouse=True, params=["numpy", "compiled"])
+def capture_path(request, monkeypatch):
+    """Every test runs on the numpy capture path and on the compiled one (if numba is here)."""
+    if request.param == "numpy":
+        monkeypatch.setattr(mocap_stream, "_kernels", False)
+    elif not mocap_stream._compiled():
+        pytest.skip("the compiled capture needs numba")
+    return request.param
 
 
 def poses(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
