@@ -6,7 +6,8 @@ the MuJoCo driver, the mocap mock, the path tracker and the reward. Run:
 processes, the training's worker processes (``WorkerVecEnv``, one per core) and the in-process
 batched env on one and on every core's thread, each against bare ``mj_step`` of the home
 keyframe for the same simulated time on the same threads or processes, alternating in chunks.
-``all_cores`` is the best layout over every core (in-process threads or worker processes).
+``all_cores`` is the training's in-process layout over every core (two envs per core, one
+thread per core), the others are listed beside it.
 Merges its result into benchmarks/results.json under ``"env"`` (other keys are kept); ``--note``
 stores what else ran on the machine.
 """
@@ -52,7 +53,7 @@ def bare_mj_step(sim_seconds: float) -> dict[str, float]:
     return {"timestep_s": float(model.opt.timestep), "steps": n, "wall_s": wall}
 
 
-def bench_env(steps: int, integral: bool, chunks: int = 6) -> dict[str, float]:
+def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
     """Env steps per second with random actions (resets included), shipped randomization,
     against bare mj_step of the same simulated time, alternating in chunks so a load change
     hits both alike."""
@@ -161,7 +162,7 @@ def _bare_threads(threads: int, sim_seconds: float) -> float:
     return threads * (n // 2) * 2 * float(model.opt.timestep) / (time.perf_counter() - t0)
 
 
-def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 6) -> dict:
+def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> dict:
     """BatchedPathVecEnv (n envs in this process, one thread per core) against bare mj_step on
     the same threads, alternating in chunks so a load change hits both alike."""
     from offboard.training.vec_env import BatchedPathVecEnv
@@ -260,12 +261,10 @@ def main() -> int:
         bench_workers(args.steps, n, w)
         for n, w in dict.fromkeys(((threads, threads), (default_vec_envs(), threads)))
     ]
-    multi = [
-        (f"{r['envs']} envs on {r['threads']} threads in one process", r)
-        for r in in_one_process
-        if r["threads"] == threads
-    ] + [(f"{r['envs']} envs on {r['worker_processes']} worker processes", r) for r in workers]
-    layout, best = max(multi, key=lambda lr: lr[1]["ratio_to_bare_mj_step"])
+    # The figure over every core is declared, not picked after measuring: the training's
+    # in-process default (two envs per core, one thread per core).
+    layout = f"{default_vec_envs()} envs on {threads} threads in one process"
+    chosen = in_one_process[-1]
     out = {
         "command": "python benchmarks/bench_env.py"
         + (f" --steps {args.steps}" if args.steps != 2000 else ""),
@@ -290,12 +289,11 @@ def main() -> int:
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(env["bare_wall_s"] / env["wall_s"], 3),
         "in_one_process": in_one_process,
-        # The figure on every core: the best of the layouts over all of them.
         "all_cores": {
             "cores": threads,
             "layout": layout,
-            "ratio_to_bare_mj_step": best["ratio_to_bare_mj_step"],
-            "env_steps_per_s": best["env_steps_per_s"],
+            "ratio_to_bare_mj_step": chosen["ratio_to_bare_mj_step"],
+            "env_steps_per_s": chosen["env_steps_per_s"],
         },
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
         "worker_processes": workers,
