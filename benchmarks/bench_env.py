@@ -67,9 +67,11 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
         env.reset(seed=0)
         resets = 0
         for _ in range(chunks):
+            # The actions are drawn before the clock starts: the policy's cost is not the env's.
+            actions = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3, (per_chunk, 3)), -1, 1)
+            actions = actions.astype(np.float32)
             t0 = time.perf_counter()
-            for _ in range(per_chunk):
-                a = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3), -1, 1).astype(np.float32)
+            for a in actions:
                 _o, _r, term, trunc, _i = env.step(a)
                 if term or trunc:
                     env.reset()
@@ -178,10 +180,11 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> di
     try:
         venv.reset()
         for _ in range(chunks):
+            a = rng.normal((0.8, 0.8, 0.0), 0.3, (rounds, n_envs, 3))
+            actions = np.clip(a, -1, 1).astype(np.float32)
             t0 = time.perf_counter()
-            for _ in range(rounds):
-                a = rng.normal((0.8, 0.8, 0.0), 0.3, (n_envs, 3))
-                venv.step(np.clip(a, -1, 1).astype(np.float32))
+            for a in actions:
+                venv.step(a)
             env_wall += time.perf_counter() - t0
             bare_rates.append(_bare_threads(threads, rounds * n_envs * period / threads))
     finally:
