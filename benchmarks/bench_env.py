@@ -46,11 +46,11 @@ def bare_mj_step(sim_seconds: float) -> dict[str, float]:
     n = round(sim_seconds / model.opt.timestep)
     for _ in range(200):
         mujoco.mj_step(model, data)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     for _ in range(n):
         mujoco.mj_step(model, data)
-    wall = time.perf_counter() - t0
-    return {"timestep_s": float(model.opt.timestep), "steps": n, "wall_s": wall}
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    return {"timestep_s": float(model.opt.timestep), "steps": n, "wall_s": wall, "cpu_s": cpu}
 
 
 def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
@@ -61,7 +61,7 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
     period = env.cfg.loop.control_period_s
     rng = np.random.default_rng(0)
     per_chunk = max(1, steps // chunks)
-    wall = bare_wall = 0.0
+    wall = bare_wall = cpu = bare_cpu = 0.0
     timestep = 0.0
     try:
         env.reset(seed=0)
@@ -70,15 +70,17 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
             # The actions are drawn before the clock starts: the policy's cost is not the env's.
             actions = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3, (per_chunk, 3)), -1, 1)
             actions = actions.astype(np.float32)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             for a in actions:
                 _o, _r, term, trunc, _i = env.step(a)
                 if term or trunc:
                     env.reset()
                     resets += 1
             wall += time.perf_counter() - t0
+            cpu += time.thread_time() - c0
             bare = bare_mj_step(per_chunk * period)
             bare_wall += bare["wall_s"]
+            bare_cpu += bare["cpu_s"]
             timestep = bare["timestep_s"]
     finally:
         env.close()
@@ -88,6 +90,8 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
         "resets": resets,
         "wall_s": wall,
         "bare_wall_s": bare_wall,
+        "cpu_s": cpu,
+        "bare_cpu_s": bare_cpu,
         "timestep_s": timestep,
         "steps_per_s": n / wall,
         "step_ms": wall / n * 1e3,
@@ -291,6 +295,12 @@ def main() -> int:
         "mj_timestep_s": env["timestep_s"],
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(env["bare_wall_s"] / env["wall_s"], 3),
+        # The same from this thread's CPU time: what the cores' sharing does not change.
+        "ratio_to_bare_mj_step_cpu_time": round(env["bare_cpu_s"] / env["cpu_s"], 3),
+        "env_step_cpu_ms": round(env["cpu_s"] / env["steps"] * 1e3, 3),
+        "bare_mj_step_same_sim_time_cpu_ms_per_env_step": round(
+            env["bare_cpu_s"] / env["steps"] * 1e3, 3
+        ),
         "in_one_process": in_one_process,
         "all_cores": {
             "cores": threads,
