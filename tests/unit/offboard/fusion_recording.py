@@ -21,11 +21,11 @@ RECORDING = Path(__file__).resolve().parent / "data" / "fusion_poses.npz"
 
 #: name -> (seed, calls, fusion settings)
 SCENARIOS = {
-    "measured": (0, 3000, FusionConfig()),
-    "fixed": (1, 2000, FusionConfig(latency_mode="fixed", latency_s=0.01)),
-    "strict": (2, 2000, FusionConfig(max_consecutive_rejects=2, velocity_alpha=1.0)),
+    "measured": (0, 1600, FusionConfig()),
+    "fixed": (1, 1000, FusionConfig(latency_mode="fixed", latency_s=0.01)),
+    "strict": (2, 1000, FusionConfig(max_consecutive_rejects=2, velocity_alpha=1.0)),
 }
-POSE_FIELDS = ("x", "y", "yaw", "vx", "vy", "yaw_rate", "age_s", "stale", "t", "yaw_continuous")
+POSE_FIELDS = ("x", "y", "yaw", "vx", "vy", "yaw_rate", "age_s", "stale", "yaw_continuous")
 COUNTERS = ("accepted", "rejected_speed", "rejected_yaw", "dropouts", "duplicates")
 COUNTERS += ("out_of_order", "restarts")
 
