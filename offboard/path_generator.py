@@ -45,9 +45,10 @@ VALIDATION_ENTROPY = 0x5A1A_3A7D_E6A1_0001
 #: ``straight`` scenario already.
 VALIDATION_FAMILIES = ("arc", "s-curve", "corner", "spiral", "spline")
 VALIDATION_PER_FAMILY = 2
-#: Lateral start offsets (m, left +) of the validation paths in turn, heading along the path:
-#: the three starts of the paper's Fig. 5.
-VALIDATION_STARTS_M = (0.2, 0.0, -0.2)
+#: Lateral start offsets (m, left +) of the validation paths in turn, heading along the path: on
+#: the path, as the reported curves start, so a validation figure is tracking, not recovery
+#: (training covers the Fig. 5 offsets through its own start distribution).
+VALIDATION_STARTS_M = (0.0,)
 #: Spacing (m) of the waypoints written to the validation CSVs (finer than the planner's 0.1 m).
 VALIDATION_WAYPOINT_SPACING_M = 0.02
 #: Corner angles (rad) drawn for the ``corner`` family.

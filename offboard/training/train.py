@@ -38,6 +38,9 @@ TABLE_I = {
 
 #: Scenarios of the periodic evaluation (:func:`_validation_scenarios`).
 EVAL_SCENARIOS = ("straight", "straight-offset", "validation-curve")
+#: A scenario group besides the named ones: every path of the committed validation set
+#: (offboard/validation/), each reported under its file's stem.
+VALIDATION_GROUP = "validation"
 
 
 @dataclass
@@ -144,30 +147,55 @@ def _vec_env(cfg: SimulatedOffboardConfig, opts: TrainOptions):  # -> VecEnv
     return OverlappedVecEnv(VecMonitor(venv, info_keywords=MONITOR_KEYS))
 
 
-def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float]]:
-    """The periodic evaluation's scenarios: name -> (path, start offset left of it, m).
+def _validation_scenarios(hl: Any) -> dict[str, tuple[Any, float, float]]:
+    """The periodic evaluation's scenarios: name -> (path, start offset left of it (m), start yaw).
 
-    "straight" is the straight-path bar; the curve is one no result in docs/results.md uses, so choosing
-    the snapshot never looks at the sine, circle or figure-8 that the results report.
+    "straight" is the straight-path bar; the curve is one no result in docs/results.md uses, so
+    choosing the snapshot never looks at the sine, circle or figure-8 that the results report. The
+    committed validation set (offboard/validation/) adds one scenario per path, named by its file.
     """
     from dataclasses import replace
 
+    from offboard.path_generator import validation_scenarios
     from offboard.paths import make_path
 
     gentle = replace(hl.path, sine_amplitude=0.15, sine_wavelength=2.0, sine_length=4.0)
     straight = make_path("straight", hl.path.spacing, hl.path)
-    return {
-        "straight": (straight, 0.0),
-        "straight-offset": (straight, 0.2),
-        "validation-curve": (make_path("sine", hl.path.spacing, gentle), 0.0),
+    out = {
+        "straight": (straight, 0.0, 0.0),
+        "straight-offset": (straight, 0.2, 0.0),
+        "validation-curve": (make_path("sine", hl.path.spacing, gentle), 0.0, 0.0),
     }
+    for v in validation_scenarios():
+        out[v.name] = (
+            make_path(v.path_file, hl.path.spacing, hl.path),
+            v.start_offset_m,
+            v.start_yaw_rad,
+        )
+    return out
 
 
-def _checked_scenarios(hl: Any, names: tuple[str, ...]) -> dict[str, tuple[Any, float]]:
+def expand_scenarios(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` with the validation group replaced by the validation set's scenario names."""
+    from offboard.path_generator import validation_scenarios
+
+    out: list[str] = []
+    for n in names:
+        if n == VALIDATION_GROUP:
+            out.extend(v.name for v in validation_scenarios())
+        else:
+            out.append(n)
+    return tuple(dict.fromkeys(out))
+
+
+def _checked_scenarios(hl: Any, names: tuple[str, ...]) -> dict[str, tuple[Any, float, float]]:
     scenarios = _validation_scenarios(hl)
     unknown = [n for n in names if n not in scenarios]
     if unknown:
-        raise ValueError(f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}")
+        raise ValueError(
+            f"unknown evaluation scenario {unknown}; known: {', '.join(scenarios)}, "
+            f"{VALIDATION_GROUP}"
+        )
     return scenarios
 
 
@@ -183,8 +211,10 @@ def _evaluator(cfg: SimulatedOffboardConfig, names: tuple[str, ...]):
     def evaluate(onnx_path: Path) -> dict[str, dict]:
         ctrl = OnnxPolicy(cfg, sim.controller.limits, path=onnx_path)
         return {
-            name: run_episode(sim, path, ctrl, cfg, seed=0, start=start_beside(path, off)).summary()
-            for name, (path, off) in ((n, scenarios[n]) for n in names)
+            name: run_episode(
+                sim, path, ctrl, cfg, seed=0, start=start_beside(path, off, yaw)
+            ).summary()
+            for name, (path, off, yaw) in ((n, scenarios[n]) for n in names)
         }
 
     return evaluate
@@ -341,8 +371,9 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
 
     evaluate = None
     if opts.eval_every and opts.eval_paths:
-        build = functools.partial(_evaluator, cfg, opts.eval_paths)
-        _checked_scenarios(cfg.highlevel, opts.eval_paths)  # fail here, not in the worker
+        names = expand_scenarios(opts.eval_paths)
+        build = functools.partial(_evaluator, cfg, names)
+        _checked_scenarios(cfg.highlevel, names)  # fail here, not in the worker
         evaluate = EvalWorker(build) if opts.eval_in_worker else InlineEval(build)
     monitor = TrainingMonitor(
         out,

@@ -82,8 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--eval-paths",
         default="straight,straight-offset,validation-curve",
-        help="comma-separated scenarios of the periodic evaluation: straight (the bar), "
-        "straight-offset (start 0.2 m off), validation-curve (a sine none of the results use)",
+        help="comma-separated scenarios of the periodic evaluation (they choose best.onnx): "
+        "straight (the bar), straight-offset (start 0.2 m off), validation-curve (a sine none of "
+        "the results use), validation (every path of the committed validation set, "
+        "offboard/validation/)",
     )
     parser.add_argument(
         "--eval-inline",
@@ -129,6 +131,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="training episodes start with up to this heading error (rad) "
         "(default: EpisodeConfig, 0.3)",
     )
+    parser.add_argument(
+        "--paths",
+        choices=("straight", "generated"),
+        default=None,
+        help="training paths: straight (the paper's straight lines) or generated (the path "
+        "generator's families: arcs, S-curves, corners, spirals, splines; "
+        "offboard/path_generator.py) (default: EpisodeConfig, straight)",
+    )
+    parser.add_argument(
+        "--observation-version",
+        type=int,
+        choices=(2, 3),
+        default=None,
+        help="observation layout (docs/observation.md): 2, the paper's eq. 4-5 sums; 3, the "
+        "integral of the cross-track error to the path (default: the config's "
+        "highlevel.observation.version)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -143,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from offboard.training.train import (
         EVAL_SCENARIOS,
         TABLE_I,
+        VALIDATION_GROUP,
         TrainOptions,
         summarize_curve,
         train,
@@ -160,11 +180,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"salamander train: {flag} must be >= {lo}, got {value}", file=sys.stderr)
             return 2
     scenarios = tuple(p for p in args.eval_paths.split(",") if p)
-    unknown = [p for p in scenarios if p not in EVAL_SCENARIOS]
+    unknown = [p for p in scenarios if p not in (*EVAL_SCENARIOS, VALIDATION_GROUP)]
     if unknown:
         print(
             f"salamander train: --eval-paths: unknown scenario {', '.join(unknown)}; "
-            f"use {', '.join(EVAL_SCENARIOS)}",
+            f"use {', '.join((*EVAL_SCENARIOS, VALIDATION_GROUP))}",
             file=sys.stderr,
         )
         return 2
@@ -190,12 +210,18 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         episode = replace(episode, **{name: value})
+    if args.paths is not None:
+        episode = replace(episode, paths=args.paths)
     backend = args.backend
     state_file = Path(args.out) / "state.json"
     if backend is None and args.resume and state_file.exists():
         # A resumed run keeps the backend it was trained with unless told otherwise.
         backend = json.loads(state_file.read_text()).get("backend", "sb3")
     cfg = load_simulated_config(args.config)
+    if args.observation_version is not None:
+        hl = cfg.highlevel
+        obs = replace(hl.observation, version=args.observation_version)
+        cfg = replace(cfg, highlevel=replace(hl, observation=obs))
     opts = TrainOptions(
         episode=episode,
         algo=args.algo,

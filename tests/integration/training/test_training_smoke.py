@@ -110,6 +110,8 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         (["--start-yaw", "5"], "--start-yaw must be in"),
         (["--start-offset", "-1"], "--start-offset must be in"),
         (["--eval-paths", "straight,sine"], "unknown scenario sine"),
+        (["--paths", "zigzag"], "argument --paths: invalid choice: 'zigzag'"),
+        (["--observation-version", "4"], "argument --observation-version: invalid choice: 4"),
         (["--actor-average", "2"], "--actor-average must be in"),
         (["--steps", "0"], "--steps must be >= 1"),
         (["--env-threads", "0"], "--env-threads must be >= 1"),

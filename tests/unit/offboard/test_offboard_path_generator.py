@@ -136,7 +136,7 @@ def test_a_bad_generator_config_is_refused_naming_the_key(kwargs, key, text):
     assert err.value.key == key
 
 
-def test_validation_set_covers_each_family_with_the_fig5_starts():
+def test_validation_set_covers_each_family_starting_on_the_path():
     vs = validation_set()
     assert [v.family for v in vs[::2]] == list(VALIDATION_FAMILIES)
     assert {v.start_offset_m for v in vs} == set(VALIDATION_STARTS_M)
@@ -178,7 +178,7 @@ def test_validation_scenarios_give_each_committed_file_with_its_start():
     scenarios = validation_scenarios()
     assert len(scenarios) == len(validation_set())
     assert all(Path(s.path_file).is_file() for s in scenarios)
-    assert [s.start_offset_m for s in scenarios[:3]] == list(VALIDATION_STARTS_M)
+    assert {s.start_offset_m for s in scenarios} == set(VALIDATION_STARTS_M)
 
 
 def test_a_manifest_naming_a_missing_file_is_an_error_naming_its_line(tmp_path):
