@@ -1,9 +1,12 @@
 """The results report (docs/results.md and docs/figures/): every controller on every path.
 
 SAC-IC, SAC, PI and pure pursuit on the straight path from 3 start offsets (paper Fig. 5), the
-sine (Fig. 6), circle and figure-8, over several mocap-noise seeds; then the shipped policies under
-dynamics perturbed beyond their training ranges. Every run is `offboard.evaluation.run_episode`,
-the loop `salamander eval` runs. `salamander results` is its command line.
+sine (Fig. 6), circle and figure-8, over several mocap-noise seeds; the fair comparison (error
+against completion time, the classical controllers speed-matched to SAC-IC, the gait-cycle-averaged
+error and the open-loop sway floor); every seed policy on the named and validation paths; and the
+shipped controllers under perturbed dynamics and mocap. Every closed-loop run is
+`offboard.evaluation.run_episode`, the loop `salamander eval` runs; the tables are
+`offboard.results_tables`. `salamander results` is its command line.
 """
 
 from __future__ import annotations
@@ -15,65 +18,84 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from offboard.path_generator import ValidationScenario
+from offboard.results_tables import CELL_LEGEND, parse_seed_file, seed_table
+from simulation.perturbations import Perturbation
+
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit")
 STRAIGHT_OFFSETS = (0.2, 0.0, -0.2)
 OTHER_PATHS = ("sine", "circle", "figure-8")
-#: Perturbations outside the training ranges (friction 0.7-1.3, mass 0.9-1.1, servo gain 0.8-1.2,
-#: command latency 0-0.02 s, mocap latency 0-0.02 s / noise 0-2 mm).
+#: The named paths of the fair comparison and the seed table (nominal start).
+NAMED_PATHS = ("straight", *OTHER_PATHS)
+#: The perturbations of the robustness table; the first is the nominal robot (the driver's
+#: command latency is 0 s and the default mocap perfect).
 PERTURBATIONS = {
-    "nominal": {},
-    "friction x0.5": {"friction": 0.5},
-    "friction x1.6": {"friction": 1.6},
-    "mass x1.25": {"mass": 1.25},
-    "servo gain x0.6": {"kp": 0.6},
-    "command latency 50 ms": {"latency": 0.05},
-    "mocap latency 50 ms, noise 3 mm": {"mocap_latency": 0.05, "mocap_noise": 0.003},
+    "nominal (command latency 0 ms)": Perturbation(command_latency_s=0.0),
+    "command latency 50 ms": Perturbation(command_latency_s=0.05),
+    "command latency 100 ms": Perturbation(command_latency_s=0.1),
+    "mocap noise 1 mm": Perturbation(mocap_noise_m=0.001),
+    "mocap noise 3 mm": Perturbation(mocap_noise_m=0.003),
+    "mocap noise 5 mm": Perturbation(mocap_noise_m=0.005),
+    "10 % mocap dropouts": Perturbation(mocap_dropout=0.1),
+    "friction x0.5": Perturbation(friction_scale=0.5),
+    "friction x1.5": Perturbation(friction_scale=1.5),
+    "trunk mass x0.8": Perturbation(trunk_mass_scale=0.8),
+    "trunk mass x1.2": Perturbation(trunk_mass_scale=1.2),
+    "servo kp x0.7": Perturbation(kp_scale=0.7),
+    "servo kp x1.3": Perturbation(kp_scale=1.3),
+    "spine residual -0.05 rad": Perturbation(spine_offset_rad=-0.05),
+    "spine residual +0.05 rad": Perturbation(spine_offset_rad=0.05),
 }
-#: the controllers the robustness section runs (the shipped policies and PI)
-ROBUST_CONTROLLERS = ("sac-ic", "sac", "pi")
+#: The paths and controllers of the robustness table (the shipped SAC-IC first).
+ROBUST_PATHS = ("straight", "sine")
+ROBUST_CONTROLLERS = CONTROLLERS
+#: The controller the fair comparison matches the others' speed to.
+REFERENCE = "sac-ic"
+#: Where the seed policies are looked for (``<algorithm>-s<seed>.onnx``).
+SEED_DIR = ROOT / "policies" / "seeds"
+#: The algorithms of the seed table, in its order.
+SEED_ALGOS = ("sac-ic", "sac")
 REL = Path("figures")  # the figures directory as the markdown links it
 
 
-def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None):
-    """One lockstep episode of controller ``name`` on ``path_spec`` (dynamics ``perturb``)."""
+def _episode(name, path_spec, cfg, seed, offset=0.0, perturb=None, yaw=0.0):
+    """One lockstep episode of controller ``name`` (or an .onnx file) on ``path_spec`` from
+    ``offset`` m beside its start, turned ``yaw`` rad, robot and mocap changed by ``perturb``."""
     from offboard.controllers import controller_from_config
     from offboard.evaluation import run_episode, start_beside
     from offboard.paths import make_path
-    from simulation.lockstep import LockstepRobot
+    from simulation.perturbations import perturbed_mocap, perturbed_robot
 
-    perturb = perturb or {}
-    if "mocap_latency" in perturb or "mocap_noise" in perturb:
-        cfg = replace(
-            cfg,
-            sim_mocap=replace(
-                cfg.sim_mocap,
-                latency_s=perturb.get("mocap_latency", 0.0),
-                noise_m=perturb.get("mocap_noise", 0.0),
-            ),
-        )
+    perturb = perturb or Perturbation()
+    cfg = replace(cfg, sim_mocap=perturbed_mocap(cfg.sim_mocap, perturb))
     path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
-    with LockstepRobot("salamander") as sim:
-        if any(k in perturb for k in ("friction", "mass", "kp", "latency")):
-            sim.driver.randomize(
-                perturb.get("friction", 1.0),
-                perturb.get("mass", 1.0),
-                perturb.get("kp", 1.0),
-                perturb.get("latency"),
-            )
+    with perturbed_robot(perturb, "salamander") as sim:
         ctrl = controller_from_config(name, cfg, sim.controller.limits)
-        return run_episode(sim, path, ctrl, cfg, seed, start_beside(path, offset))
+        return run_episode(sim, path, ctrl, cfg, seed, start_beside(path, offset, yaw))
 
 
-def _episode_task(task: tuple):
+@dataclass(frozen=True)
+class Job:
+    """A run of the report other than one episode (a stride search, an open-loop walk):
+    ``fn(*args)`` in a worker process; ``fn`` is a module-level function."""
+
+    fn: Callable[..., Any]
+    args: tuple
+
+
+def _episode_task(task: tuple | Job):
+    if isinstance(task, Job):
+        return task.fn(*task.args)
     return _episode(*task)
 
 
 def run_episodes(
     tasks: dict[tuple, tuple], jobs: int, on_done: Callable[[int, int, tuple], None] | None = None
 ) -> dict:
-    """Every episode of ``tasks`` (key -> episode arguments) in ``jobs`` processes;
-    ``on_done(done, total, key)`` after each one (the CLI draws its progress line with it)."""
+    """Every episode of ``tasks`` (key -> episode arguments or a :class:`Job`) in ``jobs``
+    processes; ``on_done(done, total, key)`` after each one (the CLI draws its progress line
+    with it)."""
     keys = list(tasks)
     out: dict = {}
 
@@ -160,7 +182,8 @@ def training_offsets(policies: Path = ROOT / "policies", last: int = 5) -> list[
 
 @dataclass(frozen=True)
 class ReportOptions:
-    """What `salamander results` runs and where it writes (``quick``: one seed, no robustness)."""
+    """What `salamander results` runs and where it writes (``quick``: one seed; no robustness,
+    seed table or speed matching)."""
 
     seeds: int = 3
     mocap_noise: float = 0.001  # position noise std of the seeded runs, m
@@ -169,13 +192,125 @@ class ReportOptions:
     config: str | None = None  # planner config YAML (None: the shipped one)
     jobs: int = 1
     quick: bool = False
+    seed_policies: Path = SEED_DIR
+    seeds_table: Path = ROOT / "docs" / "seeds.md"
 
 
-def episode_tasks(base: Any, noisy: Any, seeds: int, quick: bool) -> dict[tuple, tuple]:
-    """Every episode of the report: key -> the arguments of one episode."""
+def seed_policies(folder: str | Path) -> dict[str, dict[int, Path]]:
+    """The seed policies of ``folder`` per algorithm (SEED_ALGOS order), seed -> file; an absent
+    folder has none. Files not named ``<algorithm>-s<seed>.onnx`` are left out."""
+    root = Path(folder)
+    found: dict[str, dict[int, Path]] = {a: {} for a in SEED_ALGOS}
+    if root.is_dir():
+        for f in sorted(root.glob("*.onnx")):
+            parsed = parse_seed_file(f.name)
+            if parsed is not None:
+                found[parsed[0]][parsed[1]] = f
+    return {a: dict(sorted(s.items())) for a, s in found.items() if s}
+
+
+def seed_scenarios() -> list[ValidationScenario]:
+    """The paths every seed runs: the named paths from their start, then the validation set."""
+    from offboard.path_generator import validation_scenarios
+
+    named = [ValidationScenario(p, p, 0.0, 0.0) for p in NAMED_PATHS]
+    return named + validation_scenarios()
+
+
+def seed_tasks(
+    policies: dict[str, dict[int, Path]], scenarios: list[ValidationScenario], cfg: Any
+) -> dict[tuple, tuple]:
+    """Every seed policy on every scenario: key ("seed", algorithm, seed, scenario name)."""
+    return {
+        ("seed", algo, sd, s.name): (
+            str(f),
+            s.path_file,
+            cfg,
+            0,
+            s.start_offset_m,
+            None,
+            s.start_yaw_rad,
+        )
+        for algo, files in policies.items()
+        for sd, f in files.items()
+        for s in scenarios
+    }
+
+
+def _shipped_seed(algo: str, files: dict[int, Path], shipped_dir: Path) -> int | None:
+    # The shipped policy is one of the seeds, byte for byte.
+    shipped = shipped_dir / f"{algo}.onnx"
+    if not shipped.is_file():
+        return None
+    blob = shipped.read_bytes()
+    return next((sd for sd, f in files.items() if f.read_bytes() == blob), None)
+
+
+def seed_section(
+    res: dict,
+    data: dict,
+    policies: dict[str, dict[int, Path]],
+    scenarios: list[ValidationScenario],
+    folder: Path,
+    shipped_dir: Path = ROOT / "policies",
+) -> list[str]:
+    """Markdown: per algorithm the seed x path table (the runs of :func:`seed_tasks`)."""
+    lines = [
+        "## Every seed on every path",
+        "",
+        "Each seed policy of the shipped configuration (`"
+        + _shown(folder)
+        + "/<algorithm>-s<seed>.onnx`) on the named paths from their start and on every path of "
+        "the validation set (offboard/validation/) from its manifest's start; default config, "
+        "seed 0, no mocap noise. (shipped): the seed whose file is the shipped policy.",
+        "",
+        CELL_LEGEND,
+        "",
+    ]
+    if not policies:
+        return [*lines, f"No seed policies found in `{_shown(folder)}`: no seed table.", ""]
+    names = [s.name for s in scenarios]
+    for algo, files in policies.items():
+        runs = {(sd, n): res[("seed", algo, sd, n)].summary() for sd in files for n in names}
+        for (sd, n), r in runs.items():
+            data[f"seeds/{algo}/s{sd}/{n}"] = r
+        shipped = _shipped_seed(algo, files, shipped_dir)
+        lines += [f"### {algo}", "", *seed_table(algo, runs, list(files), names, shipped)]
+    return lines
+
+
+def seed_report(
+    folder: str | Path,
+    scenarios: list[ValidationScenario],
+    cfg: Any,
+    jobs: int = 1,
+    shipped_dir: Path = ROOT / "policies",
+) -> list[str]:
+    """The seed section alone: run every seed policy of ``folder`` on ``scenarios``."""
+    policies = seed_policies(folder)
+    res = run_episodes(seed_tasks(policies, scenarios, cfg), max(1, jobs))
+    return seed_section(res, {}, policies, scenarios, Path(folder), shipped_dir)
+
+
+def _shown(p: Path) -> str:
+    p = Path(p).resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
+
+
+def episode_tasks(
+    base: Any,
+    noisy: Any,
+    seeds: int,
+    quick: bool,
+    policies: dict[str, dict[int, Path]] | None = None,
+    scenarios: list[ValidationScenario] | None = None,
+) -> dict[tuple, tuple]:
+    """Every episode of the report: key -> the arguments of one episode (seed policies and
+    robustness only when not ``quick``)."""
     tasks: dict[tuple, tuple] = {}
     for name in CONTROLLERS:
-        tasks[("eval", name)] = (name, "straight", base, 0, 0.0, None)
+        for spec in NAMED_PATHS:
+            tasks[("nominal", spec, name)] = (name, spec, base, 0, 0.0, None)
         for o in STRAIGHT_OFFSETS:
             for sd in range(seeds):
                 tasks[("straight", name, o, sd)] = (name, "straight", noisy, sd, o, None)
@@ -184,10 +319,32 @@ def episode_tasks(base: Any, noisy: Any, seeds: int, quick: bool) -> dict[tuple,
                 tasks[(spec, name, sd)] = (name, spec, noisy, sd, 0.0, None)
     if not quick:
         for label, p in PERTURBATIONS.items():
-            for spec in ("straight", "sine"):
+            for spec in ROBUST_PATHS:
                 for name in ROBUST_CONTROLLERS:
                     tasks[("robust", label, spec, name)] = (name, spec, base, 0, 0.0, p)
+        if policies:
+            tasks.update(seed_tasks(policies, scenarios or [], base))
     return tasks
+
+
+def fair_jobs(res: dict, base: Any) -> dict[tuple, Job]:
+    """The runs that need the reference's nominal runs first: the classical controllers
+    speed-matched to it on every named path, the equal-stride sway floor at its speed on each,
+    and its own straight-path gait replayed open loop."""
+    from offboard.fair_runs import STRIDE_CONTROLLERS, gait_floor, speed_matched, sway_floor
+
+    jobs: dict[tuple, Job] = {}
+    for spec in NAMED_PATHS:
+        m = res[("nominal", spec, REFERENCE)].metrics
+        if not m.completed:
+            continue
+        for name in STRIDE_CONTROLLERS:
+            jobs[("match", spec, name)] = Job(speed_matched, (name, spec, m.duration_s, base))
+        jobs[("floor", spec)] = Job(sway_floor, (m.path_length_m / m.duration_s,))
+    straight = res[("nominal", "straight", REFERENCE)]
+    if straight.metrics.completed:
+        jobs[("gait-floor",)] = Job(gait_floor, (straight, base.loop.control_period_s))
+    return jobs
 
 
 def _intro(seeds: int, mocap_noise: float) -> list[str]:
@@ -201,8 +358,8 @@ def _intro(seeds: int, mocap_noise: float) -> list[str]:
         "offboard service's high-level step (pose fusion -> path tracker -> supervisor -> "
         "controller) every 0.1 s -> onboard locomotion controller at 200 Hz on the MuJoCo "
         "driver. Cross-track error is measured on the true trunk position at every "
-        "tick; `mean` is signed (left of the path positive: the steady-state offset). The "
-        "policies were trained on straight paths only (policies/README.md).",
+        "tick; `mean` is signed (left of the path positive: the steady-state offset). "
+        "policies/README.md says how the shipped policies were trained.",
         "",
     ]
 
@@ -211,7 +368,7 @@ def _eval_section(res: dict, data: dict) -> list[str]:
     # The `salamander eval` headline: default config, seed 0, no noise.
     lines = ["## `salamander eval --path straight` (default config, seed 0)", "", HEADER]
     for name in CONTROLLERS:
-        a = _agg([res[("eval", name)]])
+        a = _agg([res[("nominal", "straight", name)]])
         data[f"eval/straight/{name}"] = a
         lines.append(_row(name, a))
     return [*lines, ""]
@@ -262,38 +419,133 @@ def _path_sections(res: dict, data: dict, seeds: int, figs: Path) -> list[str]:
     return lines
 
 
-def _robustness_section(res: dict, data: dict) -> list[str]:
+def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
+    from offboard.fair_comparison import ComparisonPoint, figure_name, plot_pareto
+    from offboard.results_tables import Floor, fair_table, floor_text, straight_bar
+
     lines = [
-        "## Robustness of the shipped policies (perturbed dynamics)",
+        "## Error against completion time (fair comparison)",
         "",
-        "Nominal start, seed 0, no mocap noise unless stated; every perturbation is "
-        "outside the training randomization (docs/training.md).",
+        "Default config, seed 0, no mocap noise, nominal start. Beside every controller as "
+        f"configured, PI and pure pursuit run with the stride budget whose completion time "
+        f"matches {REFERENCE}'s within 5 % (`<controller>@{REFERENCE}-speed`, "
+        "offboard/fair_runs.py; when no stride reaches it, the closest is shown). The "
+        "cycle-averaged RMS is the RMS of the cross-track error's moving average over one gait "
+        "cycle (the error without the gait's own sway); the sway floor is the RMS distance of "
+        "an open-loop straight walk at the same speed from its best-fit line "
+        "(docs/comparison.md).",
         "",
-        "| perturbation | path | controller | completed | rms (cm) | max (cm) | "
-        "mean (cm) | time (s) |",
-        "|---|---|---|---|---|---|---|---|",
     ]
-    for label in PERTURBATIONS:
-        for spec in ("straight", "sine"):
-            for name in ROBUST_CONTROLLERS:
-                m = res[("robust", label, spec, name)].metrics
-                data[f"robust/{label}/{spec}/{name}"] = m.as_dict()
-                done = "yes" if m.completed else m.reason
-                lines.append(
-                    f"| {label} | {spec} | {name} | {done}"
-                    f" | {m.rms_cross_track_m * 100:.2f}"
-                    f" | {m.max_cross_track_m * 100:.1f}"
-                    f" | {m.mean_cross_track_m * 100:+.2f} | {m.duration_s:.1f} |"
+    points = []
+    floors: list[Floor] = []
+    for spec in NAMED_PATHS:
+        runs: dict[str, dict] = {n: res[("nominal", spec, n)].summary() for n in CONTROLLERS}
+        matches = {}
+        for name in CONTROLLERS:
+            run = res.get(("match", spec, name))
+            if run is not None:
+                label = f"{name}@{REFERENCE}-speed"
+                runs[label] = run.result.summary()
+                matches[label] = run.match
+        for label, r in runs.items():
+            data[f"fair/{spec}/{label}"] = r
+            points.append(
+                ComparisonPoint(
+                    spec,
+                    label,
+                    r["duration_s"],
+                    r["rms_cross_track_m"],
+                    r["max_cross_track_m"],
+                    r["completed"],
                 )
-    return [*lines, ""]
+            )
+        lines += [f"### {spec}", "", *fair_table(runs, matches, REFERENCE)]
+        ref = runs[REFERENCE]
+        floor = res.get(("floor", spec))
+        if floor is not None:
+            f = Floor(
+                f"equal-stride walk, stride {floor.match.stride * 1000:.0f} mm",
+                floor.match.value,
+                floor.target_speed_mps,
+                floor.rms_m,
+            )
+            data[f"fair/{spec}/sway_floor"] = {
+                "stride_m": floor.match.stride,
+                "speed_mps": f.speed_mps,
+                "target_mps": f.target_mps,
+                "rms_m": f.rms_m,
+                "cycle_rms_m": floor.cycle_rms_m,
+            }
+            lines += [f"Open-loop sway floor at {REFERENCE}'s speed: {floor_text(f)}.", ""]
+            if spec == "straight":
+                floors.append(f)
+        elif not ref["completed"]:
+            lines += [f"{REFERENCE} did not complete: no speed matching, no sway floor.", ""]
+        if spec == "straight":
+            gait = res.get(("gait-floor",))
+            if gait is not None:
+                g = Floor(
+                    f"{REFERENCE}'s own gait replayed open loop",
+                    gait.speed_mps,
+                    ref["path_length_m"] / ref["duration_s"],
+                    gait.rms_m,
+                )
+                data["fair/straight/gait_floor"] = {
+                    "speed_mps": g.speed_mps,
+                    "target_mps": g.target_mps,
+                    "rms_m": g.rms_m,
+                    "heading_drift_rad": gait.heading_drift_rad,
+                }
+                lines += [f"Its own gait's floor: {floor_text(g)}.", ""]
+                floors.append(g)
+            lines += [
+                f"**Straight-path bars for {REFERENCE}** (the first floor matched in speed):",
+                "",
+                *straight_bar(ref, floors),
+                "",
+            ]
+        lines += [f"![{spec}: error against completion time]({REL}/{figure_name(spec)})", ""]
+    plot_pareto(points, figs)
+    return lines
+
+
+def _robustness_section(res: dict, data: dict) -> list[str]:
+    from offboard.results_tables import CELL_LEGEND, robustness_table
+
+    lines = [
+        "## Robustness (perturbed robot and mocap)",
+        "",
+        "Default config, seed 0, nominal start; one change per row, the rest nominal (no "
+        "mocap noise, no dropouts). The trunk mass scales the trunk body alone; the spine "
+        "residual is a zero offset shared by the spine servos (simulation/perturbations.py). "
+        "The training ranges are in docs/training.md.",
+        "",
+        CELL_LEGEND,
+        "",
+    ]
+    for spec in ROBUST_PATHS:
+        runs = {}
+        for label in PERTURBATIONS:
+            for name in ROBUST_CONTROLLERS:
+                r = res[("robust", label, spec, name)].summary()
+                runs[(label, name)] = r
+                data[f"robust/{label}/{spec}/{name}"] = r
+        lines += [
+            f"### {spec}",
+            "",
+            *robustness_table(list(PERTURBATIONS), ROBUST_CONTROLLERS, runs),
+        ]
+    return lines
 
 
 def write_report(
     opts: ReportOptions, on_done: Callable[[int, int, tuple], None] | None = None
 ) -> float:
-    """Run every episode, write the markdown, the plots and ``results.json``; the wall time, s.
+    """Run every episode, write the markdown, the plots, ``results.json`` and (unless quick) the
+    seed table; the wall time, s.
 
-    ``on_done(done, total, key)`` is called after each episode.
+    ``on_done(done, total, key)`` is called after each run; the speed-matched runs and sway
+    floors, which need the reference's runs, come after the rest.
     """
     from offboard.simulated_config import load_simulated_config
 
@@ -303,14 +555,36 @@ def write_report(
     noisy = replace(base, sim_mocap=replace(base.sim_mocap, noise_m=opts.mocap_noise))
     figs = Path(opts.figures)
     figs.mkdir(parents=True, exist_ok=True)
-    res = run_episodes(episode_tasks(base, noisy, seeds, opts.quick), max(1, opts.jobs), on_done)
+    policies = {} if opts.quick else seed_policies(opts.seed_policies)
+    scenarios = seed_scenarios() if policies else []
+    tasks = episode_tasks(base, noisy, seeds, opts.quick, policies, scenarios)
+    later = 0 if opts.quick else 2 * len(NAMED_PATHS) + len(NAMED_PATHS) + 1
+    total = len(tasks) + later
+
+    def first(n: int, _total: int, key: tuple) -> None:
+        if on_done is not None:
+            on_done(n, total, key)
+
+    res = run_episodes(tasks, max(1, opts.jobs), first)
+    if not opts.quick:
+        done = len(res)
+
+        def second(n: int, _total: int, key: tuple) -> None:
+            if on_done is not None:
+                on_done(done + n, max(total, done + _total), key)
+
+        res.update(run_episodes(fair_jobs(res, base), max(1, opts.jobs), second))
     data: dict = {}
     lines = _intro(seeds, opts.mocap_noise)
     lines += _eval_section(res, data)
+    lines += _fair_section(res, data, figs)
     lines += _straight_section(res, data, seeds, figs)
     lines += _path_sections(res, data, seeds, figs)
     if not opts.quick:
         lines += _robustness_section(res, data)
+        seed_lines = seed_section(res, data, policies, scenarios, Path(opts.seed_policies))
+        lines += seed_lines
+        Path(opts.seeds_table).write_text("\n".join(["# Seed policies", "", *seed_lines[2:]]))
     lines += training_offsets()
     lines += [
         "## Learning curves",
