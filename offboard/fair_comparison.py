@@ -166,6 +166,21 @@ def gait_averaged(cross_track: np.ndarray, window: int) -> CrossTrackFigures:
     )
 
 
+def walking_speed(xy: np.ndarray, tick_s: float, window: int) -> float:
+    """Mean forward speed (m/s) of a trajectory ``xy`` (N, 2) sampled every ``tick_s``: the
+    length of its one-cycle moving average (``window`` samples, the gait's sway removed) over
+    the time that average spans. On a straight walk it is the speed along the walk's line; unlike
+    that, it also holds on a curved path."""
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(pts) < window + 1:
+        raise ValueError(
+            f"need more than one gait cycle of samples ({window}) for a speed, got {len(pts)}"
+        )
+    smooth = np.column_stack([moving_average(pts[:, k], window) for k in range(2)])
+    length = float(np.sum(np.linalg.norm(np.diff(smooth, axis=0), axis=1)))
+    return length / ((len(smooth) - 1) * tick_s)
+
+
 @dataclass(frozen=True)
 class LineSway:
     """A trajectory against its best-fit line: RMS distance (m) and speed along the line (m/s)."""

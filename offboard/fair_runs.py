@@ -22,6 +22,7 @@ from offboard.fair_comparison import (
     match_stride,
     phase_table,
     sway_about_line,
+    walking_speed,
 )
 from offboard.simulated_config import SimulatedOffboardConfig
 from simulation.lockstep import LockstepRobot
@@ -62,6 +63,14 @@ def cycle_figures(result: EpisodeResult, robot: str = "salamander") -> CrossTrac
     period, tick = gait_timing(robot)
     e = result.path.cross_track_many(result.xy)
     return gait_averaged(e, cycle_samples(period, tick))
+
+
+def run_speed(result: EpisodeResult, robot: str = "salamander") -> float:
+    """Forward speed (m/s) of an evaluated run after its first SETTLE_S (the start transient),
+    its gait's sway averaged out (:func:`~offboard.fair_comparison.walking_speed`): the speed an
+    open-loop floor walk is matched to."""
+    period, tick = gait_timing(robot)
+    return walking_speed(result.xy[round(SETTLE_S / tick) :], tick, cycle_samples(period, tick))
 
 
 @dataclass(frozen=True)

@@ -331,16 +331,23 @@ def fair_jobs(res: dict, base: Any) -> dict[tuple, Job]:
     """The runs that need the reference's nominal runs first: the classical controllers
     speed-matched to it on every named path, the equal-stride sway floor at its speed on each,
     and its own straight-path gait replayed open loop."""
-    from offboard.fair_runs import STRIDE_CONTROLLERS, gait_floor, speed_matched, sway_floor
+    from offboard.fair_runs import (
+        STRIDE_CONTROLLERS,
+        gait_floor,
+        run_speed,
+        speed_matched,
+        sway_floor,
+    )
 
     jobs: dict[tuple, Job] = {}
     for spec in NAMED_PATHS:
-        m = res[("nominal", spec, REFERENCE)].metrics
-        if not m.completed:
+        ref = res[("nominal", spec, REFERENCE)]
+        if not ref.metrics.completed:
             continue
         for name in STRIDE_CONTROLLERS:
-            jobs[("match", spec, name)] = Job(speed_matched, (name, spec, m.duration_s, base))
-        jobs[("floor", spec)] = Job(sway_floor, (m.path_length_m / m.duration_s,))
+            target = ref.metrics.duration_s
+            jobs[("match", spec, name)] = Job(speed_matched, (name, spec, target, base))
+        jobs[("floor", spec)] = Job(sway_floor, (run_speed(ref),))
     straight = res[("nominal", "straight", REFERENCE)]
     if straight.metrics.completed:
         jobs[("gait-floor",)] = Job(gait_floor, (straight, base.loop.control_period_s))
@@ -421,6 +428,7 @@ def _path_sections(res: dict, data: dict, seeds: int, figs: Path) -> list[str]:
 
 def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
     from offboard.fair_comparison import ComparisonPoint, figure_name, plot_pareto
+    from offboard.fair_runs import SETTLE_S, run_speed
     from offboard.results_tables import Floor, fair_table, floor_text, straight_bar
 
     lines = [
@@ -432,8 +440,8 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
         "offboard/fair_runs.py; when no stride reaches it, the closest is shown). The "
         "cycle-averaged RMS is the RMS of the cross-track error's moving average over one gait "
         "cycle (the error without the gait's own sway); the sway floor is the RMS distance of "
-        "an open-loop straight walk at the same speed from its best-fit line "
-        "(docs/comparison.md).",
+        f"an open-loop straight walk from its best-fit line, at {REFERENCE}'s forward speed "
+        f"after the first {SETTLE_S:g} s (docs/comparison.md).",
         "",
     ]
     points = []
@@ -487,7 +495,7 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
                 g = Floor(
                     f"{REFERENCE}'s own gait replayed open loop",
                     gait.speed_mps,
-                    ref["path_length_m"] / ref["duration_s"],
+                    run_speed(res[("nominal", "straight", REFERENCE)]),
                     gait.rms_m,
                 )
                 data["fair/straight/gait_floor"] = {
@@ -547,6 +555,7 @@ def write_report(
     ``on_done(done, total, key)`` is called after each run; the speed-matched runs and sway
     floors, which need the reference's runs, come after the rest.
     """
+    from offboard.fair_runs import STRIDE_CONTROLLERS
     from offboard.simulated_config import load_simulated_config
 
     t0 = time.perf_counter()
@@ -558,7 +567,8 @@ def write_report(
     policies = {} if opts.quick else seed_policies(opts.seed_policies)
     scenarios = seed_scenarios() if policies else []
     tasks = episode_tasks(base, noisy, seeds, opts.quick, policies, scenarios)
-    later = 0 if opts.quick else 2 * len(NAMED_PATHS) + len(NAMED_PATHS) + 1
+    # fair_jobs: per named path the stride searches and a floor, and one gait floor
+    later = 0 if opts.quick else len(NAMED_PATHS) * (len(STRIDE_CONTROLLERS) + 1) + 1
     total = len(tasks) + later
 
     def first(n: int, _total: int, key: tuple) -> None:

@@ -1,8 +1,10 @@
 """`salamander results`: regenerate docs/results.md and docs/figures/ (run by hand, not in CI).
 
 SAC-IC, SAC, PI and pure pursuit on the straight path from 3 start offsets (paper Fig. 5), the
-sine (Fig. 6), circle and figure-8, over several mocap-noise seeds; then the shipped policies under
-dynamics perturbed beyond their training ranges. The report is `offboard/results.py`; this command
+sine (Fig. 6), circle and figure-8, over several mocap-noise seeds; the fair comparison (Pareto
+figures, speed-matched classical controllers, sway floors, the straight-path bars); every seed
+policy on the named and validation paths (also written to the seed table file); and the
+controllers under perturbed robot and mocap. The report is `offboard/results.py`; this command
 parses the flags and shows the progress.
 """
 
@@ -37,9 +39,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"episodes run in parallel processes (default {d.jobs})",
     )
     parser.add_argument(
+        "--seed-policies",
+        default=str(d.seed_policies),
+        help="folder of seed policies <algorithm>-s<seed>.onnx (algorithm sac-ic or sac) for the "
+        "seed table; a missing or empty folder gives a section that says so "
+        f"(default {d.seed_policies})",
+    )
+    parser.add_argument(
+        "--seeds-table",
+        default=str(d.seeds_table),
+        help=f"markdown file the seed table is also written to (default {d.seeds_table})",
+    )
+    parser.add_argument(
         "--quick",
         action="store_true",
-        help="one seed, no robustness section (a check that it runs)",
+        help="one seed; no robustness, seed table or speed matching (a check that it runs)",
     )
 
 
@@ -56,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         config=args.config,
         jobs=args.jobs,
         quick=args.quick,
+        seed_policies=Path(args.seed_policies),
+        seeds_table=Path(args.seeds_table),
     )
     shown = Progress()
     t0 = time.perf_counter()
@@ -72,5 +88,6 @@ def run(args: argparse.Namespace) -> int:
         wall = write_report(opts, on_done)
     finally:
         shown.close()
-    print(f"wrote {opts.out} and {opts.figures}/ in {wall:.0f} s")
+    extra = "" if opts.quick else f", {opts.seeds_table}"
+    print(f"wrote {opts.out}{extra} and {opts.figures}/ in {wall:.0f} s")
     return 0

@@ -18,6 +18,7 @@ from offboard.fair_comparison import (
     phase_table,
     plot_pareto,
     sway_about_line,
+    walking_speed,
 )
 
 
@@ -182,3 +183,22 @@ def test_phase_table_leaves_out_the_start_transient():
 def test_phase_table_refuses_a_run_too_short_to_fill_its_bins():
     with pytest.raises(ValueError, match=r"no command in gait-phase bin \d+ of 10"):
         phase_table(np.zeros((3, 3)), 0.1, 0.5, bins=10)
+
+
+def test_the_walking_speed_ignores_the_sway_of_each_gait_cycle() -> None:
+    tick, window = 0.005, 200  # one cycle: 1 s
+    t = np.arange(4000) * tick
+    xy = np.column_stack((0.1 * t, 0.02 * np.sin(2 * np.pi * t)))
+    assert walking_speed(xy, tick, window) == pytest.approx(0.1, rel=1e-3)
+
+
+def test_the_walking_speed_holds_on_a_curve() -> None:
+    tick, r, v = 0.005, 0.5, 0.08
+    a = np.arange(6000) * tick * v / r
+    xy = np.column_stack((r * np.sin(a), r * (1 - np.cos(a))))
+    assert walking_speed(xy, tick, 100) == pytest.approx(v, rel=1e-3)
+
+
+def test_a_walking_speed_needs_more_than_one_gait_cycle() -> None:
+    with pytest.raises(ValueError, match=r"more than one gait cycle of samples \(10\)"):
+        walking_speed(np.zeros((10, 2)), 0.005, 10)
