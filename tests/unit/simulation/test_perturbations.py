@@ -31,13 +31,17 @@ def test_the_trunk_mass_scale_changes_the_trunk_body_alone_and_holds_across_rese
             )
 
 
-def test_the_spine_residual_offsets_every_spine_joint_and_no_other() -> None:
+def test_the_spine_residual_offsets_every_spine_servo_and_no_other() -> None:
     robot = load_robot("salamander")
+    with perturbed_robot(Perturbation(), robot) as sim:
+        sim.reset()
+        nominal = sim.driver.read_state().position
     with perturbed_robot(Perturbation(spine_offset_rad=0.05), robot) as sim:
         sim.reset()
-        offsets = dict(zip(sim.driver.joint_names, sim.driver._offset, strict=True))
-    assert {j for j, v in offsets.items() if v != 0.0} == set(robot.spec.spine)
-    assert all(offsets[j] == pytest.approx(0.05) for j in robot.spec.spine)
+        delta = sim.driver.read_state().position - nominal
+        shifted = dict(zip(sim.driver.joint_names, delta, strict=True))
+    assert {j for j, v in shifted.items() if abs(v) > 1e-9} == set(robot.spec.spine)
+    assert all(shifted[j] == pytest.approx(0.05) for j in robot.spec.spine)
 
 
 def test_the_command_latency_and_servo_gain_take_effect_at_the_reset() -> None:
