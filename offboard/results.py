@@ -581,7 +581,7 @@ def write_report(
 
         def second(n: int, _total: int, key: tuple) -> None:
             if on_done is not None:
-                on_done(done + n, max(total, done + _total), key)
+                on_done(done + n, done + _total, key)
 
         res.update(run_episodes(fair_jobs(res, base), max(1, opts.jobs), second))
     data: dict = {}
