@@ -427,7 +427,12 @@ def _path_sections(res: dict, data: dict, seeds: int, figs: Path) -> list[str]:
 
 
 def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
-    from offboard.fair_comparison import ComparisonPoint, figure_name, plot_pareto
+    from offboard.fair_comparison import (
+        MATCH_TOLERANCE,
+        ComparisonPoint,
+        figure_name,
+        plot_pareto,
+    )
     from offboard.fair_runs import SETTLE_S, run_speed
     from offboard.results_tables import Floor, fair_table, floor_text, straight_bar
 
@@ -436,7 +441,8 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
         "",
         "Default config, seed 0, no mocap noise, nominal start. Beside every controller as "
         f"configured, PI and pure pursuit run with the stride budget whose completion time "
-        f"matches {REFERENCE}'s within 5 % (`<controller>@{REFERENCE}-speed`, "
+        f"matches {REFERENCE}'s within {MATCH_TOLERANCE * 100:g} % "
+        f"(`<controller>@{REFERENCE}-speed`, "
         "offboard/fair_runs.py; when no stride reaches it, the closest is shown). The "
         "cycle-averaged RMS is the RMS of the cross-track error's moving average over one gait "
         "cycle (the error without the gait's own sway); the sway floor is the RMS distance of "

@@ -164,16 +164,27 @@ def fair_table(
         "|---|---|---|---|---|---|---|---|",
     ]
     ref = runs.get(reference)
+    wins = []
     for label, r in runs.items():
         done = "yes" if r["completed"] else f"**{r['reason']}**"
         m = matches.get(label)
         verdict = "" if label == reference or ref is None else beats(ref, r)
+        if verdict:
+            wins.append(verdict.startswith("yes"))
         lines.append(
             f"| {label} | {done} | {r['duration_s']:.1f} | {r['rms_cross_track_m'] * 100:.2f}"
             f" | {r.get('cycle_rms_cross_track_m', float('nan')) * 100:.2f}"
             f" | {r['max_cross_track_m'] * 100:.1f} | {match_text(m) if m else ''} | {verdict} |"
         )
-    return [*lines, ""]
+    lines.append("")
+    if wins:
+        every = "**yes**" if all(wins) else "**no**"
+        lines += [
+            f"{reference} has the lower RMS at equal or shorter time than every other run: "
+            f"{every} ({sum(wins)} of {len(wins)}).",
+            "",
+        ]
+    return lines
 
 
 @dataclass(frozen=True)

@@ -124,6 +124,13 @@ def test_the_fair_table_shows_raw_and_cycle_rms_and_the_stride_search() -> None:
     assert "stride 80 mm: 50.2 s for 28.1 s (+78.6 %), **not matched** (closest shown)" in lines[4]
 
 
+def test_the_fair_table_says_whether_the_reference_beats_every_other_run() -> None:
+    runs = {"sac-ic": run(2.0, time_s=28.0), "pi": run(2.1, time_s=54.0), "sac": run(2.5)}
+    assert "than every other run: **yes** (2 of 2)." in fair_table(runs, {})[-2]
+    runs["pure-pursuit"] = run(1.0, time_s=40.0)
+    assert "than every other run: **no** (2 of 3)." in fair_table(runs, {})[-2]
+
+
 def test_the_straight_bar_divides_by_the_first_floor_matched_in_speed() -> None:
     floors = [Floor("equal strides", 0.081, 0.106, 0.0204), Floor("own gait", 0.104, 0.106, 0.0229)]
     lines = straight_bar(run(2.45, mean_cm=-0.61), floors)
