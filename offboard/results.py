@@ -426,6 +426,58 @@ def _path_sections(res: dict, data: dict, seeds: int, figs: Path) -> list[str]:
     return lines
 
 
+def _floor_lines(res: dict, data: dict, spec: str, ref: dict) -> list[str]:
+    """The sway floors of one path at the reference's speed; on the straight path also its own
+    gait's floor and the straight-path bars (quick reports have no floors: undetermined)."""
+    from offboard.fair_runs import run_speed
+    from offboard.results_tables import Floor, floor_text, straight_bar
+
+    lines: list[str] = []
+    floors: list[Floor] = []
+    floor = res.get(("floor", spec))
+    if floor is not None:
+        f = Floor(
+            f"equal-stride walk, stride {floor.match.stride * 1000:.0f} mm",
+            floor.match.value,
+            floor.target_speed_mps,
+            floor.rms_m,
+        )
+        data[f"fair/{spec}/sway_floor"] = {
+            "stride_m": floor.match.stride,
+            "speed_mps": f.speed_mps,
+            "target_mps": f.target_mps,
+            "rms_m": f.rms_m,
+            "cycle_rms_m": floor.cycle_rms_m,
+        }
+        lines += [f"Open-loop sway floor at {REFERENCE}'s speed: {floor_text(f)}.", ""]
+        floors.append(f)
+    if spec != "straight":
+        return lines
+    gait = res.get(("gait-floor",))
+    if gait is not None:
+        g = Floor(
+            f"{REFERENCE}'s own gait replayed open loop",
+            gait.speed_mps,
+            run_speed(res[("nominal", "straight", REFERENCE)]),
+            gait.rms_m,
+        )
+        data["fair/straight/gait_floor"] = {
+            "speed_mps": g.speed_mps,
+            "target_mps": g.target_mps,
+            "rms_m": g.rms_m,
+            "heading_drift_rad": gait.heading_drift_rad,
+        }
+        lines += [f"Its own gait's floor: {floor_text(g)}.", ""]
+        floors.append(g)
+    return [
+        *lines,
+        f"**Straight-path bars for {REFERENCE}** (the first floor matched in speed):",
+        "",
+        *straight_bar(ref, floors),
+        "",
+    ]
+
+
 def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
     from offboard.fair_comparison import (
         MATCH_TOLERANCE,
@@ -433,8 +485,8 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
         figure_name,
         plot_pareto,
     )
-    from offboard.fair_runs import SETTLE_S, run_speed
-    from offboard.results_tables import Floor, fair_table, floor_text, straight_bar
+    from offboard.fair_runs import SETTLE_S
+    from offboard.results_tables import fair_table
 
     lines = [
         "## Error against completion time (fair comparison)",
@@ -451,7 +503,6 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
         "",
     ]
     points = []
-    floors: list[Floor] = []
     for spec in NAMED_PATHS:
         runs: dict[str, dict] = {n: res[("nominal", spec, n)].summary() for n in CONTROLLERS}
         matches = {}
@@ -475,49 +526,10 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
             )
         lines += [f"### {spec}", "", *fair_table(runs, matches, REFERENCE)]
         ref = runs[REFERENCE]
-        floor = res.get(("floor", spec))
-        if floor is not None:
-            f = Floor(
-                f"equal-stride walk, stride {floor.match.stride * 1000:.0f} mm",
-                floor.match.value,
-                floor.target_speed_mps,
-                floor.rms_m,
-            )
-            data[f"fair/{spec}/sway_floor"] = {
-                "stride_m": floor.match.stride,
-                "speed_mps": f.speed_mps,
-                "target_mps": f.target_mps,
-                "rms_m": f.rms_m,
-                "cycle_rms_m": floor.cycle_rms_m,
-            }
-            lines += [f"Open-loop sway floor at {REFERENCE}'s speed: {floor_text(f)}.", ""]
-            if spec == "straight":
-                floors.append(f)
-        elif not ref["completed"]:
+        if ref["completed"]:
+            lines += _floor_lines(res, data, spec, ref)
+        else:
             lines += [f"{REFERENCE} did not complete: no speed matching, no sway floor.", ""]
-        if spec == "straight":
-            gait = res.get(("gait-floor",))
-            if gait is not None:
-                g = Floor(
-                    f"{REFERENCE}'s own gait replayed open loop",
-                    gait.speed_mps,
-                    run_speed(res[("nominal", "straight", REFERENCE)]),
-                    gait.rms_m,
-                )
-                data["fair/straight/gait_floor"] = {
-                    "speed_mps": g.speed_mps,
-                    "target_mps": g.target_mps,
-                    "rms_m": g.rms_m,
-                    "heading_drift_rad": gait.heading_drift_rad,
-                }
-                lines += [f"Its own gait's floor: {floor_text(g)}.", ""]
-                floors.append(g)
-            lines += [
-                f"**Straight-path bars for {REFERENCE}** (the first floor matched in speed):",
-                "",
-                *straight_bar(ref, floors),
-                "",
-            ]
         lines += [f"![{spec}: error against completion time]({REL}/{figure_name(spec)})", ""]
     plot_pareto(points, figs)
     return lines
