@@ -305,11 +305,12 @@ def episode_tasks(
     policies: dict[str, dict[int, Path]] | None = None,
     scenarios: list[ValidationScenario] | None = None,
 ) -> dict[tuple, tuple]:
-    """Every episode of the report: key -> the arguments of one episode (seed policies and
-    robustness only when not ``quick``)."""
+    """Every episode of the report: key -> the arguments of one episode (seed policies,
+    robustness and the curves' nominal runs only when not ``quick``)."""
     tasks: dict[tuple, tuple] = {}
     for name in CONTROLLERS:
-        for spec in NAMED_PATHS:
+        # A quick report compares on the straight path only: the curves' runs are the long ones.
+        for spec in ("straight",) if quick else NAMED_PATHS:
             tasks[("nominal", spec, name)] = (name, spec, base, 0, 0.0, None)
         for o in STRAIGHT_OFFSETS:
             for sd in range(seeds):
@@ -503,7 +504,7 @@ def _fair_section(res: dict, data: dict, figs: Path) -> list[str]:
         "",
     ]
     points = []
-    for spec in NAMED_PATHS:
+    for spec in [p for p in NAMED_PATHS if ("nominal", p, REFERENCE) in res]:
         runs: dict[str, dict] = {n: res[("nominal", spec, n)].summary() for n in CONTROLLERS}
         matches = {}
         for name in CONTROLLERS:

@@ -18,15 +18,25 @@ from offboard.results import (
 
 def test_a_quick_report_has_one_episode_per_controller_path_and_offset() -> None:
     tasks = episode_tasks("base", "noisy", seeds=1, quick=True)
-    per_controller = len(NAMED_PATHS) + len(STRAIGHT_OFFSETS) + len(OTHER_PATHS)
+    per_controller = 1 + len(STRAIGHT_OFFSETS) + len(OTHER_PATHS)
     assert len(tasks) == len(CONTROLLERS) * per_controller
     assert not [k for k in tasks if k[0] == "robust"]
 
 
+def test_the_full_report_compares_every_controller_on_every_named_path_and_quick_on_straight():
+    full = episode_tasks("base", "noisy", seeds=1, quick=False)
+    quick = episode_tasks("base", "noisy", seeds=1, quick=True)
+    assert {k[1:] for k in full if k[0] == "nominal"} == {
+        (p, c) for p in NAMED_PATHS for c in CONTROLLERS
+    }
+    assert {k[1] for k in quick if k[0] == "nominal"} == {"straight"}
+
+
 def test_the_nominal_runs_use_the_noise_free_config_and_the_seeded_ones_the_noisy_one() -> None:
-    tasks = episode_tasks("base", "noisy", seeds=2, quick=True)
+    tasks = episode_tasks("base", "noisy", seeds=2, quick=False)
     assert all(tasks[("nominal", p, c)][2] == "base" for c in CONTROLLERS for p in NAMED_PATHS)
-    assert {tasks[k][2] for k in tasks if k[0] != "nominal"} == {"noisy"}
+    seeded = {"straight", *OTHER_PATHS}
+    assert {tasks[k][2] for k in tasks if k[0] in seeded} == {"noisy"}
     assert {tasks[k][3] for k in tasks if k[0] == "straight"} == {0, 1}  # the seeds
 
 
