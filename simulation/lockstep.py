@@ -11,6 +11,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from hal.drivers import mujoco_kernel
+from hal.drivers.mujoco_physics import StateRecord
 from hal.errors import TargetError
 from hal.robot import RobotDescription, load_robot
 from hal.types import Pose, Pose2D
@@ -31,10 +33,11 @@ CCW_LEGS = ("LF", "LH", "RH", "RF")
 _plan_compiled = None
 
 
-def _plan(n, ticks, period, targets, t, cmd, state, q, err, stance, out, static):
+def _plan(n, ticks, period, targets, stances, t, cmd, state, q, err, stance, out, static):
     """``n`` controller ticks of robots r at times ``(ticks[r] + i) * period``, targets into
-    ``targets[i, r]``: the controller does not read the robot's state, so a control period's
-    ticks can run ahead of its physics (compiled with the controller's kernel)."""
+    ``targets[i, r]`` (and the gait's stance flags into ``stances[i, r]`` unless it is empty):
+    the controller does not read the robot's state, so a control period's ticks can run ahead
+    of its physics (compiled with the controller's kernel)."""
     for i in range(n):
         for r in range(t.shape[0]):
             t[r] = (ticks[r] + i) * period
@@ -42,21 +45,35 @@ def _plan(n, ticks, period, targets, t, cmd, state, q, err, stance, out, static)
         for r in range(out.shape[0]):
             for j in range(out.shape[1]):
                 targets[i, r, j] = out[r, j]
+        if stances.shape[0] > 0:
+            for r in range(stance.shape[0]):
+                for j in range(stance.shape[1]):
+                    stances[i, r, j] = stance[r, j]
+
+
+_NO_STANCES = np.empty((0, 0, 0))
 
 
 def plan_ticks(
-    tick_args: tuple, ticks: np.ndarray, period: float, n: int, targets: np.ndarray
+    tick_args: tuple,
+    ticks: np.ndarray,
+    period: float,
+    n: int,
+    targets: np.ndarray,
+    stances: np.ndarray | None = None,
 ) -> None:
     """The compiled controller's next ``n`` ticks for robots at tick counts ``ticks`` (int64,
     one per robot) into ``targets`` (n, robots, joints), in one call; ``tick_args`` are the
-    kernel's arguments (times, commands, state, ... and the static configuration)."""
+    kernel's arguments (times, commands, state, ... and the static configuration). ``stances``
+    (n, robots, legs), if given, receives each tick's stance flags (1.0 stance, 0.0 swing)."""
     global _plan_compiled
     if _plan_compiled is None:
         import numba
 
         kernel.load()
         _plan_compiled = numba.njit(cache=True, nogil=True)(_plan)
-    _plan_compiled(n, ticks, period, targets, *tick_args[:7], tuple(tick_args[7:]))
+    flags = _NO_STANCES if stances is None else stances
+    _plan_compiled(n, ticks, period, targets, flags, *tick_args[:7], tuple(tick_args[7:]))
 
 
 class LockstepRobot:
@@ -106,15 +123,22 @@ class LockstepRobot:
         self.ticks += 1
         return sent
 
-    def plan(self, cmd: LocomotionCommand, n: int) -> np.ndarray:
+    def plan(self, cmd: LocomotionCommand, n: int, stance: np.ndarray | None = None) -> np.ndarray:
         """The controller's targets (n, joints) for the next ``n`` ticks with ``cmd`` held,
-        ticked ahead of the physics (the controller is open loop): :meth:`walk` sends them."""
+        ticked ahead of the physics (the controller is open loop): :meth:`walk` sends them.
+        ``stance`` (n, 4), if given, receives each tick's stance flags (LEG_ORDER, 1.0 stance)."""
         c = self.controller
         if c.kernel != "compiled":
-            return np.array([c.step((self.ticks + i) * self.period, cmd) for i in range(n)])
+            rows = []
+            for i in range(n):
+                rows.append(c.step((self.ticks + i) * self.period, cmd))
+                if stance is not None:
+                    stance[i] = c.stance
+            return np.array(rows)
         c.load_command(cmd)
         targets = np.empty((n, 1, len(self.robot.joint_names)))
-        plan_ticks(c._tick_args(), np.array([self.ticks]), self.period, n, targets)
+        flags = None if stance is None else stance.reshape(n, 1, stance.shape[-1])
+        plan_ticks(c._tick_args(), np.array([self.ticks]), self.period, n, targets, flags)
         c.invalidate_status()
         return targets[:, 0]
 
@@ -124,14 +148,16 @@ class LockstepRobot:
         read: np.ndarray,
         trunk_xpos: np.ndarray,
         trunk_xmat: np.ndarray,
+        record: StateRecord | None = None,
     ) -> np.ndarray:
         """Send planned ``targets`` (n, joints), one tick each, as :meth:`write` would one by
         one; after each tick whose ``read`` flag is set, the trunk site's world position and
-        rotation matrix into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9)."""
+        rotation matrix into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9), and
+        after every tick its state into ``record`` if given (as ``Simulation.record``)."""
         core = self.driver.sim
         before = core.steps
         try:
-            sent = self.driver.write_sequence(targets, read, trunk_xpos, trunk_xmat)
+            sent = self.driver.write_sequence(targets, read, trunk_xpos, trunk_xmat, record)
         except TargetError:
             self.ticks += (core.steps - before) // self.driver.substeps
             raise
@@ -178,10 +204,14 @@ class LockstepRobot:
 class WalkRecorder:
     """A lockstep walk's per-tick record in preallocated arrays, margins computed at the end.
 
-    :meth:`record` after each tick copies the trunk pose, the feet, the CoM and the gait's stance
-    flags (no Python objects per tick); every ``contact_every``-th tick also the physical foot
-    contacts, which cost more to read. The support margins of all ticks are then computed in
-    one vectorised pass.
+    Each tick stores the trunk pose, the feet, the CoM and the gait's stance flags (no Python
+    objects per tick); every ``contact_every``-th tick also the physical foot contacts, which
+    cost more to read. The support margins of all ticks are then computed in one vectorised
+    pass.
+
+    :meth:`walk` runs and records many ticks in one compiled call when the controller's kernel
+    and the driver's compiled periods are available (:attr:`compiled`), else tick by tick
+    (:meth:`record` after each :meth:`LockstepRobot.tick`); both store the same values.
 
     Positions are those ``mj_step`` computed at the start of the tick's last physics step (its
     contacts belong to that state too), so recording adds no kinematics pass: each sample is an
@@ -189,62 +219,97 @@ class WalkRecorder:
     """
 
     def __init__(self, sim: LockstepRobot, ticks: int, contact_every: int = 4) -> None:
-        if ticks < 1 or contact_every < 1:
-            raise ValueError(f"ticks ({ticks}) and contact_every ({contact_every}) must be >= 1")
+        core = sim.driver.sim
         self.sim = sim
-        self._core = sim.driver.sim
+        self._core = core
+        self.state = StateRecord(ticks, core.model.nsite, len(core.legs), contact_every)
         self.contact_every = contact_every
-        legs = self._core.legs
-        self._to_leg_order = [legs.index(leg) for leg in LEG_ORDER]
-        self.t = np.empty(ticks)
-        # Every site of the model per tick (one block copy); the trunk and the feet are picked
-        # out when the margins are computed, not per tick.
-        self._sites = np.empty((ticks, *self._core.data.site_xpos.shape))
-        self._picked = np.concatenate(([self._core.trunk_site], self._core.foot_sites))
-        self._xmat = np.empty((ticks, 9))
-        self.com = np.empty((ticks, 3))
-        self.stance = np.empty((ticks, 4))
-        self._contacts = np.zeros(((ticks + contact_every - 1) // contact_every, len(legs)), bool)
-        self.n = 0
+        self._to_leg_order = [core.legs.index(leg) for leg in LEG_ORDER]
+        self._picked = np.concatenate(([core.trunk_site], core.foot_sites))
+        self._stance = np.empty((ticks, 4))
+        #: Whether :meth:`walk` runs in compiled calls (else tick by tick).
+        self.compiled = (
+            sim.controller.kernel == "compiled"
+            and mujoco_kernel.AVAILABLE
+            and core.records_compiled
+            and sim.driver.step_hook is None
+            and not sim.driver.viewing
+        )
+        if self.compiled:
+            # Load the compiled code now, so the walk's own timing does not include it.
+            self.walk(LocomotionCommand(), 0)
+
+    @property
+    def n(self) -> int:
+        """Ticks recorded so far."""
+        return self.state.n
 
     def record(self) -> None:
-        """Store the state after the tick just run."""
-        k, core = self.n, self._core
-        self.t[k] = core.snapshot(self._sites[k], self._xmat[k], self.com[k], fresh=False)
-        self.stance[k] = self.sim.controller.stance
-        if k % self.contact_every == 0:
-            core.contacts_into(self._contacts[k // self.contact_every])
-        self.n = k + 1
+        """Store the state after the tick just run (the tick-by-tick path)."""
+        self._stance[self.state.n] = self.sim.controller.stance
+        self._core.record(self.state)
+
+    def walk(self, cmd: LocomotionCommand, n: int) -> None:
+        """Run and record ``n`` ticks holding ``cmd``: planned at once and sent in one
+        compiled call when :attr:`compiled`, else tick by tick."""
+        sim, k = self.sim, self.state.n
+        if not self.compiled:
+            for _ in range(n):
+                sim.tick(cmd)
+                self.record()
+            return
+        targets = sim.plan(cmd, n, self._stance[k : k + n])
+        sim.walk(targets, np.zeros(n, bool), np.empty((n, 3)), np.empty((n, 9)), self.state)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Simulation time (s) of each recorded state (n,)."""
+        return self.state.t[: self.n]
+
+    @property
+    def com(self) -> np.ndarray:
+        """World centre of mass of the robot (n, 3)."""
+        return self.state.com[: self.n]
+
+    @property
+    def stance(self) -> np.ndarray:
+        """The gait's stance flags (n, 4), LEG_ORDER, 1.0 in stance."""
+        return self._stance[: self.n]
+
+    @property
+    def contacts(self) -> np.ndarray:
+        """Per contact sample (every ``contact_every``-th tick), whether each foot touches the
+        floor (samples, 4), LEG_ORDER."""
+        rows = (self.n + self.contact_every - 1) // self.contact_every
+        return self.state.contacts[:rows][:, self._to_leg_order]
 
     @property
     def position(self) -> np.ndarray:
         """World trunk site positions (n, 3)."""
-        return self._sites[: self.n, self._picked[0]]
+        return self.state.sites[: self.n, self._picked[0]]
 
     def quaternions(self) -> np.ndarray:
         """World trunk site orientations (n, 4), w first."""
         quat = np.empty((self.n, 4))
         for k in range(self.n):
-            mujoco.mju_mat2Quat(quat[k], self._xmat[k])
+            mujoco.mju_mat2Quat(quat[k], self.state.xmat[k])
         return quat
 
     @property
     def feet(self) -> np.ndarray:
         """World foot positions (n, 4, 3), LEG_ORDER."""
-        return self._sites[: self.n][:, self._picked[1:][self._to_leg_order]]
+        return self.state.sites[: self.n][:, self._picked[1:][self._to_leg_order]]
 
     def stance_margins(self) -> np.ndarray:
         """Per tick, the CoM margin (m) inside the polygon of the feet in stance by the gait."""
         ccw = [LEG_ORDER.index(leg) for leg in CCW_LEGS]
         feet = self.feet[:, ccw, :2]
-        return ordered_polygon_margins(
-            self.com[: self.n, :2], feet, self.stance[: self.n, ccw] > 0.5
-        )
+        return ordered_polygon_margins(self.com[:, :2], feet, self.stance[:, ccw] > 0.5)
 
     def contact_margins(self) -> np.ndarray:
         """Per contact sample, the CoM margin (m) inside the feet physically touching the floor."""
         ccw = [LEG_ORDER.index(leg) for leg in CCW_LEGS]
         rows = np.arange(0, self.n, self.contact_every)
-        touching = self._contacts[: len(rows)][:, self._to_leg_order][:, ccw]
+        touching = self.contacts[:, ccw]
         feet = self.feet[rows][:, ccw, :2]
         return support_margins(self.com[rows, :2], feet, touching)

@@ -28,7 +28,7 @@ import numpy as np
 from hal.clamp import MAX_ABS_TARGET_RAD
 from hal.driver import Driver
 from hal.drivers import mujoco_kernel
-from hal.drivers.mujoco_physics import Scale, Simulation
+from hal.drivers.mujoco_physics import Scale, Simulation, StateRecord
 from hal.errors import DriverIOError, LifecycleError, TargetError
 from hal.robot import RobotDescription
 from hal.types import DriverState, JointState, Pose
@@ -139,6 +139,11 @@ class MujocoDriver(Driver):
         return self._substeps
 
     @property
+    def viewing(self) -> bool:
+        """Whether the MuJoCo viewer is open (its periods then go through the per-write path)."""
+        return self._viewer is not None
+
+    @property
     def latency(self) -> float:
         """The command latency in effect (s), possibly randomized."""
         return self._sim.latency
@@ -206,15 +211,17 @@ class MujocoDriver(Driver):
         read: np.ndarray,
         trunk_xpos: np.ndarray,
         trunk_xmat: np.ndarray,
+        record: StateRecord | None = None,
     ) -> np.ndarray:
         """Lockstep only: :meth:`write_targets` for each row of ``targets`` (n, joints) in turn,
         one control period each; returns what was sent (n, joints).
 
         After each row whose ``read`` flag (n,) is set, the trunk site's world position and
         rotation matrix go into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9), so
-        a caller sampling the pose at some ticks needs no call per tick. Clamping, counters,
-        errors and physics are those of the writes one by one: a refused row raises after the
-        rows before it have run.
+        a caller sampling the pose at some ticks needs no call per tick; with ``record``, every
+        row's state goes into it (as ``Simulation.record`` after each write). Clamping,
+        counters, errors and physics are those of the writes one by one: a refused row raises
+        after the rows before it have run.
         """
         if self.mode != "lockstep":
             raise LifecycleError("write_sequence() is for lockstep mode")
@@ -222,8 +229,13 @@ class MujocoDriver(Driver):
             self._require(DriverState.ENABLED, "write_sequence")
         n = targets.shape[0]
         sent = np.empty((n, len(self.joint_names)))
-        if self.step_hook is None and self._viewer is None and mujoco_kernel.AVAILABLE:
-            self._guard(self._write_compiled, targets, sent, read, trunk_xpos, trunk_xmat)
+        if (
+            self.step_hook is None
+            and self._viewer is None
+            and mujoco_kernel.AVAILABLE
+            and (record is None or self._sim.records_compiled)
+        ):
+            self._guard(self._write_compiled, targets, sent, read, trunk_xpos, trunk_xmat, record)
             return sent
         clamp, counters, names = self.clamp, self.counters, self.joint_names
         prev, refused = self._last_target, None
@@ -242,16 +254,16 @@ class MujocoDriver(Driver):
             prev = sent[i]
         if n:
             if self.step_hook is not None or self._viewer is not None:
-                self._write_rows(sent[:n], read, trunk_xpos, trunk_xmat)
+                self._write_rows(sent[:n], read, trunk_xpos, trunk_xmat, record)
             else:
                 true_targets = sent[:n] if self._identity else self._to_true(sent[:n])
-                self._guard(self._run_rows, true_targets, read, trunk_xpos, trunk_xmat)
+                self._guard(self._run_rows, true_targets, read, trunk_xpos, trunk_xmat, record)
             self._last_target = sent[n - 1]
         if refused is not None:
             raise refused
         return sent
 
-    def _write_compiled(self, targets, sent, read, trunk_xpos, trunk_xmat) -> None:
+    def _write_compiled(self, targets, sent, read, trunk_xpos, trunk_xmat, record) -> None:
         if self._thread_error is not None:
             self._raise_thread_error()
         c = self.clamp
@@ -274,6 +286,7 @@ class MujocoDriver(Driver):
                 read,
                 trunk_xpos,
                 trunk_xmat,
+                record,
             )
         if counts[2].any():
             c = self.counters
@@ -288,16 +301,19 @@ class MujocoDriver(Driver):
         if status == mujoco_kernel.DIVERGED:
             self._sim.check()
 
-    def _run_rows(self, true_targets, read, trunk_xpos, trunk_xmat) -> None:
+    def _run_rows(self, true_targets, read, trunk_xpos, trunk_xmat, record) -> None:
         if self._thread_error is not None:
             self._raise_thread_error()
         with self._lock:
-            self._sim.run(true_targets, self._substeps, read, trunk_xpos, trunk_xmat)
+            self._sim.run(true_targets, self._substeps, read, trunk_xpos, trunk_xmat, record)
 
-    def _write_rows(self, sent, read, trunk_xpos, trunk_xmat) -> None:
+    def _write_rows(self, sent, read, trunk_xpos, trunk_xmat, record) -> None:
         # With a step hook or a viewer, each period goes through the per-write path.
         for i in range(sent.shape[0]):
             self._guard(self._write, sent[i])
+            if record is not None:
+                with self._lock:
+                    self._sim.record(record)
             if read[i]:
                 with self._lock:
                     self._sim.trunk_pose()  # the kinematics pass of this state

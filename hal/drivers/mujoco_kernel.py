@@ -3,7 +3,8 @@
 :func:`run` does for each row of targets what a ``write_targets`` does in lockstep mode: the
 driver's clamp (the arithmetic of :func:`hal.clamp_kernel.limit`), the miscalibration mapping,
 the command delay line, the period's physics steps and the divergence check; and, where asked,
-the trunk site's pose after the period. It calls MuJoCo's C ``mj_step`` and ``mj_kinematics``
+the trunk site's pose after the period, and (for a recorded walk) the state after each period.
+It calls MuJoCo's C ``mj_step`` and ``mj_kinematics``
 directly (on the model and data the Python bindings own), without the GIL, so
 the ticks cost what their physics costs and simulation threads step in parallel. The Python
 path of :class:`~hal.drivers.mujoco_physics.Simulation` stays the reference and the fallback.
@@ -14,9 +15,12 @@ on this path: the process stops with MuJoCo's message.
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 def _mujoco_library() -> Path | None:
@@ -68,6 +72,7 @@ def load() -> None:
     g["_clamp"] = clamp_kernel.limit
     g["_mj_step"] = types.ExternalFunction("mj_step", signature)
     g["_mj_kinematics"] = types.ExternalFunction("mj_kinematics", signature)
+    g["_record_state"] = numba.njit(cache=True, nogil=True)(_record_state)
     g["run"] = numba.njit(cache=True, nogil=True)(run)
     _loaded = True
 
@@ -100,6 +105,8 @@ def run(
     site_xmat,
     trunk_xpos,
     trunk_xmat,
+    record,
+    source,
 ):
     """Rows of ``targets`` (n, joints) from row ``ring[3]`` on, one period each; returns
     ``(status, rows done)``.
@@ -111,6 +118,11 @@ def run(
     warning counters, ``warn_idx`` the ones that mean divergence. ``site_xpos`` / ``site_xmat``:
     the trunk site's rows of the data, copied into row i of ``trunk_xpos`` / ``trunk_xmat``
     after row i when ``read[i]``.
+
+    ``record`` (first row, times, sites, trunk rotations, CoMs, contacts, contact period) takes
+    after row i, into its row ``first + i``, what :meth:`~hal.drivers.mujoco_physics.Simulation.
+    record` takes (empty times: nothing); ``source`` are the live views it copies from (see
+    :func:`state_views`), the foot table of geom pairs and the timestep.
     """
     limit, step_fn, kinematics_fn = _clamp, _mj_step, _mj_kinematics
     n, nj = targets.shape
@@ -162,6 +174,8 @@ def run(
         if warn[warn_idx[0]] or warn[warn_idx[1]] or warn[warn_idx[2]]:
             status = 2
             break
+        if record[1].shape[0] > 0:
+            _record_state(record, source, i - 1)
         if read[i - 1]:
             kinematics_fn(model, data)
             for j in range(3):
@@ -170,3 +184,74 @@ def run(
                 trunk_xmat[i - 1, j] = site_xmat[j]
     ring[0], ring[1], ring[2], ring[3] = head, count, step, i
     return status, i
+
+
+def _record_state(record, source, i):
+    """The state after row ``i`` into the record (the arithmetic of ``Simulation.record``)."""
+    first, times, sites, xmats, coms, contacts, every = record
+    site_xpos, xmat, com, time, ncon, geoms, pair_leg, ngeom, timestep = source
+    r = first + i
+    # mj_step left the positions of its last step's start: a timestep before data.time.
+    times[r] = time[0] - timestep
+    for s in range(site_xpos.shape[0]):
+        for j in range(3):
+            sites[r, s, j] = site_xpos[s, j]
+    for j in range(9):
+        xmats[r, j] = xmat[j]
+    for j in range(3):
+        coms[r, j] = com[j]
+    if r % every == 0:
+        touching = contacts[r // every]
+        touching[:] = False
+        for c in range(ncon[0]):
+            g0, g1 = geoms[c, 0], geoms[c, 1]
+            if g0 >= 0 and g1 >= 0:
+                leg = pair_leg[g0 * ngeom + g1]
+                if leg >= 0:
+                    touching[leg] = True
+
+
+def state_views(data: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Live views of the mjData fields :func:`run` records that the bindings give only as
+    copies: ``ncon`` (1,) int32, ``time`` (1,) float64, and the contacts' geom pairs (rows,
+    2) int32. None when they cannot be located and checked in this MuJoCo build (then a
+    recorded walk runs tick by tick).
+
+    They are found beside fields the bindings do give as views (the count fields follow the
+    timer statistics in mjData; MuJoCo keeps the contacts at the start of its arena, which
+    never moves) and checked against the bindings' values. ``data`` must be in a state with
+    contacts; the views are valid while ``data`` lives.
+    """
+    timer = data.timer.duration
+    counts_at = timer.__array_interface__["data"][0] + timer.strides[0] * timer.shape[0]
+    counts = _view(counts_at, ctypes.c_int32, 5)
+    if data.ncon == 0 or counts.tolist() != [data.ncon, data.ne, data.nf, data.nl, data.nefc]:
+        return None
+    # The time field lies a few counters further on: find it by a value it cannot hold by
+    # chance, then put the time back.
+    saved, data.time = data.time, 2.0**-7 + 12345.0
+    try:
+        doubles = _view(counts_at, ctypes.c_double, 32)
+        found = np.flatnonzero(doubles == data.time)
+    finally:
+        data.time = saved
+    if found.size != 1:
+        return None
+    time = _view(counts_at + 8 * int(found[0]), ctypes.c_double, 1)
+    geom = data.contact.geom
+    stride = geom.strides[0]
+    if stride % 4 or geom.strides[1] != 4:
+        return None
+    rows = data.narena // stride - 1  # every contact the arena can hold
+    words = _view(geom.__array_interface__["data"][0], ctypes.c_int32, rows * (stride // 4))
+    return counts[:1], time, words.reshape(rows, stride // 4)[:, :2]
+
+
+def contacts_address(data: Any) -> int | None:
+    """Where the contacts' geom pairs start now (None without contacts): the check that the
+    array :func:`state_views` found has not moved."""
+    return data.contact.geom.__array_interface__["data"][0] if data.ncon else None
+
+
+def _view(address: int, ctype: Any, count: int) -> np.ndarray:
+    return np.ctypeslib.as_array((ctype * count).from_address(address))

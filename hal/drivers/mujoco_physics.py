@@ -59,6 +59,28 @@ def _sample(value: Scale, rng: np.random.Generator, name: str, lo_ok: float) -> 
     return v
 
 
+class StateRecord:
+    """A lockstep run's state after each tick, in preallocated arrays (:meth:`Simulation.record`).
+
+    Rows are ticks: :attr:`t` the time the state belongs to, :attr:`sites` the world positions
+    of all the model's sites, :attr:`xmat` the trunk site's rotation matrix, :attr:`com` the
+    robot's centre of mass; :attr:`contacts` per leg whether its foot touches the floor, every
+    ``contact_every``-th tick (rows 0, k, 2k, ...), as reading contacts costs more. :attr:`n`
+    counts the rows filled.
+    """
+
+    def __init__(self, ticks: int, nsite: int, legs: int, contact_every: int) -> None:
+        if ticks < 1 or contact_every < 1:
+            raise ValueError(f"ticks ({ticks}) and contact_every ({contact_every}) must be >= 1")
+        self.t = np.empty(ticks)
+        self.sites = np.empty((ticks, nsite, 3))
+        self.xmat = np.empty((ticks, 9))
+        self.com = np.empty((ticks, 3))
+        self.contacts = np.zeros(((ticks + contact_every - 1) // contact_every, legs), bool)
+        self.contact_every = contact_every
+        self.n = 0
+
+
 class Simulation:
     """MuJoCo model of one robot with servo-like position actuators and a command delay line."""
 
@@ -151,6 +173,35 @@ class Simulation:
         self._trunk_xmat = d.site_xmat[self.trunk_site]
         self._trunk_com = d.subtree_com[self.trunk_body]
         self.reset()
+        # What the compiled periods record from (the home keyframe has contacts to check the
+        # views against); placeholders of the same array types when the views are not found.
+        views = mujoco_kernel.state_views(d)
+        self._contacts_at = mujoco_kernel.contacts_address(d) if views else None
+        ncon, time, geoms = views or (
+            np.zeros(1, np.int32),
+            np.zeros(1),
+            np.zeros((1, 2), np.int32)[:, :2],
+        )
+        self._source = (
+            self._site_xpos,
+            self._trunk_xmat,
+            self._trunk_com,
+            time,
+            ncon,
+            geoms,
+            self._pair_leg_flat,
+            m.ngeom,
+            self.timestep,
+        )
+        self._no_record = (
+            0,
+            np.empty(0),
+            np.empty((0, m.nsite, 3)),
+            np.empty((0, 9)),
+            np.empty((0, 3)),
+            np.zeros((0, len(self.legs)), bool),
+            1,
+        )
 
     # --- configuration ---------------------------------------------------------------------
     def substeps(self, period: float) -> int:
@@ -338,6 +389,7 @@ class Simulation:
         read: np.ndarray,
         trunk_xpos: np.ndarray,
         trunk_xmat: np.ndarray,
+        record: StateRecord | None = None,
     ) -> tuple[int, int]:
         """The compiled lockstep periods (:func:`hal.drivers.mujoco_kernel.run`): each row of
         ``targets`` clamped into ``sent`` (from ``previous``; ``clamp`` the lower, upper and max
@@ -345,10 +397,21 @@ class Simulation:
         ``mapping`` (identity, direction, offset), commanded and stepped one period, the trunk
         pose read after the rows ``read`` flags. Returns ``(status, rows done)``, the status one
         of ``mujoco_kernel``'s OK, REFUSED (row ``rows done`` was not finite), DIVERGED; each
-        row steps ``nsteps`` physics steps."""
+        row steps ``nsteps`` physics steps. The state after each row goes into ``record`` if
+        given, as :meth:`record` takes it (needs :attr:`records_compiled`)."""
         kern = mujoco_kernel
         kern.load()
         identity, direction, offset = mapping
+        if record is None:
+            rec = self._no_record
+        elif not self.records_compiled:
+            raise RuntimeError(
+                "this MuJoCo build's contact and time fields were not found for the compiled "
+                "recording; record tick by tick (Simulation.record) instead"
+            )
+        else:
+            r = record
+            rec = (r.n, r.t, r.sites, r.xmat, r.com, r.contacts, r.contact_every)
         ring = np.array((self._head, self._count, self._step, 0), dtype=np.int64)
         site = self.trunk_site
         while True:
@@ -380,6 +443,8 @@ class Simulation:
                 self.data.site_xmat[site],
                 trunk_xpos,
                 trunk_xmat,
+                rec,
+                self._source,
             )
             self._head, self._count, self._step = int(ring[0]), int(ring[1]), int(ring[2])
             if status != kern.RING_FULL:
@@ -387,7 +452,32 @@ class Simulation:
             self._grow()
             ring[0] = 0
         self._kin_stale = True
+        if record is not None:
+            # A diverged row is counted as done but not recorded (as a write that raises).
+            record.n += rows - (status == kern.DIVERGED)
+            now = kern.contacts_address(self.data)
+            if now is not None and now != self._contacts_at:
+                raise RuntimeError(
+                    "MuJoCo moved its contact array during a compiled run, so the recorded foot "
+                    "contacts are not valid; record tick by tick (Simulation.record) with this "
+                    "MuJoCo build"
+                )
         return status, rows
+
+    @property
+    def records_compiled(self) -> bool:
+        """Whether :meth:`run_clamped` can record states (its views of mjData were found)."""
+        return self._contacts_at is not None
+
+    def record(self, record: StateRecord) -> None:
+        """Store the state after the tick just run into the next row of ``record``: positions
+        as ``mj_step`` left them (see :meth:`snapshot` with ``fresh=False``) and, on every
+        ``contact_every``-th row, the foot contacts."""
+        k = record.n
+        record.t[k] = self.snapshot(record.sites[k], record.xmat[k], record.com[k], fresh=False)
+        if k % record.contact_every == 0:
+            self.contacts_into(record.contacts[k // record.contact_every])
+        record.n = k + 1
 
     def run(
         self,
@@ -396,11 +486,13 @@ class Simulation:
         read: np.ndarray,
         trunk_xpos: np.ndarray,
         trunk_xmat: np.ndarray,
+        record: StateRecord | None = None,
     ) -> None:
         """For each row of ``targets`` (true joint angles): :meth:`command` it, then
         :meth:`advance` ``nsteps``; after each row whose ``read`` flag is set, the trunk site's
         world position and rotation matrix (of the state reached, as :meth:`trunk_pose` gives
-        them) go into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9).
+        them) go into that row of ``trunk_xpos`` (n, 3) and ``trunk_xmat`` (n, 9), and the
+        state into ``record`` if given (:meth:`record`).
 
         The lockstep driver's period in one call: the same physics as row-by-row calls, without
         their per-call overhead.
@@ -412,6 +504,8 @@ class Simulation:
         for i in range(targets.shape[0]):
             self.command(targets[i])
             self.advance(nsteps)
+            if record is not None:
+                self.record(record)
             if read[i]:
                 # Only the site pose is read: mj_comPos (which _kinematics adds) is not needed.
                 kinematics(m, d)

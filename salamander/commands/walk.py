@@ -6,14 +6,22 @@ import argparse
 import json
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from salamander.common import UsageError, add_json_arg, add_rate_arg, add_robot_args, bounded_float
 from salamander.progress import Progress, bar_text, clock_text, eta_text, table
 
+if TYPE_CHECKING:
+    from hal.robot import RobotDescription
+    from onboard.locomotion.config import LocomotionConfig
+    from wire.command import LocomotionCommand
+
 #: Physical contacts are costlier to read than positions: sample them at 50 Hz.
 CONTACT_EVERY = 4
+#: Simulated seconds per compiled call: the progress line updates between calls.
+CHUNK_S = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,8 +60,6 @@ def run(args: argparse.Namespace) -> int:
     """Walk, measure and print."""
     from hal.robot import load_robot
     from onboard.locomotion.config import load_locomotion_config
-    from simulation.lockstep import LockstepRobot, WalkRecorder
-    from simulation.walk_metrics import walk_metrics
     from wire.command import LocomotionCommand
 
     robot = load_robot(args.robot)
@@ -73,54 +79,9 @@ def run(args: argparse.Namespace) -> int:
             f"[{-lim.spine_max:g}, {lim.spine_max:g}] rad (robot.yaml locomotion.limits)"
         )
     cmd = LocomotionCommand(left, right, args.spine)
-    ticks = round(args.seconds * args.rate)
-    with LockstepRobot(robot, args.rate, cfg, viewer=args.viewer) as sim:
-        sim.reset()
-        rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
-        shown = None if args.json else Progress()
-        wall0 = time.perf_counter()
-        for k in range(ticks):
-            if shown is not None and shown.due():
-                el = time.perf_counter() - wall0
-                shown.update(
-                    f"{bar_text(k / ticks)} {100 * k / ticks:3.0f}%  sim {clock_text(sim.t)} of "
-                    f"{clock_text(args.seconds)}  ETA {eta_text(k, ticks, el)}"
-                )
-            sim.tick(cmd)
-            rec.record()
-        stance_margin = rec.stance_margins()
-        contact_margin = rec.contact_margins()
-        quat = rec.quaternions()
-        wall = time.perf_counter() - wall0
-        if shown is not None:
-            shown.close()
-        clamped = sim.driver.counters.total
-    m = walk_metrics(
-        rec.t,
-        rec.position[:, :2],
-        quat,
-        stance_margin,
-        clamped,
-        wall,
-        1.0 / cfg.gait.frequency_hz,
+    out = measure(
+        robot, cfg, cmd, args.seconds, args.rate, args.viewer, None if args.json else Progress()
     )
-    out = {
-        "distance_m": m.distance_m,
-        "lateral_m": m.lateral_m,
-        "yaw_rad": m.yaw_rad,
-        "speed_mps": m.speed_mps,
-        "fell": m.fell,
-        "sway_rms_m": m.sway_rms_m,
-        "com_in_support": m.com_in_support,
-        "com_in_contact_support": float(np.mean(contact_margin > 0.0)),
-        "min_support_margin_m": m.min_support_margin_m,
-        "turn_radius_m": m.turn_radius_m if math.isfinite(m.turn_radius_m) else None,
-        "clamped": m.clamped,
-        "rtf": m.rtf,
-        "seconds": args.seconds,
-        "rate_hz": args.rate,
-        "command": {"left_m": left, "right_m": right, "spine_rad": args.spine},
-    }
     if args.json:
         print(json.dumps(out))
     else:
@@ -147,3 +108,73 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     return 0
+
+
+def measure(
+    robot: RobotDescription,
+    cfg: LocomotionConfig,
+    cmd: LocomotionCommand,
+    seconds: float,
+    rate: float,
+    viewer: bool = False,
+    shown: Progress | None = None,
+    compiled: bool = True,
+) -> dict:
+    """Walk ``seconds`` holding ``cmd`` from the home keyframe and return the JSON report.
+
+    The walk runs in compiled calls of CHUNK_S simulated seconds (one controller plan and one
+    driver call each) when they are available, else tick by tick; ``compiled=False`` forces
+    the tick-by-tick path, the reference both give the same walk as. ``rtf`` is simulated over
+    wall time of the walk and its metrics, the compiled code loaded before.
+    """
+    from simulation.lockstep import LockstepRobot, WalkRecorder
+    from simulation.walk_metrics import walk_metrics
+
+    ticks = round(seconds * rate)
+    chunk = max(1, round(CHUNK_S * rate))
+    with LockstepRobot(robot, rate, cfg, viewer=viewer) as sim:
+        sim.reset()
+        rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
+        rec.compiled = rec.compiled and compiled
+        wall0 = time.perf_counter()
+        for k in range(0, ticks, chunk):
+            if shown is not None and shown.due():
+                el = time.perf_counter() - wall0
+                shown.update(
+                    f"{bar_text(k / ticks)} {100 * k / ticks:3.0f}%  sim {clock_text(sim.t)} of "
+                    f"{clock_text(seconds)}  ETA {eta_text(k, ticks, el)}"
+                )
+            rec.walk(cmd, min(chunk, ticks - k))
+        stance_margin = rec.stance_margins()
+        contact_margin = rec.contact_margins()
+        quat = rec.quaternions()
+        wall = time.perf_counter() - wall0
+        if shown is not None:
+            shown.close()
+        clamped = sim.driver.counters.total
+    m = walk_metrics(
+        rec.t,
+        rec.position[:, :2],
+        quat,
+        stance_margin,
+        clamped,
+        wall,
+        1.0 / cfg.gait.frequency_hz,
+    )
+    return {
+        "distance_m": m.distance_m,
+        "lateral_m": m.lateral_m,
+        "yaw_rad": m.yaw_rad,
+        "speed_mps": m.speed_mps,
+        "fell": m.fell,
+        "sway_rms_m": m.sway_rms_m,
+        "com_in_support": m.com_in_support,
+        "com_in_contact_support": float(np.mean(contact_margin > 0.0)),
+        "min_support_margin_m": m.min_support_margin_m,
+        "turn_radius_m": m.turn_radius_m if math.isfinite(m.turn_radius_m) else None,
+        "clamped": m.clamped,
+        "rtf": m.rtf,
+        "seconds": seconds,
+        "rate_hz": rate,
+        "command": {"left_m": cmd.left, "right_m": cmd.right, "spine_rad": cmd.spine},
+    }
