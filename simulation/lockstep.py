@@ -209,9 +209,10 @@ class WalkRecorder:
     cost more to read. The support margins of all ticks are then computed in one vectorised
     pass.
 
-    :meth:`walk` runs and records many ticks in one compiled call when the controller's kernel
-    and the driver's compiled periods are available (:attr:`compiled`), else tick by tick
-    (:meth:`record` after each :meth:`LockstepRobot.tick`); both store the same values.
+    :meth:`walk` plans many ticks at once and runs and records them in one driver call
+    (:attr:`planned`; one compiled call each when the controller's kernel and the driver's
+    compiled periods are available), else goes tick by tick (:meth:`record` after each
+    :meth:`LockstepRobot.tick`); both store the same values.
 
     Positions are those ``mj_step`` computed at the start of the tick's last physics step (its
     contacts belong to that state too), so recording adds no kinematics pass: each sample is an
@@ -227,15 +228,16 @@ class WalkRecorder:
         self._to_leg_order = [core.legs.index(leg) for leg in LEG_ORDER]
         self._picked = np.concatenate(([core.trunk_site], core.foot_sites))
         self._stance = np.empty((ticks, 4))
-        #: Whether :meth:`walk` runs in compiled calls (else tick by tick).
-        self.compiled = (
+        #: Whether :meth:`walk` plans its ticks and sends them in one call (by default when that
+        #: call is compiled), else goes tick by tick.
+        self.planned = (
             sim.controller.kernel == "compiled"
             and mujoco_kernel.AVAILABLE
             and core.records_compiled
             and sim.driver.step_hook is None
             and not sim.driver.viewing
         )
-        if self.compiled:
+        if self.planned:
             # Load the compiled code now, so the walk's own timing does not include it.
             self.walk(LocomotionCommand(), 0)
 
@@ -250,10 +252,10 @@ class WalkRecorder:
         self._core.record(self.state)
 
     def walk(self, cmd: LocomotionCommand, n: int) -> None:
-        """Run and record ``n`` ticks holding ``cmd``: planned at once and sent in one
-        compiled call when :attr:`compiled`, else tick by tick."""
+        """Run and record ``n`` ticks holding ``cmd``: planned at once and sent in one call when
+        :attr:`planned`, else tick by tick."""
         sim, k = self.sim, self.state.n
-        if not self.compiled:
+        if not self.planned:
             for _ in range(n):
                 sim.tick(cmd)
                 self.record()

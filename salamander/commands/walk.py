@@ -118,13 +118,13 @@ def measure(
     rate: float,
     viewer: bool = False,
     shown: Progress | None = None,
-    compiled: bool = True,
+    tick_by_tick: bool = False,
 ) -> dict:
     """Walk ``seconds`` holding ``cmd`` from the home keyframe and return the JSON report.
 
     The walk runs in compiled calls of CHUNK_S simulated seconds (one controller plan and one
-    driver call each) when they are available, else tick by tick; ``compiled=False`` forces
-    the tick-by-tick path, the reference both give the same walk as. ``rtf`` is simulated over
+    driver call each) when they are available, else tick by tick; ``tick_by_tick`` forces the
+    tick-by-tick path, the reference: both give the same walk. ``rtf`` is simulated over
     wall time of the walk and its metrics, the compiled code loaded before.
     """
     from simulation.lockstep import LockstepRobot, WalkRecorder
@@ -135,7 +135,7 @@ def measure(
     with LockstepRobot(robot, rate, cfg, viewer=viewer) as sim:
         sim.reset()
         rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
-        rec.compiled = rec.compiled and compiled
+        rec.planned = rec.planned and not tick_by_tick
         wall0 = time.perf_counter()
         for k in range(0, ticks, chunk):
             if shown is not None and shown.due():
