@@ -1,11 +1,13 @@
 """Controller tick (gait + spine + IK + HAL clamp, 19 joints) and the lockstep walk speed.
 
-    python benchmarks/bench_locomotion.py [--ticks 6000] [--seconds 30] [--no-save]
+    python benchmarks/bench_locomotion.py [--ticks 6000] [--seconds 30] [--only walk]
+        [--note TEXT] [--no-save]
 
 Writes ``controller_tick`` (compiled kernel and pure-Python reference) and ``walk`` into
 benchmarks/results.json. ``walk`` compares `salamander walk --json` with bare ``mj_step`` of the
 same scene measured in the same run: the home keyframe standing, and the walk's own joint
-commands replayed (the physics of walking costs more than that of standing).
+commands replayed (the physics of walking costs more than that of standing). ``--note`` is
+stored with the figures (what else ran on the machine).
 """
 
 from __future__ import annotations
@@ -94,14 +96,16 @@ def walking_physics(seconds: float, rate: float = 200.0) -> dict:
     return {"rtf": round(seconds / wall, 1), "note": "the walk's actuator commands replayed"}
 
 
-def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> dict:
-    """`salamander walk`'s loop (tick + record, margins at the end), bare mj_step of the home
-    keyframe and the walk's physics replayed, alternating in short chunks in one process, so a
-    load change on a shared machine hits all three alike. Real-time factors and ratios."""
+def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False) -> dict:
+    """`salamander walk`'s loop (its calls of CHUNK_S simulated seconds, margins at the end),
+    bare mj_step of the home keyframe and the walk's physics replayed, alternating chunk by
+    chunk in one process, so a load change on a shared machine hits all three alike. Real-time
+    factors and ratios. ``tick_by_tick``: the walk's reference path (no compiled calls)."""
 
+    from salamander.commands.walk import CHUNK_S, CONTACT_EVERY
     from simulation.lockstep import LockstepRobot, WalkRecorder
 
-    ticks, per_chunk = round(seconds * rate), round(chunk_s * rate)
+    ticks, per_chunk = round(seconds * rate), round(CHUNK_S * rate)
     cmd = LocomotionCommand(0.06, 0.06, 0.0)
     wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
     # CPU time of this thread beside the wall time: what the code costs when the shared machine
@@ -111,7 +115,8 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     with LockstepRobot(rate_hz=rate) as sim, LockstepRobot(rate_hz=rate) as replay:
         sim.reset()
         replay.reset()
-        rec = WalkRecorder(sim, ticks)
+        rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
+        rec.planned = rec.planned and not tick_by_tick
         m = sim.driver.model
         bare = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, bare, 0)
@@ -120,9 +125,7 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
         for start in range(0, ticks, per_chunk):
             k_end = min(start + per_chunk, ticks)
             t0, c0 = time.perf_counter(), clock()
-            for _ in range(start, k_end):
-                sim.tick(cmd)
-                rec.record()
+            rec.walk(cmd, k_end - start)
             t1, c1 = time.perf_counter(), clock()
             wall["walk"] += t1 - t0
             cpu["walk"] += c1 - c0
@@ -158,20 +161,22 @@ def interleaved(seconds: float, rate: float = 200.0, chunk_s: float = 0.25) -> d
     rtf = {k: seconds / v for k, v in wall.items() if k != "bare"}
     return {
         "seconds": seconds,
+        "path": "tick by tick" if tick_by_tick else "compiled calls",
         "walk_loop_rtf": round(rtf["walk"], 1),
         "bare_mj_step_rtf": round(bare_rtf, 1),
         "walking_physics_rtf": round(rtf["walking_physics"], 1),
         "ratio_to_bare_mj_step": round(rtf["walk"] / bare_rtf, 3),
         "ratio_to_walking_physics": round(rtf["walk"] / rtf["walking_physics"], 3),
         "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
-        "walk_tick_us": round(wall["walk"] / round(seconds * rate) * 1e6, 1),
+        "walk_tick_us": round(wall["walk"] / ticks * 1e6, 1),
+        "walking_physics_tick_us": round(wall["walking_physics"] / ticks * 1e6, 1),
         # bare stepped twice the simulated time (beside the walk and beside the replay)
         "cpu_time_ratio_to_bare_mj_step": round(cpu["bare"] / (2 * cpu["walk"]), 3),
-        "walk_tick_cpu_us": round(cpu["walk"] / round(seconds * rate) * 1e6, 1),
-        "bare_tick_cpu_us": round(cpu["bare"] / 2 / round(seconds * rate) * 1e6, 1),
+        "walk_tick_cpu_us": round(cpu["walk"] / ticks * 1e6, 1),
+        "bare_tick_cpu_us": round(cpu["bare"] / 2 / ticks * 1e6, 1),
         "load_avg_1min": round(os.getloadavg()[0], 2),
-        "what": "salamander walk's loop (tick + record + margins) vs bare mj_step, interleaved "
-        "in 0.25 s chunks; walking_physics: the walk's actuator commands replayed on bare mj_step",
+        "what": "salamander walk's loop (its 1 s calls + margins) vs bare mj_step, interleaved "
+        "call by call; walking_physics: the walk's actuator commands replayed on bare mj_step",
     }
 
 
@@ -203,8 +208,23 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=6000)
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=3, help="keep the least disturbed run")
+    ap.add_argument("--only", choices=("controller_tick", "walk"), help="one benchmark only")
+    ap.add_argument("--note", default="", help="stored with the walk figures (machine load)")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args()
+    result = {}
+    if a.only in (None, "controller_tick"):
+        result["controller_tick"] = tick_benchmark(a)
+    if a.only in (None, "walk"):
+        result["walk"] = walk_benchmark(a)
+    print(json.dumps(result, indent=2))
+    if not a.no_save:
+        for k, v in result.items():
+            merge(k, v)
+
+
+def tick_benchmark(a: argparse.Namespace) -> dict:
+    """The controller tick, compiled and pure Python, with and without the clamp."""
 
     def least_disturbed(kernel: str, clamp_too: bool = True) -> dict:
         runs = (controller_tick(a.ticks, 200.0, kernel, clamp_too) for _ in range(a.repeats))
@@ -215,6 +235,18 @@ def main() -> None:
         "compiled": least_disturbed("compiled", False),
         "python": least_disturbed("python", False),
     }
+    return {
+        **compiled,
+        "python_reference": python,
+        "controller_only": alone,
+        "target_p99_us": 30,
+        "what": "gait + spine + IK (1 DLS iteration) + HAL clamp; compiled kernel (numba), "
+        "python_reference: the same tick in pure Python; controller_only: without the clamp",
+    }
+
+
+def walk_benchmark(a: argparse.Namespace) -> dict:
+    """The CLI walk and its loop in process, each against bare mj_step in the same run."""
     # Interleaved (bare, CLI walk, walking physics, bare again), so a load change on the shared
     # machine hits both sides of each ratio alike; the bare figure of a run is the mean of the
     # two around it.
@@ -258,31 +290,23 @@ def main() -> None:
             for r in mixed_runs
         ],
     }
-    result = {
-        "controller_tick": {
-            **compiled,
-            "python_reference": python,
-            "controller_only": alone,
-            "target_p99_us": 30,
-            "what": "gait + spine + IK (1 DLS iteration) + HAL clamp; compiled kernel (numba), "
-            "python_reference: the same tick in pure Python; controller_only: without the clamp",
+    ratios = [r["ratio_to_bare_mj_step"] for r in runs]
+    reference = interleaved(a.seconds, tick_by_tick=True)
+    return {
+        # The interleaved figures are the headline: the separate runs below each met their own
+        # share of the load on the shared machine.
+        **mixed,
+        "target_ratio_to_bare_mj_step": 0.5,
+        "cli_runs": runs,
+        "cli_ratio_median": round(float(np.median(ratios)), 3),
+        "cli_ratio_range": [min(ratios), max(ratios)],
+        "tick_by_tick_reference": {
+            k: reference[k] for k in ("ratio_to_bare_mj_step", "walk_tick_us", "load_avg_1min")
         },
-        "walk": {
-            # The interleaved figures are the headline: the separate runs below each met their own
-            # share of the load on the shared machine.
-            **mixed,
-            "target_ratio_to_bare_mj_step": 0.5,
-            "cli_runs": runs,
-            "cli_ratio_median": round(
-                float(np.median([r["ratio_to_bare_mj_step"] for r in runs])), 3
-            ),
-            "command": "salamander walk --json (cli_runs); its loop in-process (interleaved)",
-        },
+        "note": a.note,
+        "command": "salamander walk --json (cli_runs); its loop in-process (interleaved); "
+        "tick_by_tick_reference: the walk's per-tick fallback path, interleaved likewise",
     }
-    print(json.dumps(result, indent=2))
-    if not a.no_save:
-        for k, v in result.items():
-            merge(k, v)
 
 
 if __name__ == "__main__":

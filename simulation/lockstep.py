@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from hal.drivers import mujoco_kernel
@@ -292,10 +291,7 @@ class WalkRecorder:
 
     def quaternions(self) -> np.ndarray:
         """World trunk site orientations (n, 4), w first."""
-        quat = np.empty((self.n, 4))
-        for k in range(self.n):
-            mujoco.mju_mat2Quat(quat[k], self.state.xmat[k])
-        return quat
+        return self.state.quat[: self.n]
 
     @property
     def feet(self) -> np.ndarray:

@@ -44,6 +44,7 @@ OK, REFUSED, DIVERGED, RING_FULL = range(4)
 _clamp: Any = None
 _mj_step: Any = None
 _mj_kinematics: Any = None
+_mju_mat2quat: Any = None
 _loaded = False
 
 
@@ -72,6 +73,7 @@ def load() -> None:
     g["_clamp"] = clamp_kernel.limit
     g["_mj_step"] = types.ExternalFunction("mj_step", signature)
     g["_mj_kinematics"] = types.ExternalFunction("mj_kinematics", signature)
+    g["_mju_mat2quat"] = types.ExternalFunction("mju_mat2Quat", signature)
     g["_record_state"] = numba.njit(cache=True, nogil=True)(_record_state)
     g["run"] = numba.njit(cache=True, nogil=True)(run)
     _loaded = True
@@ -188,7 +190,7 @@ def run(
 
 def _record_state(record, source, i):
     """The state after row ``i`` into the record (the arithmetic of ``Simulation.record``)."""
-    first, times, sites, xmats, coms, contacts, every = record
+    first, times, sites, xmats, quats, coms, contacts, every = record
     site_xpos, xmat, com, time, ncon, geoms, pair_leg, ngeom, timestep = source
     r = first + i
     # mj_step left the positions of its last step's start: a timestep before data.time.
@@ -198,6 +200,7 @@ def _record_state(record, source, i):
             sites[r, s, j] = site_xpos[s, j]
     for j in range(9):
         xmats[r, j] = xmat[j]
+    _mju_mat2quat(quats[r].ctypes.data, xmat.ctypes.data)
     for j in range(3):
         coms[r, j] = com[j]
     if r % every == 0:

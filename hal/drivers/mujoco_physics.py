@@ -63,7 +63,8 @@ class StateRecord:
     """A lockstep run's state after each tick, in preallocated arrays (:meth:`Simulation.record`).
 
     Rows are ticks: :attr:`t` the time the state belongs to, :attr:`sites` the world positions
-    of all the model's sites, :attr:`xmat` the trunk site's rotation matrix, :attr:`com` the
+    of all the model's sites, :attr:`xmat` the trunk site's rotation matrix and :attr:`quat` its
+    quaternion (w first, ``mju_mat2Quat``), :attr:`com` the
     robot's centre of mass; :attr:`contacts` per leg whether its foot touches the floor, every
     ``contact_every``-th tick (rows 0, k, 2k, ...), as reading contacts costs more. :attr:`n`
     counts the rows filled.
@@ -75,6 +76,7 @@ class StateRecord:
         self.t = np.empty(ticks)
         self.sites = np.empty((ticks, nsite, 3))
         self.xmat = np.empty((ticks, 9))
+        self.quat = np.empty((ticks, 4))
         self.com = np.empty((ticks, 3))
         self.contacts = np.zeros(((ticks + contact_every - 1) // contact_every, legs), bool)
         self.contact_every = contact_every
@@ -198,6 +200,7 @@ class Simulation:
             np.empty(0),
             np.empty((0, m.nsite, 3)),
             np.empty((0, 9)),
+            np.empty((0, 4)),
             np.empty((0, 3)),
             np.zeros((0, len(self.legs)), bool),
             1,
@@ -411,7 +414,7 @@ class Simulation:
             )
         else:
             r = record
-            rec = (r.n, r.t, r.sites, r.xmat, r.com, r.contacts, r.contact_every)
+            rec = (r.n, r.t, r.sites, r.xmat, r.quat, r.com, r.contacts, r.contact_every)
         ring = np.array((self._head, self._count, self._step, 0), dtype=np.int64)
         site = self.trunk_site
         while True:
@@ -475,6 +478,7 @@ class Simulation:
         ``contact_every``-th row, the foot contacts."""
         k = record.n
         record.t[k] = self.snapshot(record.sites[k], record.xmat[k], record.com[k], fresh=False)
+        mujoco.mju_mat2Quat(record.quat[k], record.xmat[k])
         if k % record.contact_every == 0:
             self.contacts_into(record.contacts[k // record.contact_every])
         record.n = k + 1

@@ -31,6 +31,7 @@ def _recorded(rec: WalkRecorder, sim: LockstepRobot) -> dict[str, np.ndarray]:
         "t": rec.t.copy(),
         "sites": rec.state.sites[: rec.n].copy(),
         "xmat": rec.state.xmat[: rec.n].copy(),
+        "quat": rec.quaternions().copy(),
         "com": rec.com.copy(),
         "stance": rec.stance.copy(),
         "contacts": rec.contacts.copy(),
