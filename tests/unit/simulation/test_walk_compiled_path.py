@@ -6,10 +6,13 @@ so every recorded value and the walk report (all but its wall-clock ``rtf``) are
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from hal.drivers import mujoco_kernel
+from hal.errors import DriverIOError
 from hal.robot import load_robot
 from onboard.locomotion.config import load_locomotion_config
 from salamander.commands.walk import measure
@@ -125,13 +128,15 @@ def test_the_state_views_read_what_the_bindings_read() -> None:
             assert np.array_equal(geoms[: d.ncon], d.contact.geom)
 
 
-@compiled_only
-def test_a_diverged_period_is_not_recorded() -> None:
-    from hal.errors import DriverIOError
-
+@pytest.mark.parametrize("planned", [True, False], ids=["planned", "tick_by_tick"])
+def test_a_diverged_period_is_not_recorded(
+    planned: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the cwd
     with LockstepRobot() as sim:
         sim.reset()
         rec = WalkRecorder(sim, 10)
+        rec.planned = planned
         rec.walk(STRAIGHT, 3)
         sim.driver.data.qvel[:] = 1e300  # the next physics step flags a bad velocity
         with pytest.raises(DriverIOError, match="diverged"):
@@ -162,3 +167,18 @@ def test_recording_in_compiled_periods_without_the_state_views_names_the_fallbac
                 np.empty((1, 9)),
                 rec.state,
             )
+
+
+def test_with_the_pure_python_controller_the_walk_goes_tick_by_tick(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from onboard.locomotion.controller import KERNEL_ENV
+
+    monkeypatch.setenv(KERNEL_ENV, "python")
+    with LockstepRobot() as sim:
+        sim.reset()
+        rec = WalkRecorder(sim, 50)
+        assert not rec.planned
+        rec.walk(TURNING, 50)
+        assert rec.n == 50
+        assert sim.ticks == 50
