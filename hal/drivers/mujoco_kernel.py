@@ -3,9 +3,9 @@
 :func:`run` does for each row of targets what a ``write_targets`` does in lockstep mode: the
 driver's clamp (the arithmetic of :func:`hal.clamp_kernel.limit`), the miscalibration mapping,
 the command delay line, the period's physics steps and the divergence check; and, where asked,
-the trunk site's pose after the period, and (for a recorded walk) the state after each period.
-It calls MuJoCo's C ``mj_step`` and ``mj_kinematics``
-directly (on the model and data the Python bindings own), without the GIL, so
+the trunk site's pose after the period, and for a recorded walk the state after each period
+(:func:`state_views` finds the mjData fields that takes). It calls MuJoCo's C ``mj_step`` and
+``mj_kinematics`` directly (on the model and data the Python bindings own), without the GIL, so
 the ticks cost what their physics costs and simulation threads step in parallel. The Python
 path of :class:`~hal.drivers.mujoco_physics.Simulation` stays the reference and the fallback.
 
@@ -121,10 +121,10 @@ def run(
     the trunk site's rows of the data, copied into row i of ``trunk_xpos`` / ``trunk_xmat``
     after row i when ``read[i]``.
 
-    ``record`` (first row, times, sites, trunk rotations, CoMs, contacts, contact period) takes
-    after row i, into its row ``first + i``, what :meth:`~hal.drivers.mujoco_physics.Simulation.
-    record` takes (empty times: nothing); ``source`` are the live views it copies from (see
-    :func:`state_views`), the foot table of geom pairs and the timestep.
+    ``record`` (first row, times, sites, trunk rotations and quaternions, CoMs, contacts,
+    contact period) receives after row i, in its row ``first + i``, what
+    ``Simulation.record`` stores (nothing when its times are empty); ``source`` holds the live
+    views it copies from (:func:`state_views`), the legs' table of geom pairs and the timestep.
     """
     limit, step_fn, kinematics_fn = _clamp, _mj_step, _mj_kinematics
     n, nj = targets.shape
