@@ -208,7 +208,8 @@ def _record_state(record, source, i):
         touching[:] = False
         for c in range(ncon[0]):
             g0, g1 = geoms[c, 0], geoms[c, 1]
-            if g0 >= 0 and g1 >= 0:
+            # Flex contacts have -1; the bounds keep the table lookup safe whatever the array.
+            if 0 <= g0 < ngeom and 0 <= g1 < ngeom:
                 leg = pair_leg[g0 * ngeom + g1]
                 if leg >= 0:
                     touching[leg] = True
