@@ -59,14 +59,15 @@ def bare_mj_step(seconds: float, rate: float = 200.0) -> dict:
     per_call = round(1.0 / rate / m.opt.timestep)
     calls = round(seconds * rate)
     mujoco.mj_step(m, d, per_call)  # warm
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     for _ in range(calls):
         mujoco.mj_step(m, d, per_call)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
     n = calls * per_call
     return {
         "steps_per_s": round(n / wall),
         "rtf": round(n * m.opt.timestep / wall, 1),
+        "rtf_cpu": round(n * m.opt.timestep / cpu, 1),
         "timestep_s": m.opt.timestep,
         "note": "standing robot, home keyframe held",
     }
@@ -196,6 +197,7 @@ def walk_rtf(seconds: float) -> dict:
     )
     return {
         "rtf": round(out["rtf"], 1),
+        "rtf_cpu": round(out["rtf_cpu"], 1),
         "seconds": seconds,
         "rate_hz": out["rate_hz"],
         "speed_mps": round(out["speed_mps"], 4),
@@ -257,11 +259,14 @@ def walk_benchmark(a: argparse.Namespace) -> dict:
         p = walking_physics(10.0)
         after = bare_mj_step(a.seconds)
         bare_rtf = round((before["rtf"] + after["rtf"]) / 2, 1)
+        bare_cpu = round((before["rtf_cpu"] + after["rtf_cpu"]) / 2, 1)
         runs.append(
             {
                 **w,
                 "bare_mj_step_rtf": bare_rtf,
                 "ratio_to_bare_mj_step": round(w["rtf"] / bare_rtf, 3),
+                "bare_mj_step_rtf_cpu": bare_cpu,
+                "cpu_time_ratio_to_bare_mj_step": round(w["rtf_cpu"] / bare_cpu, 3),
                 "walking_physics_rtf": p["rtf"],
                 "ratio_to_walking_physics": round(w["rtf"] / p["rtf"], 3),
                 "load_avg_1min": round(os.getloadavg()[0], 2),
@@ -291,6 +296,7 @@ def walk_benchmark(a: argparse.Namespace) -> dict:
         ],
     }
     ratios = [r["ratio_to_bare_mj_step"] for r in runs]
+    cpu_ratios = [r["cpu_time_ratio_to_bare_mj_step"] for r in runs]
     reference = interleaved(a.seconds, tick_by_tick=True)
     return {
         # The interleaved figures are the headline: the separate runs below each met their own
@@ -300,6 +306,10 @@ def walk_benchmark(a: argparse.Namespace) -> dict:
         "cli_runs": runs,
         "cli_ratio_median": round(float(np.median(ratios)), 3),
         "cli_ratio_range": [min(ratios), max(ratios)],
+        # CPU time of the walking thread against bare mj_step's: what the walk costs, when the
+        # shared machine takes the core away part of the time (the wall ratio is the target).
+        "cli_cpu_time_ratio_median": round(float(np.median(cpu_ratios)), 3),
+        "cli_cpu_time_ratio_range": [min(cpu_ratios), max(cpu_ratios)],
         "tick_by_tick_reference": {
             k: reference[k] for k in ("ratio_to_bare_mj_step", "walk_tick_us", "load_avg_1min")
         },

@@ -125,7 +125,9 @@ def measure(
     The walk runs in compiled calls of CHUNK_S simulated seconds (one controller plan and one
     driver call each) when they are available, else tick by tick; ``tick_by_tick`` forces the
     tick-by-tick path, the reference: both give the same walk. ``rtf`` is simulated over
-    wall time of the walk and its metrics, the compiled code loaded before.
+    wall time of the walk and its support margins (the compiled code loaded before), ``rtf_cpu``
+    over the CPU time of the walking thread: what the walk costs when a shared machine takes
+    the core away part of the time.
     """
     from simulation.lockstep import LockstepRobot, WalkRecorder
     from simulation.walk_metrics import walk_metrics
@@ -136,7 +138,7 @@ def measure(
         sim.reset()
         rec = WalkRecorder(sim, ticks, CONTACT_EVERY)
         rec.planned = rec.planned and not tick_by_tick
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.thread_time()
         for k in range(0, ticks, chunk):
             if shown is not None and shown.due():
                 el = time.perf_counter() - wall0
@@ -148,7 +150,7 @@ def measure(
         stance_margin = rec.stance_margins()
         contact_margin = rec.contact_margins()
         quat = rec.quaternions()
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.thread_time() - cpu0
         if shown is not None:
             shown.close()
         clamped = sim.driver.counters.total
@@ -174,6 +176,7 @@ def measure(
         "turn_radius_m": m.turn_radius_m if math.isfinite(m.turn_radius_m) else None,
         "clamped": m.clamped,
         "rtf": m.rtf,
+        "rtf_cpu": seconds / cpu if cpu > 0.0 else None,
         "seconds": seconds,
         "rate_hz": rate,
         "command": {"left_m": cmd.left, "right_m": cmd.right, "spine_rad": cmd.spine},

@@ -78,8 +78,9 @@ def test_the_walk_report_of_the_compiled_path_equals_the_tick_by_tick_report(
     cfg = load_locomotion_config(robot)
     fast = measure(robot, cfg, cmd, 3.0, 200.0)
     reference = measure(robot, cfg, cmd, 3.0, 200.0, tick_by_tick=True)
-    assert fast.pop("rtf") > 0.0
-    reference.pop("rtf")
+    for clock in ("rtf", "rtf_cpu"):
+        assert fast.pop(clock) > 0.0
+        reference.pop(clock)
     assert fast == reference
 
 
