@@ -254,10 +254,12 @@ def walk_benchmark(a: argparse.Namespace) -> dict:
     # two around it.
     runs = []
     before = bare_mj_step(a.seconds)
+    bare_rtfs = [before["rtf"]]
     for _ in range(a.repeats):
         w = walk_rtf(a.seconds)
         p = walking_physics(10.0)
         after = bare_mj_step(a.seconds)
+        bare_rtfs.append(after["rtf"])
         bare_rtf = round((before["rtf"] + after["rtf"]) / 2, 1)
         bare_cpu = round((before["rtf_cpu"] + after["rtf_cpu"]) / 2, 1)
         runs.append(
@@ -310,6 +312,9 @@ def walk_benchmark(a: argparse.Namespace) -> dict:
         # shared machine takes the core away part of the time (the wall ratio is the target).
         "cli_cpu_time_ratio_median": round(float(np.median(cpu_ratios)), 3),
         "cli_cpu_time_ratio_range": [min(cpu_ratios), max(cpu_ratios)],
+        # The least disturbed of each side (fastest CLI walk over fastest bare mj_step of the
+        # run): on a loaded machine, the closest the wall clock gets to the uncontended ratio.
+        "cli_best_to_best_ratio": round(max(r["rtf"] for r in runs) / max(bare_rtfs), 3),
         "tick_by_tick_reference": {
             k: reference[k] for k in ("ratio_to_bare_mj_step", "walk_tick_us", "load_avg_1min")
         },
