@@ -13,7 +13,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import mujoco
 import numpy as np
 
 from hal.rotations import quat_from_yaw, quat_mul
@@ -310,7 +309,11 @@ class MocapMock:
     def _sample(self, k: int) -> MocapSample:
         quat = self._quat[k]
         if self._from_mat[k]:
-            mujoco.mju_mat2Quat(quat, self._mat[k])
+            # Imported here: MuJoCo reads MUJOCO_GL at import, and a video run sets it after
+            # this module is loaded (simulation/video.py).
+            from mujoco import mju_mat2Quat
+
+            mju_mat2Quat(quat, self._mat[k])
             if self.cfg.noise_rad > 0.0:
                 quat[:] = quat_mul(quat_from_yaw(float(self._yaw_noise[k])), quat)
             self._from_mat[k] = False
