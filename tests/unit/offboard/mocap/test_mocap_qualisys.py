@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -114,5 +115,9 @@ def test_stop_sends_stream_stop_and_is_idempotent(server):
     src.wait_for_sample()
     src.stop()
     src.stop()
+    # The server's thread reads the command after stop() returns: wait for it, within reason.
+    deadline = time.monotonic() + 5.0
+    while "streamframes stop" not in server.commands and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert "streamframes stop" in server.commands
     assert math.isfinite(src.latest().t_capture)
