@@ -262,27 +262,24 @@ def main() -> int:
     load_before = round(os.getloadavg()[0], 2)
     env = bench_env(args.steps, integral=True)
     threads = default_threads()
-    # Beside the training's layout, larger lanes: each lane's thread hand-off and the GIL held by
-    # the high-level step spread over more robots.
+    # The figure over every core is declared, not picked after measuring: the training's
+    # in-process default (two envs per core, one thread per core). Beside it, larger lanes: each
+    # lane's thread hand-off and the GIL held by the high-level step spread over more robots.
+    declared = (default_vec_envs(), threads)
     layouts = [
         (1, 1),
         (2, 1),
         (threads, threads),
-        (default_vec_envs(), threads),
+        declared,
         (4 * threads, threads),
         (8 * threads, threads),
     ]
     in_one_process = [bench_batched(args.steps, n, t) for n, t in dict.fromkeys(layouts)]
     workers = [
-        bench_workers(args.steps, n, w)
-        for n, w in dict.fromkeys(((threads, threads), (default_vec_envs(), threads)))
+        bench_workers(args.steps, n, w) for n, w in dict.fromkeys(((threads, threads), declared))
     ]
-    # The figure over every core is declared, not picked after measuring: the training's
-    # in-process default (two envs per core, one thread per core).
-    layout = f"{default_vec_envs()} envs on {threads} threads in one process"
-    chosen = next(
-        r for r in in_one_process if (r["envs"], r["threads"]) == (default_vec_envs(), threads)
-    )
+    layout = f"{declared[0]} envs on {declared[1]} threads in one process"
+    chosen = next(r for r in in_one_process if (r["envs"], r["threads"]) == declared)
     out = {
         "command": "python benchmarks/bench_env.py"
         + (f" --steps {args.steps}" if args.steps != 2000 else ""),
