@@ -1,0 +1,23 @@
+"""`salamander train`'s choice flags offer exactly what the code they configure accepts."""
+
+import argparse
+from dataclasses import fields
+
+from offboard.observation import OBSERVATION_VERSIONS
+from offboard.training.env import EpisodeConfig
+from salamander.commands.train import add_arguments
+
+
+def _choices(dest: str) -> tuple:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return tuple(next(a for a in parser._actions if a.dest == dest).choices)
+
+
+def test_the_paths_flag_offers_the_episode_configs_path_choices():
+    meta = {f.name: f.metadata for f in fields(EpisodeConfig)}
+    assert _choices("paths") == tuple(meta["paths"]["choices"])
+
+
+def test_the_observation_version_flag_offers_the_versions_the_planner_builds():
+    assert _choices("observation_version") == tuple(OBSERVATION_VERSIONS)
