@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchmarks.common import store
 
@@ -77,6 +79,14 @@ def produced_policies(run_dir: Path) -> dict:
     return out
 
 
+def host_speed() -> float:
+    """Wall ms of bare mj_step for 0.1 s of the robot's scene (home keyframe), median of 5."""
+    from benchmarks.bench_env import bare_mj_step
+
+    runs = [bare_mj_step(1.0) for _ in range(5)]
+    return round(float(np.median([r["wall_s"] for r in runs])) * 100.0, 3)
+
+
 def main() -> int:
     """Train (or read a run), print and merge into results.json."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -91,6 +101,7 @@ def main() -> int:
         help="how loaded the machine was during the run (e.g. `uptime` before and after)",
     )
     args = ap.parse_args()
+    host: dict | None = None
     if args.from_run:
         run_dir = Path(args.from_run)
         command = f"python benchmarks/bench_train.py --from-run {args.from_run}"
@@ -110,9 +121,11 @@ def main() -> int:
             "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])),
         }
         load0 = os.getloadavg()[0]
+        host_before = host_speed()
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", *cmd], check=True, env=env, stdout=subprocess.DEVNULL)
         process_wall = time.perf_counter() - t0
+        host = {"before": host_before, "after": host_speed()}
         if args.load_note is None:
             args.load_note = (
                 f"1-min load {load0:.2f} at start, {os.getloadavg()[0]:.2f} at end; "
@@ -161,6 +174,10 @@ def main() -> int:
     out["produced_policies_on_straight"] = produced_policies(run_dir)
     out["target_total_wall_s"] = 240
     out["load"] = {"note": args.load_note, "load_avg_1min_now": round(os.getloadavg()[0], 2)}
+    if host is not None:
+        # The wall-time target is absolute, and this shared host's speed varies (up to ~3x over
+        # a day): bare mj_step of the same scene before and after says how fast it ran.
+        out["host_bare_mj_step_ms_per_0.1s_sim"] = host
     backend = state.get("backend", "sb3")
     out["backend"] = backend
     print(json.dumps(out, indent=2))

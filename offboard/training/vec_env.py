@@ -10,12 +10,15 @@ GIL (:mod:`hal.drivers.mujoco_kernel`), then its mocap takes the period's frames
 thread the lane is every robot. Each env keeps its own random streams and state, so the
 transitions are those of the same envs stepped one by one with the same seeds.
 
-``step_async`` starts the lanes and ``step_wait`` collects them, so work between the two (SAC's
-updates, :mod:`offboard.training.overlap`) runs while the robots simulate.
+``step_async`` starts the lanes on their threads and ``step_wait`` walks the first lane on the
+calling thread, then collects the others (:class:`offboard.training.handoff.Lanes`), so work
+between the two (SAC's updates, :mod:`offboard.training.overlap`) runs while they simulate.
 
-``WorkerVecEnv`` runs the lanes in worker processes instead, one per core by default: each
-worker holds its contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no GIL
-is shared between the lanes at all and each step costs one message per worker, not per env.
+``WorkerVecEnv`` runs the lanes but the first in worker processes instead, one lane per core by
+default: each lane is a contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no
+GIL is shared between the lanes at all. A step is handed over through a block of shared memory
+per worker (actions in; observations, rewards, dones and the plain infos out), the rare step on
+which an episode ends through the worker's pipe.
 """
 
 from __future__ import annotations
@@ -26,14 +29,16 @@ import multiprocessing as mp
 import os
 import traceback
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from multiprocessing import shared_memory
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
+from offboard.training import handoff
 from offboard.training.env import SalamanderPathEnv
+from offboard.training.handoff import Lanes
 from onboard.locomotion import kernel
 from onboard.locomotion.batch import ControllerBatch
 from simulation.lockstep import plan_ticks
@@ -78,16 +83,20 @@ class BatchedPathVecEnv(DummyVecEnv):
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
         self.lanes = _lanes(self.num_envs, threads)
-        self._pool = ThreadPoolExecutor(len(self.lanes), thread_name_prefix="sim-lane")
-        self._pending: list[Future] = []
+        self._cmds: list = []
+        self._threads = Lanes(
+            [lambda lo=lo, hi=hi: self._walk(lo, hi, self._cmds[lo:hi]) for lo, hi in self.lanes],
+            name="sim-lane",
+        )
+        self._started = False
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Start every lane walking one control period with ``actions`` (N, 3)."""
+        """Start every lane but the first walking one control period with ``actions`` (N, 3);
+        the first walks on this thread in :meth:`step_wait`."""
         self.actions = actions
-        cmds = [e.command_for(a) for e, a in zip(self.path_envs, actions, strict=True)]
-        self._pending = [
-            self._pool.submit(self._walk, lo, hi, cmds[lo:hi]) for lo, hi in self.lanes
-        ]
+        self._cmds = [e.command_for(a) for e, a in zip(self.path_envs, actions, strict=True)]
+        self._threads.start()
+        self._started = True
 
     def _walk(self, lo: int, hi: int, cmds: list) -> list[tuple]:
         envs = self.path_envs[lo:hi]
@@ -122,16 +131,11 @@ class BatchedPathVecEnv(DummyVecEnv):
 
     def step_wait(self):  # -> VecEnvStepReturn
         """Collect the lanes; finished episodes reset as in DummyVecEnv (``terminal_observation``)."""
-        pending, self._pending = self._pending, []
-        results: list[tuple] = []
-        error: BaseException | None = None
-        for fut in pending:  # wait for every lane, even after one failed
-            try:
-                results.extend(fut.result())
-            except Exception as exc:  # re-raised below, once no lane is running
-                error = error or exc
-        if error is not None:
-            raise error
+        if not self._started:
+            raise RuntimeError("step_wait() without step_async()")
+        self._started = False
+        # Every lane has finished before a lane's exception is raised here.
+        results = [r for lane in self._threads.wait() for r in lane]
         for i, (obs, rew, terminated, truncated, info) in enumerate(results):
             self.buf_rews[i] = rew
             self.buf_dones[i] = terminated or truncated
@@ -152,9 +156,7 @@ class BatchedPathVecEnv(DummyVecEnv):
 
     def close(self) -> None:
         """Stop the lane threads and close the envs."""
-        for fut in self._pending:
-            fut.cancel()
-        self._pool.shutdown(wait=True)
+        self._threads.close()
         super().close()
 
 
@@ -162,8 +164,61 @@ class _WorkerFailure(str):
     """A worker's traceback, sent in place of its answer."""
 
 
-def _answer(remote: Any, what: str) -> Any:
-    """The worker's answer on ``remote``; its failure raised here, naming what was asked."""
+class _Wake(str):
+    """Sent to a peer that went to sleep on the pipe, waiting for a step counter to move."""
+
+
+# The int64 counters at the head of a worker's shared block: the step the learner asked for,
+# the step the worker finished, whether the worker / the learner sleeps on the pipe, and
+# whether the finished step's results come on the pipe (an episode ended: infos to send).
+_GO, _DONE, _WORKER_SLEEPS, _LEARNER_SLEEPS, _PIPED = range(5)
+_COUNTERS = 8
+#: How long a sleeper waits on the pipe before it looks at the counters again (a backstop).
+_SLEEP_S = 0.05
+#: The infos of a step on which no episode ended: these keys, reason "", no success.
+_PLAIN_INFO = ("cross_track_m", "path_index", "reason", "is_success", "TimeLimit.truncated")
+
+
+def _plain(info: dict) -> bool:
+    return (
+        tuple(info) == _PLAIN_INFO
+        and info["reason"] == ""
+        and info["is_success"] is False
+        and info["TimeLimit.truncated"] is False
+    )
+
+
+def _layout(n: int, act_dim: int, obs_shape: tuple, obs_dtype: Any) -> tuple[list, int]:
+    """Fields (name, shape, dtype, byte offset) of a worker's shared block, and its size."""
+    fields = [
+        ("counters", (_COUNTERS,), np.int64),
+        ("actions", (n, act_dim), np.float64),
+        ("cross_track", (n,), np.float64),
+        ("path_index", (n,), np.int64),
+        ("rews", (n,), np.float32),  # DummyVecEnv's dtypes, so both paths return the same
+        ("dones", (n,), np.bool_),
+        ("obs", (n, *obs_shape), obs_dtype),
+    ]
+    out, offset = [], 0
+    for name, shape, dtype in fields:
+        dtype = np.dtype(dtype)
+        offset = -(-offset // 8) * 8
+        out.append((name, shape, dtype, offset))
+        offset += int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    return out, offset
+
+
+class _StepBlock:
+    """One worker's step in shared memory: counters, actions in, results out (numpy views)."""
+
+    def __init__(self, buf: memoryview, shape: tuple) -> None:
+        self.shape = shape
+        for name, field_shape, dtype, offset in _layout(*shape)[0]:
+            setattr(self, name, np.ndarray(field_shape, dtype, buffer=buf, offset=offset))
+
+
+def _message(remote: Any, what: str) -> Any:
+    """The worker's next message on ``remote``; its failure raised here, naming what was asked."""
     try:
         got = remote.recv()
     except EOFError:
@@ -173,39 +228,118 @@ def _answer(remote: Any, what: str) -> Any:
     return got
 
 
-def _serve(remote: Any, parent: Any, fns: CloudpickleWrapper) -> None:
-    """A worker process: its envs as one BatchedPathVecEnv on one thread, driven over ``remote``."""
+def _answer(remote: Any, what: str) -> Any:
+    """The worker's answer on ``remote`` (wakes skipped); its failure raised here."""
+    got = _message(remote, what)
+    while isinstance(got, _Wake):
+        got = _message(remote, what)
+    return got
+
+
+def _step_shared(venv: BatchedPathVecEnv, block: _StepBlock, remote: Any, seq: int) -> None:
+    """Step the worker's envs with the block's actions; results into the block (or, when an
+    episode ended, onto the pipe), then publish step ``seq`` as done."""
+    venv.step_async(block.actions.copy())
+    obs, rews, dones, infos = venv.step_wait()
+    c = block.counters
+    if all(_plain(info) for info in infos):
+        block.obs[:] = obs
+        block.rews[:] = rews
+        block.dones[:] = dones
+        block.cross_track[:] = [info["cross_track_m"] for info in infos]
+        block.path_index[:] = [info["path_index"] for info in infos]
+        c[_PIPED] = 0
+        handoff.publish(c, _DONE, seq)
+    else:
+        c[_PIPED] = 1
+        handoff.publish(c, _DONE, seq)
+        remote.send((obs, rews, dones, infos))
+    if c[_LEARNER_SLEEPS]:
+        remote.send(_Wake())
+
+
+def _handle(venv: BatchedPathVecEnv, cmd: str, data: Any) -> Any:
+    """A lane's answer to request ``cmd`` of the learner (all but the step and attach)."""
+    if cmd == "step":
+        venv.step_async(data)
+        return venv.step_wait()
+    if cmd == "reset":
+        venv._seeds, venv._options = data
+        return venv.reset(), venv.reset_infos
+    if cmd == "spaces":
+        return venv.observation_space, venv.action_space
+    if cmd == "get_attr":
+        return venv.get_attr(*data)
+    if cmd == "set_attr":
+        return venv.set_attr(*data)
+    if cmd == "env_method":
+        name, args, kwargs, indices = data
+        return venv.env_method(name, *args, indices=indices, **kwargs)
+    if cmd == "is_wrapped":
+        return venv.env_is_wrapped(*data)
+    raise ValueError(f"unknown worker command {cmd!r}")
+
+
+class _LocalLane:
+    """The lane the learner's process walks itself, behind the same requests as a worker's pipe."""
+
+    def __init__(self, fns: Sequence[Callable[[], SalamanderPathEnv]]) -> None:
+        self.venv = BatchedPathVecEnv(fns, threads=1)
+        self._answers: list[Any] = []
+
+    def send(self, request: tuple[str, Any]) -> None:
+        cmd, data = request
+        if cmd == "close":
+            self.venv.close()
+        elif cmd != "wake":
+            self._answers.append(_handle(self.venv, cmd, data))
+
+    def recv(self) -> Any:
+        return self._answers.pop(0)
+
+    def close(self) -> None:
+        """Nothing to release: the lane's envs close on the "close" request."""
+
+
+def _serve(
+    remote: Any, parent: Any, fns: CloudpickleWrapper, block_name: str, shape: tuple
+) -> None:
+    """A worker process: its envs as one BatchedPathVecEnv on one thread, stepped through the
+    shared block ``block_name`` (:class:`_StepBlock` of ``shape``), every other request over
+    ``remote``."""
     parent.close()
     try:
         venv = BatchedPathVecEnv(fns.var, threads=1)
+        shm = shared_memory.SharedMemory(name=block_name)
     except Exception:  # handed to the learner, which raises it with this traceback
         remote.send(_WorkerFailure(traceback.format_exc()))
         remote.close()
         return
+    block: _StepBlock | None = _StepBlock(shm.buf, shape)
+    seen, spin = 0, True
+    remote.send(True)
     try:
         while True:
+            if not remote.poll(0):
+                c = block.counters
+                if (spin and handoff.poll(c, _GO, seen + 1)) or c[_GO] > seen:
+                    seen, spin = int(c[_GO]), True
+                    _step_shared(venv, block, remote, seen)
+                    continue
+                # No step yet: sleep on the pipe, where the learner's wake (or a request) comes.
+                handoff.publish(c, _WORKER_SLEEPS, 1)
+                if c[_GO] <= seen:
+                    remote.poll(_SLEEP_S)
+                c[_WORKER_SLEEPS] = 0
+                spin = False
+                continue
             cmd, data = remote.recv()
-            if cmd == "step":
-                venv.step_async(data)
-                remote.send(venv.step_wait())
-            elif cmd == "reset":
-                venv._seeds, venv._options = data
-                remote.send((venv.reset(), venv.reset_infos))
-            elif cmd == "spaces":
-                remote.send((venv.observation_space, venv.action_space))
-            elif cmd == "get_attr":
-                remote.send(venv.get_attr(*data))
-            elif cmd == "set_attr":
-                remote.send(venv.set_attr(*data))
-            elif cmd == "env_method":
-                name, args, kwargs, indices = data
-                remote.send(venv.env_method(name, *args, indices=indices, **kwargs))
-            elif cmd == "is_wrapped":
-                remote.send(venv.env_is_wrapped(*data))
-            elif cmd == "close":
+            if cmd == "wake":
+                continue
+            if cmd == "close":
                 break
             else:
-                raise ValueError(f"unknown worker command {cmd!r}")
+                remote.send(_handle(venv, cmd, data))
     except EOFError:  # the parent went away
         pass
     except Exception:  # handed to the learner, which raises it with this traceback
@@ -213,11 +347,18 @@ def _serve(remote: Any, parent: Any, fns: CloudpickleWrapper) -> None:
     finally:
         venv.close()
         remote.close()
+        block = None
+        shm.close()
 
 
 class WorkerVecEnv(VecEnv):
-    """N SalamanderPathEnv split over ``workers`` processes (default: one per core), each a
-    one-thread :class:`BatchedPathVecEnv` lane; transitions as N single envs with the same seeds."""
+    """N SalamanderPathEnv split into ``workers`` lanes (default: one per core), each a
+    one-thread :class:`BatchedPathVecEnv`: the first in this process, walked while the others
+    walk in worker processes; transitions as N single envs with the same seeds.
+
+    A step is handed over in shared memory (:class:`_StepBlock`) with counters both sides poll
+    before they sleep (:mod:`offboard.training.handoff`), every other request over a pipe.
+    """
 
     def __init__(
         self,
@@ -238,31 +379,46 @@ class WorkerVecEnv(VecEnv):
             # of later ones in this process, then forks with them loaded.
             ctx.set_forkserver_preload([__name__, *(["numba"] if kernel.AVAILABLE else [])])
         self.lanes = _lanes(len(env_fns), workers)
-        self.remotes, self.processes = [], []
-        for lo, hi in self.lanes:
-            remote, work = ctx.Pipe()
-            proc = ctx.Process(
-                target=_serve,
-                args=(work, remote, CloudpickleWrapper(list(env_fns[lo:hi]))),
-                daemon=True,  # a crashed learner leaves no worker behind
-                name=f"sim-worker-{lo}",
-            )
-            proc.start()
-            work.close()
-            self.remotes.append(remote)
-            self.processes.append(proc)
+        self.remotes: list[Any] = []
+        self.processes = []
         self.closed = False
         self.waiting = False
-        self.remotes[0].send(("spaces", None))
+        self._shm: list[shared_memory.SharedMemory] = []
+        self.blocks: list[_StepBlock] = []
+        self._step = 0
+        self._actions: np.ndarray | None = None
         try:
-            obs_space, act_space = _answer(self.remotes[0], "start-up")
-        except RuntimeError:
+            lo, hi = self.lanes[0]
+            self.local = _LocalLane(env_fns[lo:hi])
+            self.remotes.append(self.local)
+            obs_space, act_space = self.local.venv.observation_space, self.local.venv.action_space
+            for lo, hi in self.lanes[1:]:
+                # Created before the worker starts, so the worker shares this process's resource
+                # tracker and this process alone unlinks the block.
+                shape = (hi - lo, int(np.prod(act_space.shape)), obs_space.shape, obs_space.dtype)
+                shm = shared_memory.SharedMemory(create=True, size=max(8, _layout(*shape)[1]))
+                self._shm.append(shm)
+                self.blocks.append(_StepBlock(shm.buf, shape))
+                remote, work = ctx.Pipe()
+                proc = ctx.Process(
+                    target=_serve,
+                    args=(work, remote, CloudpickleWrapper(list(env_fns[lo:hi])), shm.name, shape),
+                    daemon=True,  # a crashed learner leaves no worker behind
+                    name=f"sim-worker-{lo}",
+                )
+                proc.start()
+                work.close()
+                self.remotes.append(remote)
+                self.processes.append(proc)
+            for remote in self.remotes[1:]:
+                _answer(remote, "start-up")
+        except BaseException:
             self._stop()
             raise
         super().__init__(len(env_fns), obs_space, act_space)
 
     def _owners(self, indices: Any) -> list[tuple[int, list[int]]]:
-        """(worker, its local env indices) for the global ``indices`` (None: all)."""
+        """(lane, its local env indices) for the global ``indices`` (None: all)."""
         wanted = self._get_indices(indices)
         out = []
         for w, (lo, hi) in enumerate(self.lanes):
@@ -272,15 +428,63 @@ class WorkerVecEnv(VecEnv):
         return out
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Send each worker its envs' actions; they simulate until :meth:`step_wait`."""
-        for remote, (lo, hi) in zip(self.remotes, self.lanes, strict=True):
-            remote.send(("step", actions[lo:hi]))
+        """Hand each worker its envs' actions; they simulate until :meth:`step_wait`, which
+        walks this process's lane."""
+        self._step += 1
+        for remote, block, (lo, hi) in zip(
+            self.remotes[1:], self.blocks, self.lanes[1:], strict=True
+        ):
+            block.actions[:] = np.reshape(actions[lo:hi], block.actions.shape)
+            handoff.publish(block.counters, _GO, self._step)
+            if block.counters[_WORKER_SLEEPS]:
+                remote.send(("wake", None))
+        lo, hi = self.lanes[0]
+        self._actions = np.array(actions[lo:hi])
         self.waiting = True
 
+    def _collect(self, remote: Any, block: _StepBlock) -> tuple:
+        """One worker's results of the current step, once it has published them."""
+        c, seq, piped = block.counters, self._step, None
+        if not handoff.poll(c, _DONE, seq):
+            while c[_DONE] < seq:
+                handoff.publish(c, _LEARNER_SLEEPS, 1)
+                if c[_DONE] < seq and remote.poll(_SLEEP_S):
+                    got = _message(remote, "step")  # a worker's failure is raised here
+                    if not isinstance(got, _Wake):
+                        piped = got
+                c[_LEARNER_SLEEPS] = 0
+        if c[_PIPED]:
+            return piped or _answer(remote, "step")
+        infos = [
+            {
+                "cross_track_m": float(x),
+                "path_index": int(i),
+                "reason": "",
+                "is_success": False,
+                "TimeLimit.truncated": False,
+            }
+            for x, i in zip(block.cross_track.tolist(), block.path_index.tolist(), strict=True)
+        ]
+        return block.obs.copy(), block.rews.copy(), block.dones.copy(), infos
+
     def step_wait(self):  # -> VecEnvStepReturn
-        """Collect the workers' results in env order."""
+        """Walk this process's lane, then collect the workers' results; all in env order."""
+        if not self.waiting or self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
         self.waiting = False
-        results = [_answer(remote, "step") for remote in self.remotes]
+        results: list[tuple] = []
+        error: BaseException | None = None
+        try:
+            results.append(_handle(self.local.venv, "step", self._actions))
+        except Exception as exc:  # raised once the workers have finished this step too
+            error = exc
+        for remote, block in zip(self.remotes[1:], self.blocks, strict=True):
+            try:
+                results.append(self._collect(remote, block))
+            except Exception as exc:
+                error = error or exc
+        if error is not None:
+            raise error
         obs = np.concatenate([r[0] for r in results])
         rews = np.concatenate([r[1] for r in results])
         dones = np.concatenate([r[2] for r in results])
@@ -289,7 +493,8 @@ class WorkerVecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         """Reset every env (with the seeds and options set by ``seed()`` / ``set_options()``)."""
-        for remote, (lo, hi) in zip(self.remotes, self.lanes, strict=True):
+        # The workers first: this process's lane resets while they do.
+        for remote, (lo, hi) in reversed(list(zip(self.remotes, self.lanes, strict=True))):
             remote.send(("reset", (self._seeds[lo:hi], self._options[lo:hi])))
         results = [_answer(remote, "reset") for remote in self.remotes]
         self.reset_infos = [info for _, infos in results for info in infos]
@@ -302,9 +507,8 @@ class WorkerVecEnv(VecEnv):
         if self.closed:
             return
         if self.waiting:
-            for remote in self.remotes:
-                with contextlib.suppress(EOFError):
-                    remote.recv()
+            with contextlib.suppress(RuntimeError):
+                self.step_wait()
         self._stop()
 
     def _stop(self) -> None:
@@ -315,6 +519,12 @@ class WorkerVecEnv(VecEnv):
             proc.join()
         for remote in self.remotes:
             remote.close()
+        self.blocks = []
+        for shm in self._shm:
+            shm.close()
+            with contextlib.suppress(FileNotFoundError):
+                shm.unlink()
+        self._shm = []
         self.closed = True
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:

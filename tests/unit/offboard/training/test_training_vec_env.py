@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -26,15 +28,17 @@ def actions(steps: int, n: int) -> np.ndarray:
     return np.random.default_rng(5).uniform(-1.0, 1.0, (steps, n, 3)).astype(np.float32)
 
 
-def single_env_transitions(seed: int, acts: np.ndarray) -> list[tuple]:
+def single_env_transitions(seed: int, acts: np.ndarray, infos: list | None = None) -> list[tuple]:
     env = make(seed)
     try:
         obs, _ = env.reset()
         out = []
         for a in acts:
-            obs, rew, terminated, truncated, _ = env.step(a)
+            obs, rew, terminated, truncated, info = env.step(a)
             done = terminated or truncated
             out.append((obs, rew, done))
+            if infos is not None:
+                infos.append({**info, "TimeLimit.truncated": truncated and not terminated})
             if done:
                 obs, _ = env.reset()
         return out
@@ -59,7 +63,7 @@ def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds
     venv = VEC_ENVS[layout]()
     try:
         venv.reset()
-        got = []
+        got, got_infos = [], []
         for a in acts:
             obs, rew, done, infos = venv.step(a)
             # An ended episode's last observation is kept in its info; obs is the next episode's.
@@ -67,15 +71,20 @@ def test_vectorised_env_gives_the_transitions_of_single_envs_with_the_same_seeds
                 infos[i]["terminal_observation"] if done[i] else obs[i] for i in range(len(SEEDS))
             ]
             got.append((last, rew, done))
+            got_infos.append(
+                [{k: v for k, v in i.items() if k != "terminal_observation"} for i in infos]
+            )
     finally:
         venv.close()
     for i, seed in enumerate(SEEDS):
-        want = single_env_transitions(seed, acts[:, i])
+        want_infos: list[dict] = []
+        want = single_env_transitions(seed, acts[:, i], want_infos)
         assert any(done for _, _, done in want), "the run should cross an end of episode"
         for k, (obs, rew, done) in enumerate(want):
             np.testing.assert_array_equal(got[k][0][i], obs)
             assert got[k][1][i] == rew
             assert got[k][2][i] == done
+            assert got_infos[k][i] == want_infos[k]
 
 
 def test_worker_processes_answer_attribute_and_method_calls_for_the_envs_asked():
@@ -148,4 +157,32 @@ def test_a_worker_that_cannot_build_its_env_is_reported_with_its_error():
         return SalamanderPathEnv(load_simulated_config(), robot="no-such-robot")
 
     with pytest.raises(RuntimeError, match=r"(?s)failed during start-up.*no-such-robot"):
-        WorkerVecEnv([broken], workers=1)
+        WorkerVecEnv([lambda: make(11), broken], workers=2)
+
+
+def test_a_worker_whose_step_fails_is_reported_with_its_error_and_the_rest_closes():
+    venv = WorkerVecEnv(make_fns(), workers=2)
+    try:
+        venv.reset()
+        venv.set_attr("loop", None, indices=[2])  # the worker's env now refuses to step
+        with pytest.raises(RuntimeError, match=r"(?s)failed during step.*call reset\(\)"):
+            venv.step(actions(1, len(SEEDS))[0])
+    finally:
+        venv.close()
+
+
+def test_worker_lanes_that_slept_between_steps_wake_for_the_next_one():
+    acts = actions(4, len(SEEDS))
+    venv = WorkerVecEnv(make_fns(), workers=2)
+    try:
+        venv.reset()
+        got = []
+        for a in acts:
+            time.sleep(0.2)  # past the polling: the worker sleeps on its pipe
+            got.append(venv.step(a)[1])
+    finally:
+        venv.close()
+    for i, seed in enumerate(SEEDS):
+        want = [rew for _, rew, _ in single_env_transitions(seed, acts[:, i])]
+        # The VecEnv's rewards are float32, as in DummyVecEnv.
+        assert [r[i] for r in got] == [np.float32(w) for w in want]
