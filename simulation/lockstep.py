@@ -135,7 +135,7 @@ class LockstepRobot:
                     stance[i] = c.stance
             return np.array(rows)
         c.load_command(cmd)
-        targets = np.empty((n, 1, len(self.robot.joint_names)))
+        targets = np.empty((n, 1, len(self.driver.joint_names)))
         flags = None if stance is None else stance.reshape(n, 1, stance.shape[-1])
         plan_ticks(c._tick_args(), np.array([self.ticks]), self.period, n, targets, flags)
         c.invalidate_status()

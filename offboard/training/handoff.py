@@ -136,9 +136,11 @@ class Lanes:
         for t in self._threads:
             t.start()
 
-    def _await(self, counters: np.ndarray, k: int, value: int, event: threading.Event) -> None:
+    def _await(
+        self, counters: np.ndarray, k: int, value: int, event: threading.Event, spin: bool = True
+    ) -> None:
         while counters[k] < value and not self._closing:
-            if self._spin and _poll(counters, k, value, SPIN_POLLS):
+            if spin and self._spin and _poll(counters, k, value, SPIN_POLLS):
                 return
             event.wait(0.05)
             event.clear()
@@ -153,7 +155,10 @@ class Lanes:
     def _serve(self, k: int) -> None:
         seen = 0
         while True:
-            self._await(self._go, k, seen + 1, self._wake[k])
+            # The first lane's thread blocks instead: the caller takes that lane itself when
+            # nothing runs between start() and wait(), and a thread polling beside it would
+            # only take a core from the lanes that run.
+            self._await(self._go, k, seen + 1, self._wake[k], spin=k > 0)
             if self._closing:
                 return
             seen = int(self._go[k])
