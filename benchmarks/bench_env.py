@@ -7,7 +7,7 @@ processes, the training's worker processes (``WorkerVecEnv``, one per core) and 
 batched env on one and on every core's thread, each against bare ``mj_step`` of the home
 keyframe for the same simulated time on the same threads or processes, alternating in chunks.
 ``all_cores`` is the training's in-process layout over every core (two envs per core, one
-thread per core), the others are listed beside it.
+thread per core), with the same envs in worker processes beside it; the others are listed too.
 Merges its result into benchmarks/results.json under ``"env"`` (other keys are kept); ``--note``
 stores what else ran on the machine.
 """
@@ -280,6 +280,7 @@ def main() -> int:
     ]
     layout = f"{declared[0]} envs on {declared[1]} threads in one process"
     chosen = next(r for r in in_one_process if (r["envs"], r["threads"]) == declared)
+    workers_declared = next(r for r in workers if (r["envs"], r["worker_processes"]) == declared)
     out = {
         "command": "python benchmarks/bench_env.py"
         + (f" --steps {args.steps}" if args.steps != 2000 else ""),
@@ -315,6 +316,14 @@ def main() -> int:
             "layout": layout,
             "ratio_to_bare_mj_step": chosen["ratio_to_bare_mj_step"],
             "env_steps_per_s": chosen["env_steps_per_s"],
+            # docs/training.md's layout for many envs, the same envs in one lane per core (the
+            # first in the learner's process), against bare mj_step in as many processes.
+            "worker_processes": {
+                "layout": f"{declared[0]} envs in {declared[1]} lanes, all but the first in "
+                "worker processes",
+                "ratio_to_bare_mj_step": workers_declared["ratio_to_bare_mj_step"],
+                "env_steps_per_s": workers_declared["env_steps_per_s"],
+            },
         },
         "vectorised": bench_vec_env(args.steps, n_envs, args.steps * period),
         "worker_processes": workers,
