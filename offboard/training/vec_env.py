@@ -340,10 +340,11 @@ def _serve(
                 break
             else:
                 remote.send(_handle(venv, cmd, data))
-    except EOFError:  # the parent went away
+    except (EOFError, BrokenPipeError):  # the parent went away
         pass
     except Exception:  # handed to the learner, which raises it with this traceback
-        remote.send(_WorkerFailure(traceback.format_exc()))
+        with contextlib.suppress(BrokenPipeError, OSError):
+            remote.send(_WorkerFailure(traceback.format_exc()))
     finally:
         venv.close()
         remote.close()
@@ -437,7 +438,8 @@ class WorkerVecEnv(VecEnv):
             block.actions[:] = np.reshape(actions[lo:hi], block.actions.shape)
             handoff.publish(block.counters, _GO, self._step)
             if block.counters[_WORKER_SLEEPS]:
-                remote.send(("wake", None))
+                with contextlib.suppress(BrokenPipeError, OSError):  # step_wait reports it
+                    remote.send(("wake", None))
         lo, hi = self.lanes[0]
         self._actions = np.array(actions[lo:hi])
         self.waiting = True

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 
 import numpy as np
@@ -166,6 +168,19 @@ def test_a_worker_whose_step_fails_is_reported_with_its_error_and_the_rest_close
         venv.reset()
         venv.set_attr("loop", None, indices=[2])  # the worker's env now refuses to step
         with pytest.raises(RuntimeError, match=r"(?s)failed during step.*call reset\(\)"):
+            venv.step(actions(1, len(SEEDS))[0])
+    finally:
+        venv.close()
+
+
+def test_a_worker_killed_between_steps_is_reported_not_waited_for():
+    venv = WorkerVecEnv(make_fns(), workers=2)
+    try:
+        venv.reset()
+        worker = venv.processes[0]
+        os.kill(worker.pid, signal.SIGKILL)
+        worker.join(timeout=10)
+        with pytest.raises(RuntimeError, match="a simulation worker exited during step"):
             venv.step(actions(1, len(SEEDS))[0])
     finally:
         venv.close()
