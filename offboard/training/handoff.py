@@ -1,9 +1,9 @@
 """Hand-offs between simulation lanes: each lane takes its work from a counter its thread polls
 without the GIL before it blocks, or the waiting thread runs it itself.
 
-A thread pool's hand-off (a queue, a future, two wake-ups) cost about 0.2 ms a control period on
-this 2-core virtual machine, and a core woken from idle runs the next period slower (an env step
-right after a 3 ms sleep cost 15-20 % more than one right after the last). :class:`Lanes` keeps
+A thread pool's hand-off (a queue, a future, two wake-ups) costs a fraction of a millisecond a
+control period on a virtual machine (docs/training.md), and a core woken from idle runs the next
+period slower than one that kept running. :class:`Lanes` keeps
 each lane's thread polling a counter in compiled code that holds no GIL, yielding the core to
 anything runnable, for a bounded number of polls; only then does it block on an event. The
 thread that waits for the round runs itself every lane no thread has taken yet: when nothing

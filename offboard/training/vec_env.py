@@ -10,9 +10,10 @@ GIL (:mod:`hal.drivers.mujoco_kernel`), then its mocap takes the period's frames
 thread the lane is every robot. Each env keeps its own random streams and state, so the
 transitions are those of the same envs stepped one by one with the same seeds.
 
-``step_async`` starts the lanes on their threads and ``step_wait`` walks the first lane on the
-calling thread, then collects the others (:class:`offboard.training.handoff.Lanes`), so work
-between the two (SAC's updates, :mod:`offboard.training.overlap`) runs while they simulate.
+``step_async`` starts the lanes on their threads and ``step_wait`` walks on the calling thread
+any lane no thread has taken yet, then collects the others
+(:class:`offboard.training.handoff.Lanes`), so work between the two (SAC's updates,
+:mod:`offboard.training.overlap`) runs while they simulate.
 
 ``WorkerVecEnv`` runs the lanes but the first in worker processes instead, one lane per core by
 default: each lane is a contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no
@@ -91,8 +92,8 @@ class BatchedPathVecEnv(DummyVecEnv):
         self._started = False
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Start every lane but the first walking one control period with ``actions`` (N, 3);
-        the first walks on this thread in :meth:`step_wait`."""
+        """Start every lane walking one control period with ``actions`` (N, 3); a lane no
+        thread has taken by :meth:`step_wait` walks on the caller's thread there."""
         self.actions = actions
         self._cmds = [e.command_for(a) for e, a in zip(self.path_envs, actions, strict=True)]
         self._threads.start()
@@ -175,13 +176,27 @@ _GO, _DONE, _WORKER_SLEEPS, _LEARNER_SLEEPS, _PIPED = range(5)
 _COUNTERS = 8
 #: How long a sleeper waits on the pipe before it looks at the counters again (a backstop).
 _SLEEP_S = 0.05
-#: The infos of a step on which no episode ended: these keys, reason "", no success.
-_PLAIN_INFO = ("cross_track_m", "path_index", "reason", "is_success", "TimeLimit.truncated")
+
+
+def _plain_info(cross_track_m: float, path_index: int) -> dict:
+    """The info of a step on which no episode ended (SalamanderPathEnv.finish_step's keys, in
+    its order, with the vec env's truncation flag): all a shared block carries of it."""
+    return {
+        "cross_track_m": cross_track_m,
+        "path_index": path_index,
+        "reason": "",
+        "is_success": False,
+        "TimeLimit.truncated": False,
+    }
+
+
+_PLAIN_KEYS = tuple(_plain_info(0.0, 0))
 
 
 def _plain(info: dict) -> bool:
+    """Whether ``info`` is a plain step's, so :func:`_plain_info` rebuilds it from the block."""
     return (
-        tuple(info) == _PLAIN_INFO
+        tuple(info) == _PLAIN_KEYS
         and info["reason"] == ""
         and info["is_success"] is False
         and info["TimeLimit.truncated"] is False
@@ -212,7 +227,6 @@ class _StepBlock:
     """One worker's step in shared memory: counters, actions in, results out (numpy views)."""
 
     def __init__(self, buf: memoryview, shape: tuple) -> None:
-        self.shape = shape
         for name, field_shape, dtype, offset in _layout(*shape)[0]:
             setattr(self, name, np.ndarray(field_shape, dtype, buffer=buf, offset=offset))
 
@@ -259,7 +273,7 @@ def _step_shared(venv: BatchedPathVecEnv, block: _StepBlock, remote: Any, seq: i
 
 
 def _handle(venv: BatchedPathVecEnv, cmd: str, data: Any) -> Any:
-    """A lane's answer to request ``cmd`` of the learner (all but the step and attach)."""
+    """A lane's answer to request ``cmd`` of the learner (a step here goes by the pipe)."""
     if cmd == "step":
         venv.step_async(data)
         return venv.step_wait()
@@ -458,13 +472,7 @@ class WorkerVecEnv(VecEnv):
         if c[_PIPED]:
             return piped or _answer(remote, "step")
         infos = [
-            {
-                "cross_track_m": float(x),
-                "path_index": int(i),
-                "reason": "",
-                "is_success": False,
-                "TimeLimit.truncated": False,
-            }
+            _plain_info(x, i)
             for x, i in zip(block.cross_track.tolist(), block.path_index.tolist(), strict=True)
         ]
         return block.obs.copy(), block.rews.copy(), block.dones.copy(), infos

@@ -71,12 +71,14 @@ def test_lanes_run_while_the_caller_does_other_work_between_start_and_wait():
         lanes.close()
 
 
-def test_wait_without_start_is_refused():
+def test_wait_without_start_and_start_without_wait_are_refused():
     lanes = Lanes([lambda: 1])
     try:
         with pytest.raises(RuntimeError, match="without a start"):
             lanes.wait()
         lanes.start()
+        with pytest.raises(RuntimeError, match=r"start\(\) before the last round's wait\(\)"):
+            lanes.start()
         assert lanes.wait() == [1]
         with pytest.raises(RuntimeError, match="without a start"):
             lanes.wait()
