@@ -8,10 +8,10 @@ that never writes targets, does not pay for it.
 
 from __future__ import annotations
 
-import importlib.util
+from hal import compiled
 
 #: Whether the compiled clamp can be used in this environment.
-AVAILABLE = importlib.util.find_spec("numba") is not None
+AVAILABLE = compiled.AVAILABLE
 
 _loaded = False
 
@@ -21,9 +21,7 @@ def load() -> None:
     global _loaded
     if _loaded:
         return
-    import numba
-
-    globals()["limit"] = numba.njit(cache=True, nogil=True)(limit)
+    compiled.compile_functions(globals(), ("limit",))
     _loaded = True
 
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from hal import compiled
 from hal.drivers import mujoco_kernel
 from hal.drivers.mujoco_physics import StateRecord
 from hal.errors import TargetError
@@ -67,10 +68,8 @@ def plan_ticks(
     (n, robots, legs), if given, receives each tick's stance flags (1.0 stance, 0.0 swing)."""
     global _plan_compiled
     if _plan_compiled is None:
-        import numba
-
         kernel.load()
-        _plan_compiled = numba.njit(cache=True, nogil=True)(_plan)
+        _plan_compiled = compiled.jit(_plan)
     flags = _NO_STANCES if stances is None else stances
     _plan_compiled(n, ticks, period, targets, flags, *tick_args[:7], tuple(tick_args[7:]))
 

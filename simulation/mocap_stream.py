@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hal import compiled
 from hal.rotations import quat_from_yaw, quat_mul
 from hal.types import MocapSample, Pose
 from typedconfig import ConfigError, bounded, load_section
@@ -64,13 +65,7 @@ _kernels: Any = None
 def _compiled() -> Any:
     global _kernels
     if _kernels is None:
-        try:
-            import numba
-        except ImportError:
-            _kernels = False
-        else:
-            jit = numba.njit(cache=True, nogil=True)
-            _kernels = (jit(_take), jit(_store))
+        _kernels = (compiled.jit(_take), compiled.jit(_store)) if compiled.AVAILABLE else False
     return _kernels
 
 

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from hal import compiled
+
 
 def _mujoco_library() -> Path | None:
     """The MuJoCo shared library the Python bindings load (beside their package), if found."""
@@ -35,7 +37,7 @@ def _mujoco_library() -> Path | None:
 #: The library whose ``mj_step`` :func:`run` calls (None: not found; the Python path runs).
 LIBRARY = _mujoco_library()
 #: Whether the compiled path can be used in this environment.
-AVAILABLE = importlib.util.find_spec("numba") is not None and LIBRARY is not None
+AVAILABLE = compiled.AVAILABLE and LIBRARY is not None
 
 #: What :func:`run` returns as its status, with the rows it completed.
 OK, REFUSED, DIVERGED, RING_FULL = range(4)
@@ -59,7 +61,6 @@ def load() -> None:
         return
     import llvmlite.binding
     import mujoco
-    import numba
     from numba import types
 
     from hal import clamp_kernel
@@ -74,8 +75,7 @@ def load() -> None:
     g["_mj_step"] = types.ExternalFunction("mj_step", signature)
     g["_mj_kinematics"] = types.ExternalFunction("mj_kinematics", signature)
     g["_mju_mat2quat"] = types.ExternalFunction("mju_mat2Quat", signature)
-    g["_record_state"] = numba.njit(cache=True, nogil=True)(_record_state)
-    g["run"] = numba.njit(cache=True, nogil=True)(run)
+    compiled.compile_functions(g, ("_record_state", "run"))
     _loaded = True
 
 

@@ -19,15 +19,16 @@ after it is seen, on any CPU.
 
 from __future__ import annotations
 
-import importlib.util
 import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from hal import compiled
+
 #: Whether the polling hand-off can be used (numba is imported only when Lanes start).
-AVAILABLE = importlib.util.find_spec("numba") is not None
+AVAILABLE = compiled.AVAILABLE
 
 #: Polls before a waiting thread blocks; each is one sched_yield (~1 us), so about 2 ms.
 SPIN_POLLS = 2000
@@ -81,14 +82,12 @@ def _load() -> bool:
     global _loaded
     if _loaded or not AVAILABLE:
         return _loaded
-    import numba
     from numba import types
 
     g = globals()
     g["_sched_yield"] = types.ExternalFunction("sched_yield", types.int32())
     g["_fence"] = _fence_intrinsic()
-    g["_poll"] = numba.njit(nogil=True, cache=True)(_poll)
-    g["_publish"] = numba.njit(nogil=True, cache=True)(_publish)
+    compiled.compile_functions(g, ("_poll", "_publish"))
     _loaded = True
     return True
 

@@ -12,13 +12,14 @@ Rows of ``state``: see the ``S_*`` indices. ``params`` packs the configuration (
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
 
+from hal import compiled
+
 #: Whether the compiled path can be used in this environment (numba is imported only by load()).
-AVAILABLE = importlib.util.find_spec("numba") is not None
+AVAILABLE = compiled.AVAILABLE
 
 # state[r, :] of one robot
 S_LEFT, S_RIGHT, S_SPINE, S_ACTIVITY, S_T_LAST, S_HAS_T, S_PHASE = range(7)
@@ -59,12 +60,7 @@ def load() -> None:
     global _loaded
     if _loaded:
         return
-    import numba
-
-    g = globals()
-    for name in _COMPILED:
-        # Replaced by name, so compiled callers resolve the compiled callees.
-        g[name] = numba.njit(cache=True, nogil=True)(g[name])
+    compiled.compile_functions(globals(), _COMPILED)
     _loaded = True
 
 
