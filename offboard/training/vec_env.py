@@ -13,7 +13,9 @@ transitions are those of the same envs stepped one by one with the same seeds.
 ``step_async`` starts the lanes on their threads and ``step_wait`` walks on the calling thread
 any lane no thread has taken yet, then collects the others
 (:class:`offboard.training.handoff.Lanes`), so work between the two (SAC's updates,
-:mod:`offboard.training.overlap`) runs while they simulate.
+:mod:`offboard.training.overlap`) runs while they simulate. A lane does all of its envs' step:
+their commands, the plan, the walks, the high-level steps, the resets of finished episodes and
+the writes into the VecEnv's buffers, so the caller's thread only starts and collects them.
 
 ``WorkerVecEnv`` runs the lanes but the first in worker processes instead, one lane per core by
 default: each lane is a contiguous share of the envs as a one-thread ``BatchedPathVecEnv``, so no
@@ -84,29 +86,38 @@ class BatchedPathVecEnv(DummyVecEnv):
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
         self.lanes = _lanes(self.num_envs, threads)
-        self._cmds: list = []
         self._threads = Lanes(
-            [lambda lo=lo, hi=hi: self._walk(lo, hi, self._cmds[lo:hi]) for lo, hi in self.lanes],
-            name="sim-lane",
+            [lambda lo=lo, hi=hi: self._walk(lo, hi) for lo, hi in self.lanes], name="sim-lane"
         )
         self._started = False
 
     def step_async(self, actions: np.ndarray) -> None:
         """Start every lane walking one control period with ``actions`` (N, 3); a lane no
         thread has taken by :meth:`step_wait` walks on the caller's thread there."""
-        self.actions = actions
-        self._cmds = [e.command_for(a) for e, a in zip(self.path_envs, actions, strict=True)]
+        # A copy: the caller may reuse its array while the lanes read theirs.
+        self.actions = np.array(actions)
         self._threads.start()
         self._started = True
 
-    def _walk(self, lo: int, hi: int, cmds: list) -> list[tuple]:
+    def _walk(self, lo: int, hi: int) -> None:
+        """Envs ``lo:hi`` through one period: commands, one compiled plan for all of them, each
+        robot's walk and high-level step, and its results into the buffers (a finished
+        episode reset as DummyVecEnv does, ``terminal_observation`` in its info). The lanes
+        write disjoint rows, so the caller only hands the buffers out."""
         envs = self.path_envs[lo:hi]
-        loops = [e.loop for e in envs]
-        targets = self._plan(lo, hi, cmds, loops[0].n_ll)
-        return [
-            e.finish_step(loop.walk(targets[:, k]))
-            for k, (e, loop) in enumerate(zip(envs, loops, strict=True))
-        ]
+        cmds = [e.command_for(a) for e, a in zip(envs, self.actions[lo:hi], strict=True)]
+        targets = self._plan(lo, hi, cmds, envs[0].loop.n_ll)
+        for k, e in enumerate(envs):
+            i = lo + k
+            obs, rew, terminated, truncated, info = e.finish_step(e.loop.walk(targets[:, k]))
+            self.buf_rews[i] = rew
+            self.buf_dones[i] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if self.buf_dones[i]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[i] = e.reset()
+            self.buf_infos[i] = info
+            self._save_obs(i, obs)
 
     def _plan(self, lo: int, hi: int, cmds: list, n: int) -> np.ndarray:
         """The next ``n`` controller targets (n, hi - lo, joints) of envs ``lo:hi`` holding
@@ -136,16 +147,7 @@ class BatchedPathVecEnv(DummyVecEnv):
             raise RuntimeError("step_wait() without step_async()")
         self._started = False
         # Every lane has finished before a lane's exception is raised here.
-        results = [r for lane in self._threads.wait() for r in lane]
-        for i, (obs, rew, terminated, truncated, info) in enumerate(results):
-            self.buf_rews[i] = rew
-            self.buf_dones[i] = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            if self.buf_dones[i]:
-                info["terminal_observation"] = obs
-                obs, self.reset_infos[i] = self.envs[i].reset()
-            self.buf_infos[i] = info
-            self._save_obs(i, obs)
+        self._threads.wait()
         return (
             self._obs_from_buf(),
             np.copy(self.buf_rews),
