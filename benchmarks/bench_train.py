@@ -5,7 +5,8 @@ exported policy first meets the straight-path bar (completed, rms <= 0.05 m, |me
 Run: ``python benchmarks/bench_train.py [--steps N] [--eval-every N] [--out DIR]`` (a fresh
 training, minutes), or ``--from-run DIR`` to record the state.json of an existing run made with
 periodic evaluation (e.g. the run that produced policies/sac-ic.onnx). Merges its result into
-benchmarks/results.json under ``"train"`` (``"train_sbx"`` for a run with ``--backend sbx``).
+benchmarks/results.json under ``"train"`` (``"train_sbx"`` for a run with ``--backend sbx``;
+``"train_sbx_pure_pursuit"`` for a residual run over pure pursuit).
 """
 
 from __future__ import annotations
@@ -180,9 +181,12 @@ def main() -> int:
         out["host_bare_mj_step_ms_per_0.1s_sim"] = host
     backend = state.get("backend", "sb3")
     out["backend"] = backend
+    prior = state.get("prior", "none")
+    out["prior"] = prior
     print(json.dumps(out, indent=2))
-    # One key per SAC backend, so the sb3 and sbx figures stand side by side.
-    store("train" if backend == "sb3" else f"train_{backend}", out)
+    # One key per SAC backend and prior, so the figures of each configuration stand side by side.
+    key = "train" if backend == "sb3" else f"train_{backend}"
+    store(key if prior == "none" else f"{key}_{prior.replace('-', '_')}", out)
     return 0
 
 

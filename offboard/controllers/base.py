@@ -74,21 +74,26 @@ def differential_command(
         base = base if math.isfinite(base) else 0.0
         turn = turn if math.isfinite(turn) else 0.0
         spine = spine if math.isfinite(spine) else 0.0
-    span = limits.stride_max - limits.stride_min
+    left, right = fit_turn(base, turn, limits.stride_min, limits.stride_max)
+    sm = limits.spine_max
+    return LocomotionCommand(left, right, min(max(spine, -sm), sm))
+
+
+def fit_turn(base: float, turn: float, lo: float, hi: float) -> tuple[float, float]:
+    """Strides ``base -/+ turn/2`` inside [lo, hi], both shifted together when one would leave
+    the range (the turn is kept where the range allows it)."""
+    span = hi - lo
     turn = min(max(turn, -span), span)
     left = base - 0.5 * turn
     right = base + 0.5 * turn
-    high = max(left, right) - limits.stride_max
+    high = max(left, right) - hi
     if high > 0.0:
         left -= high
         right -= high
-    low = limits.stride_min - min(left, right)
+    low = lo - min(left, right)
     if low > 0.0:
         left += low
         right += low
-    lo, hi, sm = limits.stride_min, limits.stride_max, limits.spine_max
-    # One final clip in floats (cheaper than limits.clip): the result is inside limits whatever
-    # rounding the shifts above left.
-    return LocomotionCommand(
-        min(max(left, lo), hi), min(max(right, lo), hi), min(max(spine, -sm), sm)
-    )
+    # One final clip in floats (cheaper than limits.clip): the result is inside the range
+    # whatever rounding the shifts above left.
+    return min(max(left, lo), hi), min(max(right, lo), hi)

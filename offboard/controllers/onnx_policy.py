@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from offboard.controllers.base import ControlInput, Controller
+from offboard.controllers.residual import add_residual, prior_from_metadata
 from offboard.observation import OBSERVATION_VERSIONS, ObservationBuilder
 from typedconfig import ConfigError
 from wire.command import CommandLimits, LocomotionCommand
@@ -225,6 +226,12 @@ class OnnxPolicy(Controller):
         self._observation_version = int(self.metadata["observation_version"])
         self._input = self._sess.get_inputs()[0].name
         self._size = int(self.metadata["observation_size"])
+        #: a residual policy's prior (its output is a correction of the prior's command)
+        self.prior = prior_from_metadata(self.metadata, limits, str(self.path))
+        self._box = (
+            json.loads(self.metadata["action_low"]),
+            json.loads(self.metadata["action_high"]),
+        )
 
     @property
     def observation_integral(self) -> bool:
@@ -237,7 +244,8 @@ class OnnxPolicy(Controller):
         return self._observation_version
 
     def actions(self, observations: np.ndarray) -> np.ndarray:
-        """Batch inference: observations (B, size) -> actions (B, 3) in the policy's ranges."""
+        """Batch inference: observations (B, size) -> actions (B, 3) in the policy's ranges (a
+        residual policy's: the corrections of its prior's command)."""
         obs = np.ascontiguousarray(observations, dtype=np.float32).reshape(-1, self._size)
         return self._sess.run(None, {self._input: obs})[0]
 
@@ -250,7 +258,10 @@ class OnnxPolicy(Controller):
                 f"{obs.shape}; build it with integral={self.integral}"
             )
         a = self.actions(obs)[0]
-        return self.limits.clip(LocomotionCommand(float(a[0]), float(a[1]), float(a[2])))
+        cmd = LocomotionCommand(float(a[0]), float(a[1]), float(a[2]))
+        if self.prior is not None:
+            cmd = add_residual(self.prior.act(inp), (cmd.left, cmd.right, cmd.spine), *self._box)
+        return self.limits.clip(cmd)
 
 
 class SacPolicy(OnnxPolicy):

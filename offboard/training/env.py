@@ -19,6 +19,7 @@ import numpy as np
 from hal.types import Pose2D
 from offboard.closed_loop import HighLevelLoop
 from offboard.controllers.base import ControlInput, Controller
+from offboard.controllers.residual import NO_PRIOR, PRIORS, add_residual, prior_controller
 from offboard.evaluation import COMPLETE, start_beside
 from offboard.observation import observation_size
 from offboard.path_generator import PathGeneratorConfig, sample_path
@@ -54,13 +55,17 @@ class AgentController(Controller):
     def __init__(self, limits: CommandLimits) -> None:
         super().__init__(None, limits)
         self.command = STOP
+        #: The input of the step's latest decision (a residual policy's prior acts on it).
+        self.last_input: ControlInput | None = None
 
     def reset(self) -> None:
         """Stand until the first action."""
         self.command = STOP
+        self.last_input = None
 
     def act(self, inp: ControlInput) -> LocomotionCommand:
         """The learner's latest command."""
+        self.last_input = inp
         return self.command
 
 
@@ -76,12 +81,27 @@ class ActionRanges:
     spine: list[float] = field(
         default_factory=lambda: [-0.1, 0.1], metadata={"lo": -0.6, "hi": 0.6}
     )
+    # none: the policy's output is the command. pure-pursuit: the policy's output is a correction
+    # of at most +-residual (stride m, spine rad) added to pure pursuit's command
+    # (offboard/controllers/residual.py); stride and spine above still bound the sum.
+    prior: str = choice(NO_PRIOR, (NO_PRIOR, *PRIORS))
+    residual: list[float] = field(
+        default_factory=lambda: [0.02, 0.1], metadata={"lo": 0.0, "hi": 0.6}
+    )
 
     def __post_init__(self) -> None:
         for name in ("stride", "spine"):
             v = getattr(self, name)
             if len(v) != 2 or not v[0] < v[1]:
                 raise ConfigError("action ranges", name, f"must be [low, high], low < high: {v!r}")
+        if len(self.residual) != 2 or not min(self.residual) > 0.0:
+            raise ConfigError(
+                "action ranges", "residual", f"must be [stride, spine], both > 0: {self.residual!r}"
+            )
+        if self.prior not in (NO_PRIOR, *PRIORS):
+            raise ConfigError(
+                "action ranges", "prior", f"must be one of {NO_PRIOR}, {', '.join(PRIORS)}"
+            )
 
     @property
     def low(self) -> np.ndarray:
@@ -92,6 +112,29 @@ class ActionRanges:
     def high(self) -> np.ndarray:
         """Upper bounds (3,) of (l_left, l_right, phi)."""
         return np.array((self.stride[1], self.stride[1], self.spine[1]))
+
+    @classmethod
+    def for_prior(cls, prior: str, limits: CommandLimits, **kwargs: Any) -> ActionRanges:
+        """Ranges of a residual policy over ``prior``: the strides' sum bounded by the robot's
+        stride limits, so the prior's backward stride on a sharp turn is kept."""
+        return cls(prior=prior, stride=[limits.stride_min, limits.stride_max], **kwargs)
+
+    @property
+    def policy_low(self) -> np.ndarray:
+        """Lower bounds (3,) of what the policy outputs: the command's, or with a prior the
+        correction's."""
+        if self.prior == NO_PRIOR:
+            return self.low
+        ds, dphi = self.residual
+        return np.array((-ds, -ds, -dphi))
+
+    @property
+    def policy_high(self) -> np.ndarray:
+        """Upper bounds (3,) of what the policy outputs (see :attr:`policy_low`)."""
+        if self.prior == NO_PRIOR:
+            return self.high
+        ds, dphi = self.residual
+        return np.array((ds, ds, dphi))
 
     def check_inside(self, limits: CommandLimits) -> None:
         """Raise a ConfigError when a range leaves the robot's command limits."""
@@ -176,7 +219,14 @@ class SalamanderPathEnv(gym.Env):
         self.actions = actions if actions is not None else ActionRanges()
         self.sim = LockstepRobot(robot, seed=seed)
         self.actions.check_inside(self.sim.controller.limits)
-        self._bounds = (self.actions.low.tolist(), self.actions.high.tolist())
+        self._bounds = (self.actions.policy_low.tolist(), self.actions.policy_high.tolist())
+        self._box = (self.actions.low.tolist(), self.actions.high.tolist())
+        self.prior: Controller | None = None
+        if self.actions.prior != NO_PRIOR:
+            name = self.actions.prior
+            self.prior = prior_controller(
+                name, cfg.controllers.section(name), self.sim.controller.limits
+            )
         self._rng = np.random.default_rng(seed)
         self._episodes = 0  # the curriculum's clock
         self._fixed_path = None if path_spec == "straight" else self._named_path(path_spec)
@@ -260,6 +310,11 @@ class SalamanderPathEnv(gym.Env):
         if self.loop is None or self._result is None:
             raise RuntimeError("call reset() before step()")
         cmd = _scale(action, *self._bounds)
+        if self.prior is not None:
+            inp = self.agent.last_input
+            # Walking means this period's step decided, on the input its prior acts on.
+            base = self.prior.act(inp) if inp is not None else STOP
+            cmd = add_residual(base, (cmd.left, cmd.right, cmd.spine), *self._box)
         self.agent.command = cmd
         return cmd if self._result.walking else STOP
 

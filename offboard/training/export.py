@@ -1,8 +1,10 @@
 """ONNX export of the deterministic SAC actor with its interface metadata embedded.
 
 The graph is ``low + (tanh(mean(obs)) + 1) / 2 * (high - low)``: squashing and rescaling to the
-action ranges are inside it, so the output is the command (l_left m, l_right m, phi rad). The batch
-dimension is dynamic; weights are stored in the one file.
+action ranges are inside it, so the output is the command (l_left m, l_right m, phi rad), or for a
+residual policy the correction added to its prior's command (``prior`` in the metadata,
+:mod:`offboard.controllers.residual`). The batch dimension is dynamic; weights are stored in the
+one file.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import torch
 from torch import nn
 
 from offboard.controllers.onnx_policy import interface_metadata
+from offboard.controllers.residual import NO_PRIOR, prior_metadata
 from offboard.training.env import ActionRanges
 
 OPSET = 17
@@ -65,8 +68,13 @@ def git_commit() -> str:
 def policy_metadata(
     cfg: Any, integral: bool, actions: ActionRanges, extra: dict[str, Any] | None = None
 ) -> dict[str, str]:
-    """All metadata_props of a policy file: the checked interface plus provenance."""
+    """All metadata_props of a policy file: the checked interface plus provenance; a residual
+    policy's prior, its settings and the correction's bounds besides."""
     meta = interface_metadata(cfg, integral)
+    if actions.prior != NO_PRIOR:
+        meta.update(prior_metadata(actions.prior, cfg.controllers.section(actions.prior)))
+        meta["residual_low"] = json.dumps([float(v) for v in actions.policy_low])
+        meta["residual_high"] = json.dumps([float(v) for v in actions.policy_high])
     meta.update(
         {
             "policy": "sac-ic" if integral else "sac",
@@ -74,7 +82,11 @@ def policy_metadata(
             "action_units": json.dumps(["m", "m", "rad"]),
             "action_low": json.dumps([float(v) for v in actions.low]),
             "action_high": json.dumps([float(v) for v in actions.high]),
-            "action_output": "scaled: low + (tanh(mean) + 1) / 2 * (high - low), in the graph",
+            "action_output": "scaled: low + (tanh(mean) + 1) / 2 * (high - low), in the graph"
+            if actions.prior == NO_PRIOR
+            else "residual: residual_low + (tanh(mean) + 1) / 2 * (residual_high - "
+            "residual_low), in the graph, added to the prior's command and fitted into "
+            "action_low .. action_high",
             "git_commit": git_commit(),
         }
     )
@@ -101,7 +113,7 @@ def export_actor(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     module = DeterministicActor(
-        actor if actor is not None else torch_actor(model), actions.low, actions.high
+        actor if actor is not None else torch_actor(model), actions.policy_low, actions.policy_high
     ).eval()
     n_obs = int(model.observation_space.shape[0])
     dummy = torch.zeros(1, n_obs, dtype=torch.float32)
@@ -149,14 +161,14 @@ def torch_actions(
     model: Any, observations: np.ndarray, actions: ActionRanges, actor: nn.Module | None = None
 ) -> np.ndarray:
     """Deterministic actions (B, 3) of the torch model (or ``actor``), rescaled as the exported
-    graph does."""
+    graph does (a residual policy's: the corrections)."""
     obs = np.asarray(observations, dtype=np.float32)
     if actor is None:
         a, _ = model.predict(obs, deterministic=True)
     else:
         with torch.no_grad():
             a = actor(torch.as_tensor(obs), deterministic=True).numpy()
-    lo, hi = actions.low, actions.high
+    lo, hi = actions.policy_low, actions.policy_high
     return (lo + 0.5 * (np.asarray(a, dtype=np.float64) + 1.0) * (hi - lo)).astype(np.float32)
 
 

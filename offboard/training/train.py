@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from offboard.controllers.residual import NO_PRIOR
 from offboard.simulated_config import SimulatedOffboardConfig
 from offboard.training.backends import default_backend
 from offboard.training.env import ActionRanges, EpisodeConfig, SalamanderPathEnv
@@ -263,6 +264,19 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
                 f"the run in {out} was trained with --backend {saved_backend}; "
                 f"resume it with --backend {saved_backend}",
             )
+        saved_prior = (
+            json.loads((out / "state.json").read_text()).get("prior", NO_PRIOR)
+            if (out / "state.json").exists()
+            else NO_PRIOR
+        )
+        if saved_prior != opts.actions.prior:
+            venv.close()
+            raise ConfigError(
+                "--prior",
+                "",
+                f"the run in {out} was trained with --prior {saved_prior}; "
+                f"resume it with --prior {saved_prior}",
+            )
         model = SAC.load(ckpt, env=venv, **device_kwargs(opts.backend))
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
@@ -326,6 +340,7 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
     state.setdefault("hyper", h)
     state.setdefault("randomization", opts.randomize.as_dict())
     state.setdefault("mirror", opts.mirror)
+    state.setdefault("prior", opts.actions.prior)
     state.setdefault("actor_average_tau", opts.actor_average_tau)
     average = None
     if state["actor_average_tau"] is not None:

@@ -148,6 +148,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "integral of the cross-track error to the path (default: the config's "
         "highlevel.observation.version)",
     )
+    parser.add_argument(
+        "--prior",
+        choices=("none", "pure-pursuit"),
+        default=None,
+        help="none: the policy outputs the command; pure-pursuit: it outputs a bounded "
+        "correction added to pure pursuit's command (a residual policy, "
+        "offboard/controllers/residual.py) (default: ActionRanges, none)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -157,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from offboard.simulated_config import load_simulated_config
-    from offboard.training.env import EpisodeConfig
+    from offboard.training.env import ActionRanges, EpisodeConfig
     from offboard.training.randomization import NOMINAL, SHIPPED
     from offboard.training.train import (
         EVAL_SCENARIOS,
@@ -222,8 +230,15 @@ def run(args: argparse.Namespace) -> int:
         hl = cfg.highlevel
         obs = replace(hl.observation, version=args.observation_version)
         cfg = replace(cfg, highlevel=replace(hl, observation=obs))
+    actions = ActionRanges()
+    if args.prior not in (None, "none"):
+        from hal.robot import load_robot
+        from onboard.locomotion.config import load_locomotion_config
+
+        actions = ActionRanges.for_prior(args.prior, load_locomotion_config(load_robot()).limits)
     opts = TrainOptions(
         episode=episode,
+        actions=actions,
         algo=args.algo,
         steps=args.steps,
         seed=args.seed,

@@ -117,6 +117,7 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         (["--env-threads", "0"], "--env-threads must be >= 1"),
         (["--env-workers", "0"], "--env-workers must be >= 1"),
         (["--env-workers", "2", "--env-processes"], "not allowed with argument"),
+        (["--prior", "stanley"], "argument --prior: invalid choice: 'stanley'"),
     ],
 )
 def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, message):
@@ -156,3 +157,17 @@ def test_the_sbx_backend_trains_exports_resumes_and_refuses_the_other_backend(tm
         ConfigError, match="trained with --backend sbx; resume it with --backend sbx"
     ):
         train(cfg, TrainOptions(steps=100, resume=True, **{**base, "backend": "sb3"}))
+
+
+@pytest.mark.smoke
+@pytest.mark.slow
+def test_a_residual_run_exports_its_prior_and_refuses_a_resume_without_it(tmp_path):
+    cfg = load_simulated_config()
+    limits = LockstepRobot("salamander").controller.limits
+    actions = ActionRanges.for_prior("pure-pursuit", limits)
+    base = tiny_run(tmp_path, algo="sac-ic", envs=1)
+    res = train(cfg, TrainOptions(steps=300, actions=actions, **base))
+    policy = OnnxPolicy(cfg, limits, path=res.policy)
+    assert policy.metadata["prior"] == "pure-pursuit" and policy.prior is not None
+    with pytest.raises(ConfigError, match="trained with --prior pure-pursuit; resume it"):
+        train(cfg, TrainOptions(steps=100, resume=True, **base))

@@ -28,25 +28,33 @@ def cfg():
     return load_simulated_config()
 
 
+def untrained_sac(env):
+    """A fresh Table I SAC model (SB3, CPU, one thread) on the env's spaces."""
+    import torch
+    from stable_baselines3 import SAC
+
+    torch.set_num_threads(1)
+    return SAC(
+        "MlpPolicy",
+        env,
+        buffer_size=100,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU},
+    )
+
+
 @pytest.fixture(scope="module")
 def tiny(cfg, tmp_path_factory):
     """A fresh (untrained) Table I SAC model on the env's spaces, its export and recorded obs."""
     import torch
-    from stable_baselines3 import SAC
 
     torch.set_num_threads(1)
     env = SalamanderPathEnv(
         cfg, integral=True, seed=1, episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30)
     )
     try:
-        model = SAC(
-            "MlpPolicy",
-            env,
-            buffer_size=100,
-            seed=0,
-            device="cpu",
-            policy_kwargs={"net_arch": [32, 32, 32], "activation_fn": torch.nn.ReLU},
-        )
+        model = untrained_sac(env)
         recorded = record_observations(env, 25, seed=4)
     finally:
         env.close()
@@ -143,3 +151,97 @@ def test_a_file_without_policy_metadata_is_refused(cfg, tiny, tmp_path):
 def test_eval_resolves_a_path_to_an_onnx_file(cfg, tiny):
     ctrl = controller_from_config(str(tiny[1]), cfg, CommandLimits())
     assert isinstance(ctrl, OnnxPolicy)
+
+
+RESIDUAL = ActionRanges.for_prior("pure-pursuit", CommandLimits())
+
+
+@pytest.fixture(scope="module")
+def residual(cfg, tmp_path_factory):
+    """An untrained residual policy over pure pursuit, its export and an env after reset."""
+    import torch
+
+    torch.set_num_threads(1)
+    env = SalamanderPathEnv(
+        cfg,
+        integral=True,
+        seed=2,
+        episode=EpisodeConfig(path_length_m=[0.5, 0.5], max_steps=30),
+        actions=RESIDUAL,
+    )
+    model = untrained_sac(env)
+    path = export_actor(model, tmp_path_factory.mktemp("policy") / "res.onnx", cfg, True, RESIDUAL)
+    env.reset(seed=5)
+    yield model, path, env
+    env.close()
+
+
+def test_a_residual_policy_records_its_prior_and_the_correction_bounds(cfg, residual):
+    meta = read_metadata(residual[1])
+    assert meta["prior"] == "pure-pursuit"
+    settings = json.loads(meta["prior_config"])
+    assert settings["lookahead"] == cfg.controllers.section("pure-pursuit").lookahead
+    assert json.loads(meta["residual_high"]) == [0.02, 0.02, 0.1]
+    assert json.loads(meta["action_high"]) == [float(v) for v in RESIDUAL.high]
+
+
+def test_a_residual_policy_outputs_corrections_as_the_torch_model(residual):
+    model, path, env = residual
+    ctrl = OnnxPolicy(load_simulated_config(), CommandLimits(), path=path)
+    obs = np.random.default_rng(1).normal(0, 3, (20, env.observation_space.shape[0]))
+    got = ctrl.actions(obs.astype(np.float32))
+    np.testing.assert_allclose(got, torch_actions(model, obs, RESIDUAL), atol=1e-5)
+    assert np.all(np.abs(got) <= RESIDUAL.policy_high + 1e-6)
+
+
+def test_a_residual_policy_commands_pure_pursuit_plus_its_correction(cfg, residual):
+    from offboard.controllers.pure_pursuit import PurePursuitController
+    from offboard.controllers.residual import add_residual
+
+    _model, path, env = residual
+    inp = env.agent.last_input
+    assert inp is not None
+    ctrl = OnnxPolicy(cfg, CommandLimits(), path=path)
+    prior = PurePursuitController(cfg.controllers.section("pure-pursuit"), CommandLimits())
+    correction = ctrl.actions(np.asarray(inp.observation, np.float32))[0]
+    want = add_residual(prior.act(inp), correction, RESIDUAL.low, RESIDUAL.high)
+    assert ctrl.act(inp) == want
+
+
+def test_the_env_walks_pure_pursuits_command_for_a_zero_correction(cfg, residual):
+    from offboard.controllers.pure_pursuit import PurePursuitController
+
+    env = residual[2]
+    prior = PurePursuitController(cfg.controllers.section("pure-pursuit"), CommandLimits())
+    pp = prior.act(env.agent.last_input)
+    assert RESIDUAL.low[0] <= min(pp.left, pp.right) and max(pp.left, pp.right) <= RESIDUAL.high[0]
+    assert env.command_for(np.zeros(3, np.float32)) == pp
+
+
+def test_a_residual_policy_that_corrects_nothing_walks_as_pure_pursuit(cfg, residual, tmp_path):
+    import torch
+
+    from offboard.controllers.pure_pursuit import PurePursuitController
+    from offboard.evaluation import run_episode, start_beside
+    from offboard.paths import make_path
+    from offboard.training.backends import torch_actor
+    from simulation.lockstep import LockstepRobot
+
+    actor = torch_actor(residual[0])
+    with torch.no_grad():
+        actor.mu.weight.zero_()  # tanh(0) is the middle of the correction's box: zero
+        actor.mu.bias.zero_()
+    path = export_actor(residual[0], tmp_path / "zero.onnx", cfg, True, RESIDUAL, actor=actor)
+    line = make_path("straight", cfg.highlevel.path.spacing, cfg.highlevel.path)
+    results = []
+    for make in (
+        lambda limits: OnnxPolicy(cfg, limits, path=path),
+        lambda limits: PurePursuitController(cfg.controllers.section("pure-pursuit"), limits),
+    ):
+        with LockstepRobot("salamander") as sim:
+            ctrl = make(sim.controller.limits)
+            start = start_beside(line, 0.1, 0.0)
+            results.append(run_episode(sim, line, ctrl, cfg, 0, start, seconds_max=15.0))
+    learned, classical = results
+    np.testing.assert_array_equal(learned.commands, classical.commands)
+    np.testing.assert_array_equal(learned.xy, classical.xy)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -25,8 +27,12 @@ def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cl
 def test_shipped_policy_commands_stay_inside_the_limits(name, cls, integral):
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
     ctrl: OnnxPolicy = cls(load_simulated_config(), CommandLimits())
-    obs = np.random.default_rng(0).normal(0, 2, (64, 12 if integral else 10))
+    size = int(ctrl.metadata["observation_size"])
+    obs = np.random.default_rng(0).normal(0, 2, (64, size))
     a = ctrl.actions(obs)
     assert a.shape == (64, 3)
-    assert np.all(a[:, :2] >= 0.0) and np.all(a[:, :2] <= 0.08 + 1e-6)
-    assert np.all(np.abs(a[:, 2]) <= 0.1 + 1e-6)
+    # A residual policy's output is the correction of its prior's command.
+    out = "residual" if ctrl.prior is not None else "action"
+    low = np.array(json.loads(ctrl.metadata[f"{out}_low"]))
+    high = np.array(json.loads(ctrl.metadata[f"{out}_high"]))
+    assert np.all(a >= low - 1e-6) and np.all(a <= high + 1e-6)
