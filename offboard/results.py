@@ -23,7 +23,9 @@ from offboard.results_tables import CELL_LEGEND, parse_seed_file, seed_table
 from simulation.perturbations import Perturbation
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit")
+#: The shipped SAC-IC and its ablation SAC, SAC-IC in the paper's configuration (straight paths
+#: only), and the classical controllers.
+CONTROLLERS = ("sac-ic", "sac", "sac-ic-paper", "pi", "pure-pursuit")
 STRAIGHT_OFFSETS = (0.2, 0.0, -0.2)
 OTHER_PATHS = ("sine", "circle", "figure-8")
 #: The named paths of the fair comparison and the seed table (nominal start).
@@ -49,7 +51,7 @@ PERTURBATIONS = {
 }
 #: The paths and controllers of the robustness table (the shipped SAC-IC first).
 ROBUST_PATHS = ("straight", "sine")
-ROBUST_CONTROLLERS = CONTROLLERS
+ROBUST_CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit")
 #: The controller the fair comparison matches the others' speed to.
 REFERENCE = "sac-ic"
 #: Where the seed policies are looked for (``<algorithm>-s<seed>.onnx``).
@@ -155,14 +157,14 @@ def training_offsets(policies: Path = ROOT / "policies", last: int = 5) -> list[
         "## Steady-state offset during training",
         "",
         f"The signed mean cross-track error on `salamander eval --path straight` at the last {last} "
-        "periodic evaluations of each shipped policy's run (policies/*_eval.csv, every 2500 steps, "
-        "nominal robot). One evaluation can land near zero by chance; how much the offset wanders "
+        "periodic evaluations of each shipped policy's run (policies/*_eval.csv, nominal robot). "
+        "One evaluation can land near zero by chance; how much the offset wanders "
         "from one evaluation to the next is the steady-state behaviour.",
         "",
         "| policy | steps | mean, signed (cm) | mean of \\|mean\\| (cm) | largest \\|mean\\| (cm) |",
         "|---|---|---|---|---|",
     ]
-    for name in ("sac-ic", "sac"):
+    for name in ("sac-ic", "sac", "sac-ic-paper"):
         f = Path(policies) / f"{name}_eval.csv"
         if not f.exists():
             continue
@@ -620,6 +622,7 @@ def write_report(
         "",
         "![SAC-IC](../policies/sac-ic_learning_curve.png)",
         "![SAC](../policies/sac_learning_curve.png)",
+        "![SAC-IC, the paper's configuration](../policies/sac-ic-paper_learning_curve.png)",
         "",
         f"_Wall time of this report: {time.perf_counter() - t0:.0f} s._",
         "",

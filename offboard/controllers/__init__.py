@@ -50,6 +50,9 @@ CONTROLLERS: Registry[Callable[..., Controller]] = Registry(
         ),
         "sac": Entry("offboard.controllers.onnx_policy:SacPolicy", extra="offboard"),
         "sac-ic": Entry("offboard.controllers.onnx_policy:SacIcPolicy", extra="offboard"),
+        "sac-ic-paper": Entry(
+            "offboard.controllers.onnx_policy:SacIcPaperPolicy", extra="offboard"
+        ),
     },
     error=UnknownControllerError,
 )

@@ -30,7 +30,7 @@ POLICY_DIR = Path(
     os.environ.get("SALAMANDER_POLICIES", Path(__file__).resolve().parents[2] / "policies")
 )
 
-SHIPPED = {"sac": "sac.onnx", "sac-ic": "sac-ic.onnx"}
+SHIPPED = {"sac": "sac.onnx", "sac-ic": "sac-ic.onnx", "sac-ic-paper": "sac-ic-paper.onnx"}
 
 #: Keys compared with the planner config at load (the rest is informative).
 CHECKED = (
@@ -192,7 +192,8 @@ def _session(path: str | Path):  # -> onnxruntime.InferenceSession
 
 
 def policy_path(name: str) -> Path:
-    """The file of a shipped policy name (``sac``, ``sac-ic``) or of an ``.onnx`` path."""
+    """The file of a shipped policy name (``sac``, ``sac-ic``, ``sac-ic-paper``) or of an
+    ``.onnx`` path."""
     if name in SHIPPED:
         return POLICY_DIR / SHIPPED[name]
     return Path(name)
@@ -274,3 +275,10 @@ class SacIcPolicy(OnnxPolicy):
     """The shipped SAC-IC policy (policies/sac-ic.onnx)."""
 
     default_file = SHIPPED["sac-ic"]
+
+
+class SacIcPaperPolicy(OnnxPolicy):
+    """SAC-IC in the paper's configuration (policies/sac-ic-paper.onnx): trained on straight
+    paths only, observation version 2, the command as its output (no prior)."""
+
+    default_file = SHIPPED["sac-ic-paper"]

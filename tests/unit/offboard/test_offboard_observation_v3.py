@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from offboard.config import HighLevelConfig
 from offboard.controllers.onnx_policy import (
     PolicyMismatchError,
-    SacIcPolicy,
+    SacIcPaperPolicy,
     check_metadata,
     interface_metadata,
     policy_path,
@@ -194,11 +194,13 @@ def test_policy_metadata_says_the_configs_version_and_its_integral_settings():
 def test_version_2_policy_metadata_keeps_its_integral_settings():
     meta = interface_metadata(load_simulated_config(), True)
     assert meta["observation_version"] == "2"
-    assert meta["integral_settings"] == read_metadata(policy_path("sac-ic"))["integral_settings"]
+    assert (
+        meta["integral_settings"] == read_metadata(policy_path("sac-ic-paper"))["integral_settings"]
+    )
 
 
 def test_the_shipped_version_2_policy_loads_under_a_version_3_config_and_gets_version_2():
-    policy = SacIcPolicy(v3_planner(), CommandLimits())
+    policy = SacIcPaperPolicy(v3_planner(), CommandLimits())
     assert policy.observation_version == 2
     tracker = PathTracker.for_controller(make_path("straight"), v3_planner().highlevel, policy)
     assert tracker.observation.cfg.version == 2
@@ -206,7 +208,7 @@ def test_the_shipped_version_2_policy_loads_under_a_version_3_config_and_gets_ve
 
 
 def test_a_policy_of_an_unknown_observation_version_is_refused_naming_the_key():
-    meta = read_metadata(policy_path("sac-ic"))
+    meta = read_metadata(policy_path("sac-ic-paper"))
     meta["observation_version"] = "7"
     with pytest.raises(
         PolicyMismatchError,
@@ -222,7 +224,7 @@ def test_the_shipped_version_2_policy_walks_the_same_under_a_version_3_config():
     runs = []
     for cfg in (load_simulated_config(), v3_planner()):
         with LockstepRobot("salamander") as sim:
-            policy = SacIcPolicy(cfg, sim.controller.limits)
+            policy = SacIcPaperPolicy(cfg, sim.controller.limits)
             runs.append(run_episode(sim, make_path("straight"), policy, cfg, seconds_max=3.0).xy)
     np.testing.assert_array_equal(runs[0], runs[1])
 

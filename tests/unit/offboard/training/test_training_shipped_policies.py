@@ -8,11 +8,21 @@ import numpy as np
 import pytest
 
 from offboard.controllers import controller_from_config
-from offboard.controllers.onnx_policy import POLICY_DIR, OnnxPolicy, SacIcPolicy, SacPolicy
+from offboard.controllers.onnx_policy import (
+    POLICY_DIR,
+    OnnxPolicy,
+    SacIcPaperPolicy,
+    SacIcPolicy,
+    SacPolicy,
+)
 from offboard.simulated_config import load_simulated_config
 from wire.command import CommandLimits
 
-SHIPPED = [("sac", SacPolicy, False), ("sac-ic", SacIcPolicy, True)]
+SHIPPED = [
+    ("sac", SacPolicy, False),
+    ("sac-ic", SacIcPolicy, True),
+    ("sac-ic-paper", SacIcPaperPolicy, True),
+]
 
 
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
