@@ -251,32 +251,22 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
     state: dict = {}
     ckpt = out / "checkpoint.zip"
     if opts.resume and ckpt.exists():
-        saved_backend = (
-            json.loads((out / "state.json").read_text()).get("backend", "sb3")
-            if (out / "state.json").exists()
-            else "sb3"
+        state = (
+            json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
         )
-        if saved_backend != opts.backend:
-            venv.close()
-            raise ConfigError(
-                "--backend",
-                "",
-                f"the run in {out} was trained with --backend {saved_backend}; "
-                f"resume it with --backend {saved_backend}",
-            )
-        saved_prior = (
-            json.loads((out / "state.json").read_text()).get("prior", NO_PRIOR)
-            if (out / "state.json").exists()
-            else NO_PRIOR
-        )
-        if saved_prior != opts.actions.prior:
-            venv.close()
-            raise ConfigError(
-                "--prior",
-                "",
-                f"the run in {out} was trained with --prior {saved_prior}; "
-                f"resume it with --prior {saved_prior}",
-            )
+        # A run resumes only as it was trained: the same SAC backend and the same prior.
+        for flag, key, default, want in (
+            ("--backend", "backend", "sb3", opts.backend),
+            ("--prior", "prior", NO_PRIOR, opts.actions.prior),
+        ):
+            saved = state.get(key, default)
+            if saved != want:
+                venv.close()
+                raise ConfigError(
+                    flag,
+                    "",
+                    f"the run in {out} was trained with {flag} {saved}; resume it with {flag} {saved}",
+                )
         model = SAC.load(ckpt, env=venv, **device_kwargs(opts.backend))
         if (out / "replay.pkl").exists():
             model.load_replay_buffer(out / "replay.pkl")
@@ -292,9 +282,6 @@ def train(cfg: SimulatedOffboardConfig, opts: TrainOptions) -> TrainResult:
         if model.learning_rate != h["learning_rate"]:  # e.g. a lower rate to fine-tune
             model.learning_rate = h["learning_rate"]
             model._setup_lr_schedule()
-        state = (
-            json.loads((out / "state.json").read_text()) if (out / "state.json").exists() else {}
-        )
     else:
         for stale in ("learning_curve.csv", "eval.csv", "state.json"):
             (out / stale).unlink(missing_ok=True)

@@ -148,9 +148,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "integral of the cross-track error to the path (default: the config's "
         "highlevel.observation.version)",
     )
+    from offboard.controllers.residual import NO_PRIOR, PRIORS
+
     parser.add_argument(
         "--prior",
-        choices=("none", "pure-pursuit"),
+        choices=(NO_PRIOR, *PRIORS),
         default=None,
         help="none: the policy outputs the command; pure-pursuit: it outputs a bounded "
         "correction added to pure pursuit's command (a residual policy, "
@@ -164,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import fields, replace
     from pathlib import Path
 
+    from offboard.controllers.residual import NO_PRIOR
     from offboard.simulated_config import load_simulated_config
     from offboard.training.env import ActionRanges, EpisodeConfig
     from offboard.training.randomization import NOMINAL, SHIPPED
@@ -231,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         obs = replace(hl.observation, version=args.observation_version)
         cfg = replace(cfg, highlevel=replace(hl, observation=obs))
     actions = ActionRanges()
-    if args.prior not in (None, "none"):
+    if args.prior not in (None, NO_PRIOR):
         from hal.robot import load_robot
         from onboard.locomotion.config import load_locomotion_config
 
