@@ -84,6 +84,16 @@ def test_action_ranges_outside_the_command_limits_are_refused():
         ActionRanges(spine=[-0.5, 0.5]).check_inside(CommandLimits())
 
 
+def test_a_residual_box_without_room_is_refused_naming_it():
+    with pytest.raises(ConfigError, match=r"residual: must be \[stride, spine\], both > 0"):
+        ActionRanges(prior="pure-pursuit", residual=[0.0, 0.1])
+
+
+def test_an_unknown_prior_of_the_action_ranges_is_refused_naming_the_choices():
+    with pytest.raises(ConfigError, match="prior: must be one of none, pure-pursuit"):
+        ActionRanges(prior="stanley")
+
+
 def test_a_randomization_range_with_low_above_high_is_refused():
     with pytest.raises(ConfigError, match="friction_scale"):
         DomainRandomization(friction_scale=[1.2, 0.8])
