@@ -3,7 +3,11 @@
        Joint limits, servo ids and directions live in robot.yaml and are applied at load time.
        Every number is explained in README.md beside this file. -->
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="5"/>
+  <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="5">
+    <!-- One robot on a static floor is one constraint island: finding it each step only costs
+         time (about 5 % of a walking step); the solution is the same bit for bit (README.md). -->
+    <flag island="disable"/>
+  </option>
 
   <default>
     <default class="servo">

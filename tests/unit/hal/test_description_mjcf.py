@@ -98,3 +98,23 @@ def test_the_copied_description_loads_unchanged(robot: RobotDescription, tmp_pat
     copied = load_robot(copy_description(robot, tmp_path))
     assert copied.joint_names == robot.joint_names
     assert copied.load_model().nu == 19
+
+
+def test_constraint_islands_are_off_and_walking_is_the_same_bit_for_bit_as_with_them() -> None:
+    from simulation.lockstep import LockstepRobot
+    from wire.command import LocomotionCommand
+
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    states = []
+    for islands_on in (False, True):
+        with LockstepRobot() as sim:
+            model = sim.driver.model
+            assert model.opt.disableflags & island  # the description's own setting
+            if islands_on:
+                model.opt.disableflags &= ~island
+            sim.reset()
+            # A turning walk: stance changes, contacts made and broken, joints near limits.
+            sim.run(LocomotionCommand(0.07, 0.03, 0.1), 2.0)
+            data = sim.driver.data
+            states.append(np.concatenate((data.qpos, data.qvel, data.qacc_warmstart)))
+    assert np.array_equal(states[0], states[1])
