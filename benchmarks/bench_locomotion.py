@@ -13,6 +13,7 @@ stored with the figures (what else ran on the machine).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import sys
@@ -108,7 +109,7 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
 
     ticks, per_chunk = round(seconds * rate), round(CHUNK_S * rate)
     cmd = LocomotionCommand(0.06, 0.06, 0.0)
-    wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0}
+    wall = {"walk": 0.0, "bare": 0.0, "walking_physics": 0.0, "walking_physics_islands_on": 0.0}
     # CPU time of this thread beside the wall time: what the code costs when the shared machine
     # takes the core away part of the time (the wall ratio is what a user sees).
     cpu = dict.fromkeys(wall, 0.0)
@@ -122,6 +123,12 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
         bare = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, bare, 0)
         rm, rd = replay.driver.model, replay.driver.data
+        # The same replay with MuJoCo's constraint-island discovery on, which the model turns off
+        # (hal/description/salamander/README.md): what that flag saves, side by side.
+        island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+        im = copy.copy(rm)
+        im.opt.disableflags = rm.opt.disableflags & ~island
+        idata = mujoco.MjData(im)
         n = round(1.0 / rate / m.opt.timestep)
         for start in range(0, ticks, per_chunk):
             k_end = min(start + per_chunk, ticks)
@@ -146,6 +153,7 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
             replay.tick(cmd)
             replay_cmds[k] = rd.ctrl
         replay.reset()
+        mujoco.mj_copyData(idata, rm, rd)
         for start in range(0, ticks, per_chunk):
             t0, c0 = time.perf_counter(), clock()
             for k in range(start, min(start + per_chunk, ticks)):
@@ -153,6 +161,12 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
                 mujoco.mj_step(rm, rd, n)
             wall["walking_physics"] += time.perf_counter() - t0
             cpu["walking_physics"] += clock() - c0
+            t0, c0 = time.perf_counter(), clock()
+            for k in range(start, min(start + per_chunk, ticks)):
+                idata.ctrl[:] = replay_cmds[k]
+                mujoco.mj_step(im, idata, n)
+            wall["walking_physics_islands_on"] += time.perf_counter() - t0
+            cpu["walking_physics_islands_on"] += clock() - c0
             t1, c1 = time.perf_counter(), clock()
             for _ in range(start, min(start + per_chunk, ticks)):
                 mujoco.mj_step(m, bare, n)
@@ -171,13 +185,21 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
         "walking_physics_to_bare": round(rtf["walking_physics"] / bare_rtf, 3),
         "walk_tick_us": round(wall["walk"] / ticks * 1e6, 1),
         "walking_physics_tick_us": round(wall["walking_physics"] / ticks * 1e6, 1),
+        "walking_physics_islands_on_tick_us": round(
+            wall["walking_physics_islands_on"] / ticks * 1e6, 1
+        ),
+        "islands_on_same_states": bool(
+            np.array_equal(idata.qpos, rd.qpos) and np.array_equal(idata.qvel, rd.qvel)
+        ),
         # bare stepped twice the simulated time (beside the walk and beside the replay)
         "cpu_time_ratio_to_bare_mj_step": round(cpu["bare"] / (2 * cpu["walk"]), 3),
         "walk_tick_cpu_us": round(cpu["walk"] / ticks * 1e6, 1),
         "bare_tick_cpu_us": round(cpu["bare"] / 2 / ticks * 1e6, 1),
         "load_avg_1min": round(os.getloadavg()[0], 2),
         "what": "salamander walk's loop (its 1 s calls + margins) vs bare mj_step, interleaved "
-        "call by call; walking_physics: the walk's actuator commands replayed on bare mj_step",
+        "call by call; walking_physics: the walk's actuator commands replayed on bare mj_step "
+        "(walking_physics_islands_on: the same with constraint islands on, which the model "
+        "turns off)",
     }
 
 

@@ -5,7 +5,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="5">
     <!-- One robot on a static floor is one constraint island: finding it each step only costs
-         time (about 5 % of a walking step); the solution is the same bit for bit (README.md). -->
+         time (5 % of a walking step); the states are the same bit for bit (README.md). -->
     <flag island="disable"/>
   </option>
 
