@@ -154,19 +154,15 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
             replay_cmds[k] = rd.ctrl
         replay.reset()
         mujoco.mj_copyData(idata, rm, rd)
+        replays = (("walking_physics", rm, rd), ("walking_physics_islands_on", im, idata))
         for start in range(0, ticks, per_chunk):
-            t0, c0 = time.perf_counter(), clock()
-            for k in range(start, min(start + per_chunk, ticks)):
-                rd.ctrl[:] = replay_cmds[k]
-                mujoco.mj_step(rm, rd, n)
-            wall["walking_physics"] += time.perf_counter() - t0
-            cpu["walking_physics"] += clock() - c0
-            t0, c0 = time.perf_counter(), clock()
-            for k in range(start, min(start + per_chunk, ticks)):
-                idata.ctrl[:] = replay_cmds[k]
-                mujoco.mj_step(im, idata, n)
-            wall["walking_physics_islands_on"] += time.perf_counter() - t0
-            cpu["walking_physics_islands_on"] += clock() - c0
+            for key, model, data in replays:
+                t0, c0 = time.perf_counter(), clock()
+                for k in range(start, min(start + per_chunk, ticks)):
+                    data.ctrl[:] = replay_cmds[k]
+                    mujoco.mj_step(model, data, n)
+                wall[key] += time.perf_counter() - t0
+                cpu[key] += clock() - c0
             t1, c1 = time.perf_counter(), clock()
             for _ in range(start, min(start + per_chunk, ticks)):
                 mujoco.mj_step(m, bare, n)
