@@ -62,10 +62,25 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
     rng = np.random.default_rng(0)
     per_chunk = max(1, steps // chunks)
     wall = bare_wall = cpu = bare_cpu = 0.0
+    # Time inside the driver's compiled period calls (the physics, its clamps and the trunk
+    # reads): what is left of an env step without the Python around it.
+    core = env.sim.driver.sim
+    in_calls = [0.0]
+    run_clamped = core.run_clamped
+
+    def timed_run_clamped(*a, **k):
+        t = time.perf_counter()
+        try:
+            return run_clamped(*a, **k)
+        finally:
+            in_calls[0] += time.perf_counter() - t
+
+    core.run_clamped = timed_run_clamped
     timestep = 0.0
     try:
         env.reset(seed=0)
         resets = 0
+        in_calls[0] = 0.0
         for _ in range(chunks):
             # The actions are drawn before the clock starts: the policy's cost is not the env's.
             actions = np.clip(rng.normal((0.8, 0.8, 0.0), 0.3, (per_chunk, 3)), -1, 1)
@@ -95,6 +110,7 @@ def bench_env(steps: int, integral: bool, chunks: int = 10) -> dict[str, float]:
         "timestep_s": timestep,
         "steps_per_s": n / wall,
         "step_ms": wall / n * 1e3,
+        "period_calls_s": in_calls[0],
     }
 
 
@@ -181,6 +197,18 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> di
     rng = np.random.default_rng(0)
     rounds = max(1, steps // n_envs // chunks)
     env_wall, bare_rates = 0.0, []
+    # Each lane's wall and CPU time per round (the lanes look the method up on the instance):
+    # how evenly the lanes share a round, and how long they wait for the GIL.
+    lane_times: dict[int, tuple[float, float]] = {}
+    walk = venv._walk
+
+    def timed_walk(lo: int, hi: int) -> None:
+        t, c = time.perf_counter(), time.thread_time()
+        walk(lo, hi)
+        lane_times[lo] = (time.perf_counter() - t, time.thread_time() - c)
+
+    venv._walk = timed_walk
+    lane_wall, lane_cpu, round_max = [], [], []
     try:
         venv.reset()
         for _ in range(chunks):
@@ -189,6 +217,10 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> di
             t0 = time.perf_counter()
             for a in actions:
                 venv.step(a)
+                walls = [w for w, _ in lane_times.values()]
+                lane_wall.append(np.mean(walls))
+                lane_cpu.append(np.mean([c for _, c in lane_times.values()]))
+                round_max.append(max(walls))
             env_wall += time.perf_counter() - t0
             bare_rates.append(_bare_threads(threads, rounds * n_envs * period / threads))
     finally:
@@ -201,6 +233,11 @@ def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> di
         "env_steps_per_s": round(env_rate, 1),
         "bare_mj_step_env_steps_per_s_on_those_threads": round(bare, 1),
         "ratio_to_bare_mj_step": round(env_rate / bare, 3),
+        # A round lasts as long as its slowest lane: the mean lane over the slowest one.
+        "lane_balance": round(float(np.sum(lane_wall) / np.sum(round_max)), 3),
+        "lane_gil_wait_ms_per_round": round(float(np.mean(lane_wall) - np.mean(lane_cpu)) * 1e3, 3),
+        "round_ms": round(env_wall / (chunks * rounds) * 1e3, 3),
+        "slowest_lane_ms": round(float(np.mean(round_max)) * 1e3, 3),
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
 
@@ -304,6 +341,12 @@ def main() -> int:
         "mj_timestep_s": env["timestep_s"],
         "resets": env["resets"],
         "ratio_to_bare_mj_step": round(env["bare_wall_s"] / env["wall_s"], 3),
+        # The driver's compiled period calls alone against bare mj_step: the ratio one env
+        # would reach with no Python at all around its physics.
+        "period_calls_ms_per_env_step": round(env["period_calls_s"] / env["steps"] * 1e3, 3),
+        "ratio_of_period_calls_alone_to_bare_mj_step": round(
+            env["bare_wall_s"] / env["period_calls_s"], 3
+        ),
         # The same from this thread's CPU time: what the cores' sharing does not change.
         "ratio_to_bare_mj_step_cpu_time": round(env["bare_cpu_s"] / env["cpu_s"], 3),
         "env_step_cpu_ms": round(env["cpu_s"] / env["steps"] * 1e3, 3),
