@@ -6,6 +6,7 @@ import argparse
 import json
 import shlex
 import sys
+from typing import Any
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -140,6 +141,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "offboard/path_generator.py) (default: EpisodeConfig, straight)",
     )
     parser.add_argument(
+        "--path-length",
+        metavar="LO,HI",
+        default=None,
+        help="training paths' length range (m): the straight lines' or, with --paths "
+        "generated, the generated paths' (default: EpisodeConfig 1.5,3; PathGeneratorConfig 2,4)",
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="control periods before an episode is cut off (default: EpisodeConfig, 600); "
+        "raise it with --path-length for longer paths",
+    )
+    parser.add_argument(
         "--observation-version",
         type=int,
         choices=(2, 3),
@@ -159,6 +174,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "offboard/controllers/residual.py) (default: ActionRanges, none)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _episode_lengths(episode: Any, path_length: str | None, max_steps: int | None) -> Any:
+    """``episode`` (an EpisodeConfig) with ``--path-length`` and ``--max-steps`` applied; a
+    ValueError names the flag and its allowed range (the config classes' own bounds)."""
+    from dataclasses import fields, replace
+
+    from offboard.path_generator import PathGeneratorConfig
+
+    if max_steps is not None:
+        meta = {f.name: f.metadata for f in fields(episode)}["max_steps"]
+        if not meta["lo"] <= max_steps <= meta["hi"]:
+            raise ValueError(
+                f"--max-steps must be in [{meta['lo']}, {meta['hi']}], got {max_steps}"
+            )
+        episode = replace(episode, max_steps=max_steps)
+    if path_length is None:
+        return episode
+    try:
+        lo, hi = (float(v) for v in path_length.split(","))
+    except ValueError:
+        raise ValueError(f"--path-length must be LO,HI in metres, got {path_length!r}") from None
+    generated = episode.paths == "generated"
+    owner = PathGeneratorConfig if generated else type(episode)
+    field_name = "length_m" if generated else "path_length_m"
+    meta = {f.name: f.metadata for f in fields(owner)}[field_name]
+    if not (meta["lo"] <= lo <= hi <= meta["hi"]):
+        raise ValueError(
+            f"--path-length must be LO,HI with {meta['lo']:g} <= LO <= HI <= {meta['hi']:g} m, "
+            f"got {path_length!r}"
+        )
+    if generated:
+        return replace(episode, generator=replace(episode.generator, length_m=[lo, hi]))
+    return replace(episode, path_length_m=[lo, hi])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -223,6 +272,11 @@ def run(args: argparse.Namespace) -> int:
         episode = replace(episode, **{name: value})
     if args.paths is not None:
         episode = replace(episode, paths=args.paths)
+    try:
+        episode = _episode_lengths(episode, args.path_length, args.max_steps)
+    except ValueError as exc:
+        print(f"salamander train: {exc}", file=sys.stderr)
+        return 2
     backend = args.backend
     state_file = Path(args.out) / "state.json"
     if backend is None and args.resume and state_file.exists():

@@ -118,6 +118,9 @@ def test_smoke_training_resumes_from_its_checkpoint(tmp_path):
         (["--env-workers", "0"], "--env-workers must be >= 1"),
         (["--env-workers", "2", "--env-processes"], "not allowed with argument"),
         (["--prior", "stanley"], "argument --prior: invalid choice: 'stanley'"),
+        (["--path-length", "3,2"], "--path-length must be LO,HI with 0.2 <= LO <= HI <= 100 m"),
+        (["--path-length", "4"], "--path-length must be LO,HI in metres, got '4'"),
+        (["--max-steps", "0"], "--max-steps must be in [1, 100000]"),
     ],
 )
 def test_train_cli_refuses_a_bad_flag_with_exit_2_naming_it(tmp_path, flags, message):
