@@ -176,34 +176,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _episode_lengths(episode: Any, path_length: str | None, max_steps: int | None) -> Any:
-    """``episode`` (an EpisodeConfig) with ``--path-length`` and ``--max-steps`` applied; a
-    ValueError names the flag and its allowed range (the config classes' own bounds)."""
+def _episode(args: argparse.Namespace) -> Any:
+    """The EpisodeConfig of the episode flags (``--start-offset``, ``--start-yaw``,
+    ``--max-steps``, ``--paths``, ``--path-length``); a ValueError names the flag and its allowed
+    range (the config classes' own bounds)."""
     from dataclasses import fields, replace
 
     from offboard.path_generator import PathGeneratorConfig
+    from offboard.training.env import EpisodeConfig
 
-    if max_steps is not None:
-        meta = {f.name: f.metadata for f in fields(episode)}["max_steps"]
-        if not meta["lo"] <= max_steps <= meta["hi"]:
-            raise ValueError(
-                f"--max-steps must be in [{meta['lo']}, {meta['hi']}], got {max_steps}"
-            )
-        episode = replace(episode, max_steps=max_steps)
-    if path_length is None:
+    episode = EpisodeConfig()
+    bounds = {f.name: f.metadata for f in fields(EpisodeConfig)}  # the ranges live there only
+    for flag, value, name in (
+        ("--start-offset", args.start_offset, "start_offset_m"),
+        ("--start-yaw", args.start_yaw, "start_yaw_rad"),
+        ("--max-steps", args.max_steps, "max_steps"),
+    ):
+        if value is None:
+            continue
+        lo, hi = bounds[name]["lo"], bounds[name]["hi"]
+        if not lo <= value <= hi:
+            raise ValueError(f"{flag} must be in [{lo:g}, {hi:g}], got {value}")
+        episode = replace(episode, **{name: value})
+    if args.paths is not None:
+        episode = replace(episode, paths=args.paths)
+    if args.path_length is None:
         return episode
     try:
-        lo, hi = (float(v) for v in path_length.split(","))
+        lo, hi = (float(v) for v in args.path_length.split(","))
     except ValueError:
-        raise ValueError(f"--path-length must be LO,HI in metres, got {path_length!r}") from None
+        raise ValueError(
+            f"--path-length must be LO,HI in metres, got {args.path_length!r}"
+        ) from None
     generated = episode.paths == "generated"
-    owner = PathGeneratorConfig if generated else type(episode)
-    field_name = "length_m" if generated else "path_length_m"
-    meta = {f.name: f.metadata for f in fields(owner)}[field_name]
+    owner, name = (
+        (PathGeneratorConfig, "length_m") if generated else (EpisodeConfig, "path_length_m")
+    )
+    meta = {f.name: f.metadata for f in fields(owner)}[name]
     if not (meta["lo"] <= lo <= hi <= meta["hi"]):
         raise ValueError(
             f"--path-length must be LO,HI with {meta['lo']:g} <= LO <= HI <= {meta['hi']:g} m, "
-            f"got {path_length!r}"
+            f"got {args.path_length!r}"
         )
     if generated:
         return replace(episode, generator=replace(episode.generator, length_m=[lo, hi]))
@@ -212,12 +225,12 @@ def _episode_lengths(episode: Any, path_length: str | None, max_steps: int | Non
 
 def run(args: argparse.Namespace) -> int:
     """Train, export, and print a JSON summary."""
-    from dataclasses import fields, replace
+    from dataclasses import replace
     from pathlib import Path
 
     from offboard.controllers.residual import NO_PRIOR
     from offboard.simulated_config import load_simulated_config
-    from offboard.training.env import ActionRanges, EpisodeConfig
+    from offboard.training.env import ActionRanges
     from offboard.training.randomization import NOMINAL, SHIPPED
     from offboard.training.train import (
         EVAL_SCENARIOS,
@@ -254,26 +267,8 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    episode = EpisodeConfig()
-    bounds = {f.name: f.metadata for f in fields(EpisodeConfig)}  # the ranges live there only
-    for flag, value, name in (
-        ("--start-offset", args.start_offset, "start_offset_m"),
-        ("--start-yaw", args.start_yaw, "start_yaw_rad"),
-    ):
-        if value is None:
-            continue
-        lo, hi = bounds[name]["lo"], bounds[name]["hi"]
-        if not lo <= value <= hi:
-            print(
-                f"salamander train: {flag} must be in [{lo:g}, {hi:g}], got {value}",
-                file=sys.stderr,
-            )
-            return 2
-        episode = replace(episode, **{name: value})
-    if args.paths is not None:
-        episode = replace(episode, paths=args.paths)
     try:
-        episode = _episode_lengths(episode, args.path_length, args.max_steps)
+        episode = _episode(args)
     except ValueError as exc:
         print(f"salamander train: {exc}", file=sys.stderr)
         return 2
