@@ -225,7 +225,8 @@ def test_state_heartbeat_and_mocap_are_published_at_their_rates(harness) -> None
     cfg = h.svc.cfg
     t_start = h.clock.now()  # messages already in flight from connect() are older than this
     sim_start = h.driver.sim_time
-    n_poses = len(h.poses)
+    # Frames captured during the stand-up may still be in flight; those of this second are later.
+    wall_start_ns = time.time_ns()
     h.tick(200)  # 1 s
     expect_states = round(cfg.loop.state_rate_hz)
     expect_beats = round(cfg.loop.heartbeat_rate_hz)
@@ -237,16 +238,19 @@ def test_state_heartbeat_and_mocap_are_published_at_their_rates(harness) -> None
     def beats() -> list:
         return [b for b in h.heartbeats if b.uptime_s > t_start + 1e-9]
 
+    def poses() -> list:
+        return [p for p in h.poses if p.capture_ns > wall_start_ns]
+
     assert wait_until(
         lambda: (
             len(states()) >= expect_states
             and len(beats()) >= expect_beats
-            and len(h.poses) - n_poses >= expect_poses
+            and len(poses()) >= expect_poses
         )
     )
     assert len(states()) == expect_states
     assert len(beats()) == expect_beats
-    assert expect_poses <= len(h.poses) - n_poses <= expect_poses + 5
+    assert expect_poses <= len(poses()) <= expect_poses + 1
     pose = h.poses[-1]
     assert pose.tracked
     assert np.allclose(pose.position, h.driver.trunk_pose().position, atol=0.01)
