@@ -126,12 +126,18 @@ def evaluate(
     start_yaw_rad: float = 0.0,
     robot: str = "salamander",
     driver_kwargs: dict | None = None,
+    integral_scale: float | None = None,
 ) -> EpisodeResult:
-    """Build the path, controller and simulation, and run one episode."""
+    """Build the path, controller and simulation, and run one episode (``integral_scale``: the
+    policy's integral input multiplied by it, :mod:`offboard.controllers.integral_ablation`)."""
     path = make_path(path_spec, cfg.highlevel.path.spacing, cfg.highlevel.path)
     sim = LockstepRobot(robot, **(driver_kwargs or {}))
     try:
         controller = controller_from_config(controller_name, cfg, sim.controller.limits)
+        if integral_scale is not None:
+            from offboard.controllers.integral_ablation import IntegralScaled
+
+            controller = IntegralScaled(controller, integral_scale)
         start = start_beside(path, start_offset_m, start_yaw_rad)
         return run_episode(sim, path, controller, cfg, seed, start, seconds_max)
     finally:

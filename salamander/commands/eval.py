@@ -10,6 +10,7 @@ import argparse
 import json
 
 from salamander.common import (
+    UsageError,
     add_json_arg,
     add_path_controller_args,
     add_robot_args,
@@ -23,6 +24,8 @@ from salamander.progress import table, tracking_rows
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `salamander eval`."""
+    from offboard.controllers.integral_ablation import MAX_SCALE
+
     add_path_controller_args(parser)
     parser.add_argument(
         "--config",
@@ -56,6 +59,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="mocap latency, s (default: config)",
     )
+    parser.add_argument(
+        "--integral-scale",
+        type=bounded_float("--integral-scale", 0.0, MAX_SCALE),
+        default=None,
+        metavar="K",
+        help="multiply a SAC-IC policy's integral input by K (0 removes it): what the trained "
+        "network does with its integral term (default: unchanged)",
+    )
     add_robot_args(parser)
     add_json_arg(parser)
     parser.add_argument(
@@ -81,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
         shown = SimPathProgress(path, Progress(), f"{args.controller} on {args.path}")
         hook = Hooks([*getattr(hook, "hooks", ()), shown])
+    from offboard.controllers.integral_ablation import NoIntegralError
     from offboard.evaluation import evaluate, plot_runs  # after the OpenGL back end is chosen
 
     mocap = cfg.sim_mocap
@@ -100,12 +112,20 @@ def run(args: argparse.Namespace) -> int:
             args.start_yaw,
             args.robot,
             None if hook is None else {"step_hook": hook},
+            args.integral_scale,
         )
+    except NoIntegralError:
+        raise UsageError(
+            f"--integral-scale: controller {args.controller!r} reads no integral term; give a "
+            "policy with integral compensation (e.g. sac-ic)"
+        ) from None
     finally:
         if hook is not None:
             hook.close()  # type: ignore[attr-defined]
     out = result.summary()
     out.update({"path": args.path, "controller": args.controller, "seed": args.seed})
+    if args.integral_scale is not None:
+        out["integral_scale"] = args.integral_scale
     for h in getattr(hook, "hooks", ()):
         if hasattr(h, "summary"):
             out["video"] = h.summary()
