@@ -3,7 +3,7 @@ scaled by a constant (0 removes it) while the rest of its observation is passed 
 
 The paper's comparison of SAC-IC with SAC trains two networks; scaling the integral of one trained
 network instead shows what that network does with its integral term: the offset it removes and
-the slow weave it brings (`salamander eval --integral-scale K`, docs/results.md).
+the slow weave it brings (`salamander eval --integral-scale K`, docs/comparison.md).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from offboard.controllers.base import ControlInput, Controller
+from offboard.observation import ObservationConfig, observation_size
 from wire.command import LocomotionCommand
 
 #: The largest scale accepted: beyond ten times the trained input the policy is far outside what
@@ -23,11 +24,6 @@ MAX_SCALE = 10.0
 
 class NoIntegralError(ValueError):
     """The controller given an integral scale reads no integral term."""
-
-
-def integral_entries(version: int) -> int:
-    """How many trailing observation entries are integral sums (docs/observation.md)."""
-    return 2 if version == 2 else 1
 
 
 class IntegralScaled(Controller):
@@ -44,8 +40,11 @@ class IntegralScaled(Controller):
         super().__init__(policy.cfg, policy.limits)
         self.policy = policy
         self.scale = float(scale)
-        self._version = int(policy.observation_version or 0)
-        self._k = integral_entries(self._version)
+        self._version = int(policy.observation_version or 2)
+        # The integral sums follow the window's 2 n entries: as many as the window of 0 points
+        # leaves in the observation.
+        cfg = ObservationConfig(integral=True, version=self._version)
+        self._k = observation_size(cfg, 0)
 
     @property
     def observation_integral(self) -> bool:
