@@ -157,10 +157,7 @@ def check_metadata(meta: dict[str, str], cfg: Any, limits: CommandLimits, source
                 f"policy was trained with {have} but the planner config gives {want[key]}; "
                 "use the config the policy was trained with, or retrain",
             )
-    low = json.loads(meta.get("action_low", "null") or "null")
-    high = json.loads(meta.get("action_high", "null") or "null")
-    if not (isinstance(low, list) and isinstance(high, list) and len(low) == len(high) == 3):
-        raise PolicyMismatchError(source, "action_low/action_high", "missing or not 3 values")
+    low, high = action_box(meta, source)
     lim_lo = (limits.stride_min, limits.stride_min, -limits.spine_max)
     lim_hi = (limits.stride_max, limits.stride_max, limits.spine_max)
     for i, name in enumerate(("l_left", "l_right", "phi")):
@@ -172,6 +169,34 @@ def check_metadata(meta: dict[str, str], cfg: Any, limits: CommandLimits, source
                 f"[{lim_lo[i]}, {lim_hi[i]}]",
             )
     return integral
+
+
+def action_box(meta: dict[str, str], source: str) -> tuple[list[float], list[float]]:
+    """The policy's output range (``action_low``, ``action_high``: 3 finite numbers each, low
+    at most high), or PolicyMismatchError naming the key and what is wrong."""
+    box = []
+    for key in ("action_low", "action_high"):
+        text = meta.get(key)
+        try:
+            values = json.loads(text) if text else None
+        except ValueError:
+            values = None
+        if not (
+            isinstance(values, list)
+            and len(values) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+            and all(math.isfinite(v) for v in values)
+        ):
+            raise PolicyMismatchError(
+                source, key, f"must be a JSON list of 3 finite numbers, got {text!r}; re-export it"
+            )
+        box.append([float(v) for v in values])
+    low, high = box
+    if any(lo > hi for lo, hi in zip(low, high, strict=True)):
+        raise PolicyMismatchError(
+            source, "action_low/action_high", f"low {low} exceeds high {high}; re-export it"
+        )
+    return low, high
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
@@ -229,10 +254,7 @@ class OnnxPolicy(Controller):
         self._size = int(self.metadata["observation_size"])
         #: a residual policy's prior (its output is a correction of the prior's command)
         self.prior = prior_from_metadata(self.metadata, limits, str(self.path))
-        self._box = (
-            json.loads(self.metadata["action_low"]),
-            json.loads(self.metadata["action_high"]),
-        )
+        self._box = action_box(self.metadata, str(self.path))
 
     @property
     def observation_integral(self) -> bool:

@@ -245,3 +245,27 @@ def test_a_residual_policy_that_corrects_nothing_walks_as_pure_pursuit(cfg, resi
     learned, classical = results
     np.testing.assert_array_equal(learned.commands, classical.commands)
     np.testing.assert_array_equal(learned.xy, classical.xy)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "why"),
+    [
+        ("action_low", "[0.0, 0.0", "JSON list of 3 finite numbers"),
+        ("action_high", "[0.08, 0.08]", "JSON list of 3 finite numbers"),
+        ("action_low", '["a", 0.0, -0.1]', "JSON list of 3 finite numbers"),
+        ("action_high", "[0.08, NaN, 0.1]", "JSON list of 3 finite numbers"),
+        ("action_low", "[0.08, 0.0, 0.2]", "exceeds high"),
+    ],
+)
+def test_a_broken_action_range_in_the_file_is_refused_naming_the_key(
+    cfg, tiny, tmp_path, key, value, why
+):
+    proto = onnx.load(str(tiny[1]))
+    for prop in proto.metadata_props:
+        if prop.key == key:
+            prop.value = value
+    broken = tmp_path / "broken.onnx"
+    onnx.save(proto, str(broken))
+    with pytest.raises(PolicyMismatchError, match=why) as exc:
+        OnnxPolicy(cfg, CommandLimits(), path=broken)
+    assert "action_" in str(exc.value)
