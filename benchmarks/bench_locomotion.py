@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import merge, stats_us
+from benchmarks.common import merge, record_walk_ctrls, stats_us
 from hal.clamp import JointClamp
 from hal.robot import load_robot
 from onboard.locomotion.controller import LocomotionController
@@ -83,10 +83,7 @@ def walking_physics(seconds: float, rate: float = 200.0) -> dict:
         sim.reset()
         cmd = LocomotionCommand(0.06, 0.06, 0.0)
         ticks = round(seconds * rate)
-        ctrls = np.empty((ticks, sim.driver.model.nu))
-        for k in range(ticks):
-            sim.tick(cmd)
-            ctrls[k] = sim.driver.data.ctrl
+        ctrls = record_walk_ctrls(sim, cmd, ticks)
         sim.reset()
         m, d = sim.driver.model, sim.driver.data
         n = round(1.0 / rate / m.opt.timestep)
@@ -148,10 +145,7 @@ def interleaved(seconds: float, rate: float = 200.0, tick_by_tick: bool = False)
         wall["walk"] += time.perf_counter() - t0
         cpu["walk"] += clock() - c0
         # Replay: record every tick's command first (not timed), then step bare physics on it.
-        replay_cmds = np.empty((ticks, m.nu))
-        for k in range(ticks):
-            replay.tick(cmd)
-            replay_cmds[k] = rd.ctrl
+        replay_cmds = record_walk_ctrls(replay, cmd, ticks)
         replay.reset()
         mujoco.mj_copyData(idata, rm, rd)
         replays = (("walking_physics", rm, rd), ("walking_physics_islands_on", im, idata))

@@ -25,23 +25,12 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks.common import merge
+from benchmarks.common import merge, record_walk_ctrls
 from simulation.lockstep import LockstepRobot
 from wire.command import LocomotionCommand
 
 RATE_HZ = 200.0
 TOLERANCES = (1e-6, 1e-4)
-
-
-def _record_walk(sim: LockstepRobot, ticks: int) -> np.ndarray:
-    """The actuator commands of a slightly turning walk, one row per control tick."""
-    sim.reset()
-    cmd = LocomotionCommand(0.06, 0.05, 0.0)
-    ctrls = np.empty((ticks, sim.driver.model.nu))
-    for k in range(ticks):
-        sim.tick(cmd)
-        ctrls[k] = sim.driver.data.ctrl
-    return ctrls
 
 
 def _counted(m: mujoco.MjModel, d: mujoco.MjData, ctrls: np.ndarray | None, steps: int) -> dict:
@@ -68,7 +57,8 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
     sweep of the walk."""
     with LockstepRobot(rate_hz=RATE_HZ) as sim:
         ticks = round(seconds * RATE_HZ)
-        ctrls = _record_walk(sim, ticks)
+        sim.reset()
+        ctrls = record_walk_ctrls(sim, LocomotionCommand(0.06, 0.05, 0.0), ticks)
         sim.reset()
         m = sim.driver.model
         start = mujoco.MjData(m)

@@ -25,6 +25,16 @@ def stats_us(samples_ns: list[int] | np.ndarray) -> dict[str, float]:
     }
 
 
+def record_walk_ctrls(sim: Any, cmd: Any, ticks: int) -> np.ndarray:
+    """The actuator commands a LockstepRobot ``sim`` sends walking ``cmd`` for ``ticks`` control
+    ticks from where it stands, one row per tick: a walk to replay on bare ``mj_step``."""
+    ctrls = np.empty((ticks, sim.driver.model.nu))
+    for k in range(ticks):
+        sim.tick(cmd)
+        ctrls[k] = sim.driver.data.ctrl
+    return ctrls
+
+
 def machine() -> dict[str, Any]:
     """What the figures were measured on."""
     return {
