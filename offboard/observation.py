@@ -72,11 +72,6 @@ class ObservationBuilder:
         self._sums = [0.0, 0.0] if self.cfg.version == 2 else [0.0]
         self.size = observation_size(self.cfg, n_points)
 
-    @property
-    def needs_cross_track(self) -> bool:
-        """True when :meth:`build` needs the trunk's cross-track error (version 3 with IC)."""
-        return self.cfg.integral and self.cfg.version == 3
-
     def reset(self) -> None:
         """Clear the integral sums (start of an episode or a run)."""
         self._sums = [0.0] * len(self._sums)

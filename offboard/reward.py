@@ -55,9 +55,21 @@ class Reward:
     def __init__(self, cfg: RewardConfig | None = None, n_points: int = 5) -> None:
         cfg = cfg if cfg is not None else RewardConfig()
         self.weights = reward_weights(cfg, n_points)
-        self.axis_weights = np.array((1.0, cfg.lateral_weight))
+        self._k = self.weights.tolist()
+        self._lateral = float(cfg.lateral_weight)
 
     def __call__(self, window_robot: np.ndarray) -> float:
         """The reward (<= 0) of the robot-frame window (n, 2)."""
         w = np.asarray(window_robot, dtype=float)
-        return -float(self.weights @ ((w * w) @ self.axis_weights))
+        if w.shape != (len(self._k), 2):
+            raise ValueError(f"window must have shape ({len(self._k)}, 2), got {w.shape}")
+        return self.of_flat(w.ravel().tolist())
+
+    def of_flat(self, flat: list[float]) -> float:
+        """:meth:`__call__` on the window as the flat list x1, y1, ..., xn, yn of floats."""
+        # Plain floats: on a 5-point window numpy's per-call overhead is most of the cost.
+        total, lateral = 0.0, self._lateral
+        for i, k in enumerate(self._k):
+            x, y = flat[2 * i], flat[2 * i + 1]
+            total += k * (x * x + lateral * (y * y))
+        return -total

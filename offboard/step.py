@@ -215,7 +215,7 @@ class HighLevelStep:
     def _track(self, pose: Pose2D) -> None:
         tracking = self.tracker.step(pose)
         self._tracking = tracking
-        self._cross_track = self.path.project_near((pose.x, pose.y), tracking.index).cross_track
+        self._cross_track = tracking.cross_track
         self.completed = self.completed or tracking.completed
 
     def figures(self) -> dict[str, Any]:

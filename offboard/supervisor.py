@@ -192,9 +192,11 @@ class Supervisor:
         t0, x0, y0 = track[0]
         if now - t0 < cfg.frozen_time_s:
             return None
-        moved = max(math.hypot(x - x0, y - y0) for _, x, y in track)
-        if moved >= cfg.frozen_distance_m:
+        # Walking, the newest sample is the first one far enough: most steps end here.
+        far = cfg.frozen_distance_m
+        if any(math.hypot(x - x0, y - y0) >= far for _, x, y in reversed(track)):
             return None
+        moved = max(math.hypot(x - x0, y - y0) for _, x, y in track)
         return (
             f"mocap frozen: the pose moved {moved * 1e3:.1f} mm in {now - t0:.2f} s while walking "
             f"with stride {abs(stride_m):.3f} m (needs {cfg.frozen_distance_m * 1e3:.1f} mm)"

@@ -24,7 +24,9 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class TrackingStep:
-    """What one high-level step sees: window (robot frame), observation, reward, progress."""
+    """What one high-level step sees: window (robot frame), observation, reward, progress, and
+    the pose's signed cross-track error (m, left +) on the segments around the window's first
+    point (:meth:`~offboard.paths.Path2D.project_near`)."""
 
     window_robot: np.ndarray
     observation: np.ndarray
@@ -32,6 +34,7 @@ class TrackingStep:
     advanced: int
     index: int
     completed: bool
+    cross_track: float
 
 
 class PathTracker:
@@ -83,10 +86,8 @@ class PathTracker:
         advanced = manager.update(pose)
         flat = manager.window_robot_flat(pose)
         window = np.array(flat).reshape(-1, 2)
-        e = None
-        if self.observation.needs_cross_track:
-            e = self.path.project_near((pose.x, pose.y), manager.index).cross_track
+        e = self.path.project_near((pose.x, pose.y), manager.index).cross_track
         obs = self.observation.build_flat(flat, advanced, e)
         return TrackingStep(
-            window, obs, self.reward(window), advanced, manager.index, manager.completed
+            window, obs, self.reward.of_flat(flat), advanced, manager.index, manager.completed, e
         )

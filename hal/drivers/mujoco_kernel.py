@@ -75,7 +75,7 @@ def load() -> None:
     g["_mj_step"] = types.ExternalFunction("mj_step", signature)
     g["_mj_kinematics"] = types.ExternalFunction("mj_kinematics", signature)
     g["_mju_mat2quat"] = types.ExternalFunction("mju_mat2Quat", signature)
-    compiled.compile_functions(g, ("_record_state", "run"))
+    compiled.compile_functions(g, ("_record_state", "_copy_trunk", "run"))
     _loaded = True
 
 
@@ -119,7 +119,8 @@ def run(
     step, then the next row; ``due`` / ``queued`` the delay line's ring. ``warn`` the data's
     warning counters, ``warn_idx`` the ones that mean divergence. ``site_xpos`` / ``site_xmat``:
     the trunk site's rows of the data, copied into row i of ``trunk_xpos`` / ``trunk_xmat``
-    after row i when ``read[i]``.
+    after row i when ``read[i]`` (from the next physics step, which computes the kinematics of
+    the state it starts from; mj_kinematics when no step follows in this call).
 
     ``record`` (first row, times, sites, trunk rotations and quaternions, CoMs, contacts,
     contact period) receives after row i, in its row ``first + i``, what
@@ -133,6 +134,7 @@ def run(
     true = sent[0].copy()
     i = ring[3]
     status = 0
+    pending = -1  # a row whose trunk pose is read from the next physics step's kinematics
     while i < n:
         if latency_steps > 0 and count == cap:
             status = 3
@@ -170,6 +172,11 @@ def run(
             chunk = min(remaining, due[head] - step) if count > 0 else remaining
             for _ in range(chunk):
                 step_fn(model, data)
+                if pending >= 0:
+                    # mj_step computed the kinematics of the state it started from, the one
+                    # the pending row ended in: the pose mj_kinematics would give, for free.
+                    _copy_trunk(site_xpos, site_xmat, trunk_xpos, trunk_xmat, pending)
+                    pending = -1
             step += chunk
             remaining -= chunk
         i += 1
@@ -179,13 +186,19 @@ def run(
         if record[1].shape[0] > 0:
             _record_state(record, source, i - 1)
         if read[i - 1]:
-            kinematics_fn(model, data)
-            for j in range(3):
-                trunk_xpos[i - 1, j] = site_xpos[j]
-            for j in range(9):
-                trunk_xmat[i - 1, j] = site_xmat[j]
+            pending = i - 1
+    if pending >= 0:
+        kinematics_fn(model, data)
+        _copy_trunk(site_xpos, site_xmat, trunk_xpos, trunk_xmat, pending)
     ring[0], ring[1], ring[2], ring[3] = head, count, step, i
     return status, i
+
+
+def _copy_trunk(site_xpos, site_xmat, trunk_xpos, trunk_xmat, row):
+    for j in range(3):
+        trunk_xpos[row, j] = site_xpos[j]
+    for j in range(9):
+        trunk_xmat[row, j] = site_xmat[j]
 
 
 def _record_state(record, source, i):

@@ -102,18 +102,38 @@ def test_the_python_fallback_of_a_sequence_equals_the_compiled_periods(pair, mon
     assert b.counters == a.counters
 
 
-def test_a_non_finite_row_is_refused_after_the_rows_before_it_ran(robot) -> None:
+def refused_at_row_6(robot: RobotDescription, read: np.ndarray):
+    """Ten rows whose seventh is not finite, one by one up to it (a) and in one call (b):
+    the drivers, the refusal, and each run's trunk poses (read where ``read`` is set)."""
     a, b = make(robot), make(robot)
+    targets = wobble(a, 10)
+    targets[6, 3] = np.nan
+    want = one_by_one(a, targets[:6], read[:6])
+    xpos, xmat = np.zeros((10, 3)), np.zeros((10, 9))
+    with pytest.raises(TargetError) as refused:
+        b.write_sequence(targets, read, xpos, xmat)
+    return a, b, refused.value, want[1:], (xpos, xmat)
+
+
+def test_a_non_finite_row_is_refused_after_the_rows_before_it_ran(robot) -> None:
+    a, b, refused, _, _ = refused_at_row_6(robot, np.zeros(10, dtype=bool))
     try:
-        targets = wobble(a, 10)
-        targets[6, 3] = np.nan
-        read = np.zeros(10, dtype=bool)
-        one_by_one(a, targets[:6], read)
-        with pytest.raises(TargetError, match=a.joint_names[3]):
-            in_one_call(b, targets, read)
+        assert a.joint_names[3] in str(refused)
         np.testing.assert_array_equal(b.data.qpos, a.data.qpos)
         assert b.sim_time == pytest.approx(6 * PERIOD)
         assert b.state is DriverState.ENABLED
+    finally:
+        a.close()
+        b.close()
+
+
+def test_the_trunk_pose_read_before_a_refused_row_is_the_one_that_row_ended_in(robot) -> None:
+    # The compiled run reads a row's pose from the next physics step, and from mj_kinematics
+    # when no step follows: at the end, and before a refused row.
+    a, b, _, (want_xpos, want_xmat), (xpos, xmat) = refused_at_row_6(robot, np.ones(10, bool))
+    try:
+        np.testing.assert_array_equal(xpos[:6], want_xpos)
+        np.testing.assert_array_equal(xmat[:6], want_xmat)
     finally:
         a.close()
         b.close()

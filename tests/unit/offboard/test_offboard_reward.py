@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from offboard.reward import Reward, RewardConfig, reward_weights
 from typedconfig import ConfigError
@@ -55,3 +57,21 @@ def test_lateral_weight_one_is_the_papers_eq_7():
     w = np.array([[0.1, 0.02], [0.2, -0.03]])
     plain = Reward(RewardConfig(weights=[1.0, 0.5]), 2)(w)
     assert plain == pytest.approx(-(0.1**2 + 0.02**2 + 0.5 * (0.2**2 + 0.03**2)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(-5.0, 5.0), min_size=10, max_size=10),
+    st.floats(0.1, 10.0),
+)
+def test_the_reward_of_a_flat_window_is_eq_7_of_the_array(flat, lateral):
+    reward = Reward(RewardConfig(lateral_weight=lateral), n_points=5)
+    w = np.array(flat).reshape(5, 2)
+    want = -float(reward.weights @ (w[:, 0] ** 2 + lateral * w[:, 1] ** 2))
+    assert reward.of_flat(flat) == pytest.approx(want, rel=1e-12, abs=1e-15)
+    assert reward(w) == reward.of_flat(flat)
+
+
+def test_a_window_of_the_wrong_size_is_refused_naming_its_shape():
+    with pytest.raises(ValueError, match=r"\(5, 2\), got \(4, 2\)"):
+        Reward(n_points=5)(np.zeros((4, 2)))

@@ -42,3 +42,12 @@ def test_tracker_steps_equal_the_array_form_of_window_observation_and_reward(seq
         want = reference.build(step.window_robot, step.advanced)
         np.testing.assert_array_equal(step.observation, want)
         assert step.reward == reward(step.window_robot)
+
+
+@settings(max_examples=40, deadline=None)
+@given(poses)
+def test_each_step_carries_the_pose_s_cross_track_on_the_segments_around_its_window(seq):
+    tracker = PathTracker(PATH, CFG, integral=False)
+    for x, y, yaw in seq:
+        step = tracker.step(Pose2D(x, y, yaw))
+        assert step.cross_track == PATH.project_near((x, y), step.index).cross_track
