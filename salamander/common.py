@@ -303,7 +303,9 @@ def client_link_config(args: argparse.Namespace) -> LinkConfig:
 
 
 PATH_HELP = "straight, sine, circle, figure-8, or a waypoint CSV file (x,y)"
-CONTROLLER_HELP = "pi, pure-pursuit, sac, sac-ic, or an .onnx policy file"
+CONTROLLER_HELP = (
+    "pi, pure-pursuit, pure-pursuit-integral, sac, sac-ic, sac-ic-paper, or an .onnx policy file"
+)
 
 
 def add_path_controller_args(

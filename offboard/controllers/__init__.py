@@ -48,6 +48,10 @@ CONTROLLERS: Registry[Callable[..., Controller]] = Registry(
             "offboard.controllers.pure_pursuit:PurePursuitController",
             "offboard.controllers.pure_pursuit:PurePursuitConfig",
         ),
+        "pure-pursuit-integral": Entry(
+            "offboard.controllers.pursuit_integral:PursuitIntegralController",
+            "offboard.controllers.pursuit_integral:PursuitIntegralConfig",
+        ),
         "sac": Entry("offboard.controllers.onnx_policy:SacPolicy", extra="offboard"),
         "sac-ic": Entry("offboard.controllers.onnx_policy:SacIcPolicy", extra="offboard"),
         "sac-ic-paper": Entry(

@@ -266,6 +266,11 @@ class OnnxPolicy(Controller):
         """The observation version the policy was trained on (the step's tracker builds it)."""
         return self._observation_version
 
+    def reset(self) -> None:
+        """Forget the prior's state (a prior with integral action) before a new run."""
+        if self.prior is not None:
+            self.prior.reset()
+
     def actions(self, observations: np.ndarray) -> np.ndarray:
         """Batch inference: observations (B, size) -> actions (B, 3) in the policy's ranges (a
         residual policy's: the corrections of its prior's command)."""

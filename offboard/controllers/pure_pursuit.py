@@ -11,6 +11,7 @@ from offboard.controllers.base import (
     differential_command,
     local_projection,
 )
+from offboard.paths import Projection
 from typedconfig import bounded
 from wire.command import CommandLimits, LocomotionCommand
 
@@ -51,10 +52,12 @@ class PurePursuitController(Controller):
     def __init__(self, cfg: PurePursuitConfig | None, limits: CommandLimits) -> None:
         super().__init__(cfg if cfg is not None else PurePursuitConfig(), limits)
 
-    def curvature(self, inp: ControlInput) -> float:
-        """The commanded curvature (1/m, + turns left), clipped to ±curvature_max."""
+    def curvature(self, inp: ControlInput, proj: Projection | None = None) -> float:
+        """The commanded curvature (1/m, + turns left), clipped to ±curvature_max; ``proj``: the
+        robot's projection onto the path when the caller has it."""
         c = self.cfg
-        proj = local_projection(inp)
+        if proj is None:
+            proj = local_projection(inp)
         tx, ty = inp.path.point_xy(proj.s + c.lookahead)
         pose = inp.pose
         dx, dy = tx - pose.x, ty - pose.y

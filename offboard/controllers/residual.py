@@ -22,7 +22,7 @@ from wire.command import CommandLimits, LocomotionCommand
 #: No prior: the policy's output is the command itself.
 NO_PRIOR = "none"
 #: The controllers a residual policy may be trained on top of.
-PRIORS = ("pure-pursuit",)
+PRIORS = ("pure-pursuit", "pure-pursuit-integral")
 
 
 def add_residual(

@@ -81,9 +81,10 @@ class ActionRanges:
     spine: list[float] = field(
         default_factory=lambda: [-0.1, 0.1], metadata={"lo": -0.6, "hi": 0.6}
     )
-    # none: the policy's output is the command. pure-pursuit: the policy's output is a correction
-    # of at most +-residual (stride m, spine rad) added to pure pursuit's command
-    # (offboard/controllers/residual.py); stride and spine above still bound the sum.
+    # none: the policy's output is the command. pure-pursuit, pure-pursuit-integral: the policy's
+    # output is a correction of at most +-residual (stride m, spine rad) added to that
+    # controller's command (offboard/controllers/residual.py); stride and spine above still bound
+    # the sum.
     prior: str = choice(NO_PRIOR, (NO_PRIOR, *PRIORS))
     residual: list[float] = field(
         default_factory=lambda: [0.02, 0.1], metadata={"lo": 0.0, "hi": 0.6}
@@ -279,6 +280,8 @@ class SalamanderPathEnv(gym.Env):
         path = self._fixed_path if self._fixed_path is not None else self._episode_path()
         mocap_cfg = sample_mocap(self.cfg.sim_mocap, self.randomization, self._rng)
         mocap = MocapMock(mocap_cfg, np.random.default_rng(self._rng.integers(2**32)))
+        if self.prior is not None:
+            self.prior.reset()
         highlevel = HighLevelStep.from_config(path, self.agent, self.cfg, 1, self.integral)
         apply_dynamics(self.sim.driver, self.randomization, self._rng)
         self.loop = HighLevelLoop(self.sim, highlevel, mocap)

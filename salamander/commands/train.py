@@ -169,9 +169,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--prior",
         choices=(NO_PRIOR, *PRIORS),
         default=None,
-        help="none: the policy outputs the command; pure-pursuit: it outputs a bounded "
-        "correction added to pure pursuit's command (a residual policy, "
-        "offboard/controllers/residual.py) (default: ActionRanges, none)",
+        help="none: the policy outputs the command; pure-pursuit, pure-pursuit-integral: it "
+        "outputs a bounded correction added to that controller's command (a residual policy, "
+        "offboard/controllers/residual.py; pure-pursuit-integral adds a designed integral of "
+        "the cross-track error) (default: ActionRanges, none)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 

@@ -20,13 +20,14 @@ from offboard.controllers import (
 from offboard.controllers.base import differential_command
 from offboard.controllers.pi import PIConfig
 from offboard.controllers.pure_pursuit import PurePursuitConfig
+from offboard.controllers.pursuit_integral import STEP_MAX_M, PursuitIntegralConfig
 from offboard.geometry import Pose2D
 from offboard.observation import ObservationBuilder
 from offboard.path_manager import PathManager
 from offboard.paths import PATH_NAMES, Path2D, PathConfig, make_path, resample
 from wire.command import CommandLimits, LocomotionCommand
 
-CONTROLLERS = ("pi", "pure-pursuit")
+CONTROLLERS = ("pi", "pure-pursuit", "pure-pursuit-integral")
 TRACK_WIDTH = 0.47  # m, of the toy model below
 STEP_RATE = 1.0  # strides per second: 0.06 m strides walk at 0.06 m/s
 
@@ -190,7 +191,7 @@ def _step_model(pose, cmd, dt):
     return Pose2D(x, y, yaw)
 
 
-def _closed_loop(name, path, start, seconds=150.0, dt=0.1):
+def _closed_loop(name, path, start, seconds=150.0, dt=0.1, turn_bias=0.0):
     manager = PathManager(path)
     obs = ObservationBuilder()
     ctrl = make_controller(name)
@@ -200,7 +201,10 @@ def _closed_loop(name, path, start, seconds=150.0, dt=0.1):
         advanced = manager.update(pose)
         window = manager.window_robot(pose)
         inp = ControlInput(t, pose, window, obs.build(window, advanced), path, manager.index, dt)
-        pose = _step_model(pose, ctrl.act(inp), dt)
+        cmd = ctrl.act(inp)
+        # A robot that turns left by itself: its right stride walks turn_bias (m) longer.
+        cmd = LocomotionCommand(cmd.left, cmd.right + turn_bias, cmd.spine)
+        pose = _step_model(pose, cmd, dt)
         errors.append(path.cross_track((pose.x, pose.y)))
         t += dt
     return manager.completed, np.array(errors)
@@ -315,3 +319,77 @@ def test_pure_pursuit_turns_towards_a_look_ahead_point_behind():
     path = make_path("straight")
     cmd = make_controller("pure-pursuit").act(_input(path, Pose2D(1.0, 0.05, math.pi), 11))
     assert cmd.left != cmd.right
+
+
+# --- pure pursuit with integral action ------------------------------------------------------------
+
+
+def test_pursuit_integral_removes_the_steady_offset_of_a_turn_bias():
+    path = make_path("straight", params=PathConfig(straight_length=8.0))
+    start = Pose2D(0.0, 0.0, 0.0)
+    _, plain = _closed_loop("pure-pursuit", path, start, turn_bias=0.004)
+    _, integral = _closed_loop("pure-pursuit-integral", path, start, turn_bias=0.004)
+    assert plain[-20:].mean() > 0.005  # pure pursuit alone holds the bias left of the path
+    assert abs(integral[-20:].mean()) < 0.2 * plain[-20:].mean()
+
+
+def test_pursuit_integral_sums_the_error_over_the_distance_walked():
+    path = make_path("straight")
+    ctrl = make_controller("pure-pursuit-integral")
+    ctrl.act(_input(path, Pose2D(0.50, 0.02, 0.0), 6))
+    ctrl.act(_input(path, Pose2D(0.51, 0.02, 0.0), 6))
+    assert ctrl.integral == pytest.approx(0.02 * 0.01)
+    ctrl.act(_input(path, Pose2D(0.51, 0.02, 0.0), 6))  # standing: no distance, no sum
+    assert ctrl.integral == pytest.approx(0.02 * 0.01)
+    ctrl.reset()
+    assert ctrl.integral == 0.0
+
+
+def test_pursuit_integral_turns_against_the_summed_error():
+    path = make_path("straight")
+    ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig(lookahead=0.3))
+    on_path = _input(path, Pose2D(0.5, 0.0, 0.0), 6)
+    ctrl.act(_input(path, Pose2D(0.40, 0.05, 0.0), 6))
+    ctrl.act(_input(path, Pose2D(0.45, 0.05, 0.0), 6))  # summed left of the path
+    cmd = ctrl.act(on_path)
+    assert cmd.left > cmd.right  # back on the path, the integral still steers right
+
+
+def test_pursuit_integral_ignores_errors_outside_its_band_and_jumps_of_progress():
+    path = make_path("straight")
+    ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig(integral_band=0.1))
+    ctrl.act(_input(path, Pose2D(0.50, 0.2, 0.0), 6))
+    ctrl.act(_input(path, Pose2D(0.51, 0.2, 0.0), 6))  # 0.2 m off: outside the band
+    assert ctrl.integral == 0.0
+    ctrl.act(_input(path, Pose2D(0.51 + 2 * STEP_MAX_M, 0.05, 0.0), 6))  # a jump, not walking
+    assert ctrl.integral == 0.0
+
+
+def test_pursuit_integral_is_bounded_by_its_curvature():
+    path = make_path("straight", params=PathConfig(straight_length=6.0))
+    cfg = PursuitIntegralConfig(integral_gain=50.0, integral_curvature_max=0.5)
+    ctrl = make_controller("pure-pursuit-integral", cfg)
+    for k in range(200):
+        ctrl.act(_input(path, Pose2D(0.1 + 0.01 * k, 0.08, 0.0), 1 + k // 10))
+    assert ctrl.integral == pytest.approx(0.5 / 50.0)
+
+
+def test_chord_curvature_is_the_curvature_of_a_circle_and_zero_on_a_line():
+    from offboard.controllers.pursuit_integral import chord_curvature
+
+    circle = make_path("circle", params=PathConfig(circle_radius=1.0))
+    for s in (1.0, 2.03, 4.5):
+        assert chord_curvature(circle, s, 0.3) == pytest.approx((1.0, 1.0), rel=0.1)
+    assert chord_curvature(make_path("straight"), 1.0, 0.3) == pytest.approx((0.0, 0.0))
+
+
+@pytest.mark.parametrize(("spec", "s", "sums"), [("circle", 2.0, True), ("sine", 0.6, False)])
+def test_pursuit_integral_sums_on_a_steady_curve_and_not_where_the_curvature_changes(spec, s, sums):
+    path = make_path(spec)
+    ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig())
+    for k in range(3):
+        proj = path.project(path.point_at(s + 0.01 * k))
+        x, y = proj.point
+        left = Pose2D(x - 0.02 * math.sin(proj.heading), y + 0.02 * math.cos(proj.heading), 0.0)
+        ctrl.act(_input(path, Pose2D(left.x, left.y, proj.heading), proj.segment))
+    assert (ctrl.integral != 0.0) is sums

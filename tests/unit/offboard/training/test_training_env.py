@@ -208,3 +208,17 @@ def test_scaled_action_equals_clipping_and_scaling_the_array(a):
     want = r.low + 0.5 * (clipped + 1.0) * (r.high - r.low)
     cmd = scale_action(np.array(a), r)
     assert (cmd.left, cmd.right, cmd.spine) == tuple(want.tolist())
+
+
+def test_a_new_episode_starts_the_priors_integral_from_zero():
+    ranges = ActionRanges.for_prior("pure-pursuit-integral", CommandLimits())
+    env = SalamanderPathEnv(
+        integral=False, seed=3, episode=EpisodeConfig(start_offset_m=0.05), actions=ranges
+    )
+    env.reset(seed=1)
+    for _ in range(30):
+        env.step(np.zeros(3, np.float32))
+    assert env.prior.integral != 0.0
+    env.reset(seed=2)
+    assert env.prior.integral == 0.0
+    env.close()

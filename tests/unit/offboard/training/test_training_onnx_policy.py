@@ -269,3 +269,36 @@ def test_a_broken_action_range_in_the_file_is_refused_naming_the_key(
     with pytest.raises(PolicyMismatchError, match=why) as exc:
         OnnxPolicy(cfg, CommandLimits(), path=broken)
     assert "action_" in str(exc.value)
+
+
+def test_a_policy_over_pursuit_with_integral_restarts_its_priors_integral_every_run(cfg, tmp_path):
+    import torch
+
+    from offboard.controllers.pursuit_integral import PursuitIntegralController
+    from offboard.evaluation import run_episode, start_beside
+    from offboard.paths import make_path
+    from offboard.training.backends import torch_actor
+    from simulation.lockstep import LockstepRobot
+
+    ranges = ActionRanges.for_prior("pure-pursuit-integral", CommandLimits())
+    torch.set_num_threads(1)
+    env = SalamanderPathEnv(cfg, integral=False, episode=EpisodeConfig(max_steps=5), actions=ranges)
+    model = untrained_sac(env)
+    env.close()
+    actor = torch_actor(model)
+    with torch.no_grad():
+        actor.mu.weight.zero_()  # a zero correction: the policy walks as its prior
+        actor.mu.bias.zero_()
+    path = export_actor(model, tmp_path / "zero.onnx", cfg, False, ranges, actor=actor)
+    assert read_metadata(path)["prior"] == "pure-pursuit-integral"
+    line = make_path("straight", cfg.highlevel.path.spacing, cfg.highlevel.path)
+    section = cfg.controllers.section("pure-pursuit-integral")
+    with LockstepRobot("salamander") as sim:
+        policy = OnnxPolicy(cfg, sim.controller.limits, path=path)
+        start = start_beside(line, 0.05, 0.0)
+        runs = [run_episode(sim, line, policy, cfg, 0, start, seconds_max=10.0) for _ in range(2)]
+        assert abs(policy.prior.integral) > 0.0  # the offset was summed
+        classical = PursuitIntegralController(section, sim.controller.limits)
+        want = run_episode(sim, line, classical, cfg, 0, start, seconds_max=10.0)
+    for run in runs:
+        np.testing.assert_array_equal(run.commands, want.commands)

@@ -1,0 +1,111 @@
+"""Pure pursuit with integral action: the look-ahead arc plus a designed integral of the error.
+
+Pure pursuit alone leaves a steady offset wherever something biases the turn: on a circle its
+chord cuts inside, and a learned correction added to it (offboard/controllers/residual.py) can
+carry a bias of its own. The integral of the signed cross-track error over the distance walked
+along the path removes both, with a gain chosen for the kinematic loop rather than learned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from offboard.controllers.base import ControlInput, differential_command, local_projection
+from offboard.controllers.pure_pursuit import PurePursuitConfig, PurePursuitController
+from offboard.paths import Path2D, Projection
+from typedconfig import bounded
+from wire.command import CommandLimits, LocomotionCommand
+
+# Progress along the path per control period above this (m) is a jump of the projection (a
+# shortcut, a pose glitch), not walking: the robot covers about 0.01 m a period.
+STEP_MAX_M = 0.05
+
+
+@dataclass(frozen=True)
+class PursuitIntegralConfig(PurePursuitConfig):
+    """Pure pursuit (see PurePursuitConfig) plus κ_I = -integral_gain ∫ e ds.
+
+    e is the cross-track error (m, left +) and s the arc length walked along the path (m), so the
+    gain is per m³ and the integral's effect does not depend on the speed. Linearised on a straight
+    path (look-ahead L) the error obeys e''' + (2/L) e'' + (2/L²) e' + integral_gain e = 0 in s;
+    the default 20 /m³ with L = 0.3 m keeps the fast pair's damping at 0.7 and settles the integral
+    over ~0.8 m. Anti-windup: the sum is bounded by integral_curvature_max, and taken only while
+    |e| <= integral_band (far off, the look-ahead already steers back) and while the path's
+    curvature is steady: over one look-ahead ahead of the robot and one behind it, it differs by
+    at most steady_curvature_change. Where the curvature changes, pure pursuit's error follows the path's
+    shape and reverses with it; summing it would carry one bend's error into the next.
+    """
+
+    integral_gain: float = bounded(20.0, 0.0, 1000.0)  # 1/m³
+    integral_band: float = bounded(0.1, 0.0, 10.0)  # m
+    integral_curvature_max: float = bounded(1.0, 0.0, 100.0)  # 1/m
+    steady_curvature_change: float = bounded(0.3, 0.0, 100.0)  # 1/m
+
+
+def menger_curvature(
+    p: tuple[float, float], q: tuple[float, float], r: tuple[float, float]
+) -> float:
+    """The curvature (1/m, + turning left from p to r) of the circle through three points."""
+    ax, ay = q[0] - p[0], q[1] - p[1]
+    bx, by = r[0] - q[0], r[1] - q[1]
+    cx, cy = r[0] - p[0], r[1] - p[1]
+    sides = math.hypot(ax, ay) * math.hypot(bx, by) * math.hypot(cx, cy)
+    return 2.0 * (ax * cy - ay * cx) / sides if sides > 0.0 else 0.0
+
+
+def chord_curvature(path: Path2D, s: float, length: float) -> tuple[float, float]:
+    """The path's curvature (1/m, + left) over ``length`` behind and ahead of arc length ``s``:
+    of the circles through the path's points at s - length, s - length/2, s and at s,
+    s + length/2, s + length."""
+    here = path.point_xy(s)
+    behind = menger_curvature(path.point_xy(s - length), path.point_xy(s - 0.5 * length), here)
+    ahead = menger_curvature(here, path.point_xy(s + 0.5 * length), path.point_xy(s + length))
+    return behind, ahead
+
+
+class PursuitIntegralController(PurePursuitController):
+    """Pure pursuit's curvature plus -integral_gain ∫ e ds (see PursuitIntegralConfig)."""
+
+    config_class = PursuitIntegralConfig
+
+    def __init__(self, cfg: PursuitIntegralConfig | None, limits: CommandLimits) -> None:
+        super().__init__(cfg if cfg is not None else PursuitIntegralConfig(), limits)
+        self._integral = 0.0  # ∫ e ds (m²)
+        self._s: float | None = None  # the arc length of the last step's projection
+
+    def reset(self) -> None:
+        """Clear the integral."""
+        self._integral = 0.0
+        self._s = None
+
+    @property
+    def integral(self) -> float:
+        """The current ∫ e ds (m²)."""
+        return self._integral
+
+    def integral_curvature(self, path: Path2D, proj: Projection) -> float:
+        """Update the integral with this step's error and progress along ``path`` (``proj``: the
+        robot's projection onto it); the integral's curvature (1/m, + turns left)."""
+        c = self.cfg
+        e, s = proj.cross_track, proj.s
+        if math.isfinite(e) and math.isfinite(s):
+            ds = s - self._s if self._s is not None else 0.0
+            if 0.0 < ds <= STEP_MAX_M and abs(e) <= c.integral_band:
+                behind, ahead = chord_curvature(path, s, c.lookahead)
+                if abs(ahead - behind) <= c.steady_curvature_change:
+                    bound = c.integral_curvature_max / c.integral_gain if c.integral_gain else 0.0
+                    self._integral = min(max(self._integral + e * ds, -bound), bound)
+            self._s = s
+        return -c.integral_gain * self._integral
+
+    def act(self, inp: ControlInput) -> LocomotionCommand:
+        """Command steering towards the look-ahead point, corrected by the integral."""
+        c = self.cfg
+        proj = local_projection(inp)
+        kappa = self.curvature(inp, proj) + self.integral_curvature(inp.path, proj)
+        kappa = min(max(kappa, -c.curvature_max), c.curvature_max)
+        base = c.base_stride / (1.0 + c.slowdown * abs(kappa))
+        return differential_command(
+            base, c.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits
+        )
