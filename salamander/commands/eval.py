@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from salamander.common import (
     UsageError,
@@ -66,6 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="K",
         help="multiply a SAC-IC policy's integral input by K (0 removes it): what the trained "
         "network does with its integral term (default: unchanged)",
+    )
+    parser.add_argument(
+        "--gait-floor",
+        action="store_true",
+        help="also replay the run's own gait open loop (its mean command per gait phase) and "
+        "report that gait's sway floor and the run's RMS over it, the straight-path bar of "
+        "docs/results.md (--json keys gait_floor_rms_m, gait_floor_speed_mps, speed_mps, "
+        "floor_ratio)",
     )
     add_robot_args(parser)
     add_json_arg(parser)
@@ -126,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
     out.update({"path": args.path, "controller": args.controller, "seed": args.seed})
     if args.integral_scale is not None:
         out["integral_scale"] = args.integral_scale
+    if args.gait_floor:
+        out.update(_gait_floor(result, cfg.loop.control_period_s, args.robot))
     for h in getattr(hook, "hooks", ()):
         if hasattr(h, "summary"):
             out["video"] = h.summary()
@@ -138,6 +149,9 @@ def run(args: argparse.Namespace) -> int:
         rows = [*tracking_rows(out), ("clamped targets", out.get("clamped"), "")]
         rows.append(("stops by cause", stops, ""))
         rows.append(("simulated / wall time", out.get("sim_per_wall"), "x"))
+        if args.gait_floor:
+            rows.append(("own gait's sway floor", out["gait_floor_rms_m"], "m"))
+            rows.append(("RMS / floor", out["floor_ratio"], ""))
         if args.plot:
             rows.append(("plot", args.plot, ""))
         if "video" in out:
@@ -148,3 +162,17 @@ def run(args: argparse.Namespace) -> int:
             rows.append(("rendering", v["render_s"], "s"))
         print(table(rows, f"eval: {args.path} with {args.controller} (seed {args.seed})"))
     return 0 if result.metrics.completed else 1
+
+
+def _gait_floor(result: Any, control_period_s: float, robot: str) -> dict[str, float]:
+    """The run's own gait's sway floor (offboard/fair_runs.py) and the run's RMS over it."""
+    from offboard.fair_runs import gait_floor, run_speed
+
+    floor = gait_floor(result, control_period_s, robot=robot)
+    rms = result.metrics.rms_cross_track_m
+    return {
+        "gait_floor_rms_m": floor.rms_m,
+        "gait_floor_speed_mps": floor.speed_mps,
+        "speed_mps": run_speed(result, robot),
+        "floor_ratio": rms / floor.rms_m if floor.rms_m > 0.0 else float("inf"),
+    }
