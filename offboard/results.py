@@ -24,8 +24,8 @@ from simulation.perturbations import Perturbation
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The shipped SAC-IC and its ablation SAC, SAC-IC in the paper's configuration (straight paths
-#: only), and the classical controllers.
-CONTROLLERS = ("sac-ic", "sac", "sac-ic-paper", "pi", "pure-pursuit")
+#: only), and the classical controllers (pure pursuit also with integral action).
+CONTROLLERS = ("sac-ic", "sac", "sac-ic-paper", "pi", "pure-pursuit", "pure-pursuit-integral")
 STRAIGHT_OFFSETS = (0.2, 0.0, -0.2)
 OTHER_PATHS = ("sine", "circle", "figure-8")
 #: The named paths of the fair comparison and the seed table (nominal start).
@@ -51,7 +51,7 @@ PERTURBATIONS = {
 }
 #: The paths and controllers of the robustness table (the shipped SAC-IC first).
 ROBUST_PATHS = ("straight", "sine")
-ROBUST_CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit")
+ROBUST_CONTROLLERS = ("sac-ic", "sac", "pi", "pure-pursuit", "pure-pursuit-integral")
 #: The controller the fair comparison matches the others' speed to.
 REFERENCE = "sac-ic"
 #: Where the seed policies are looked for (``<algorithm>-s<seed>.onnx``).

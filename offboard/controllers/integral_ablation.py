@@ -1,9 +1,11 @@
-"""An inference-time ablation of integral compensation: a SAC-IC policy whose integral input is
-scaled by a constant (0 removes it) while the rest of its observation is passed unchanged.
+"""An inference-time ablation of integral compensation: a policy whose integral term is scaled by
+a constant (0 removes it), the rest unchanged.
 
-The paper's comparison of SAC-IC with SAC trains two networks; scaling the integral of one trained
-network instead shows what that network does with its integral term: the offset it removes and
-the slow weave it brings (`salamander eval --integral-scale K`, docs/comparison.md).
+The integral term is the integral input of the observation (SAC-IC as in the paper), or the
+integral action of a residual policy's prior (pure pursuit with integral,
+offboard/controllers/pursuit_integral.py), whose gain is then scaled. The paper's comparison of
+SAC-IC with SAC trains two networks; scaling the integral of one trained network instead shows
+what its integral term does (`salamander eval --integral-scale K`, docs/comparison.md).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from offboard.controllers.base import ControlInput, Controller
+from offboard.controllers.pursuit_integral import PursuitIntegralController
 from offboard.observation import ObservationConfig, observation_size
 from wire.command import LocomotionCommand
 
@@ -27,10 +30,14 @@ class NoIntegralError(ValueError):
 
 
 class IntegralScaled(Controller):
-    """``policy`` with the integral entries of its observation multiplied by ``scale``."""
+    """``policy`` with the integral entries of its observation multiplied by ``scale``, and its
+    prior's integral gain too when its prior has integral action (the wrapped policy's prior is
+    replaced by that scaled one)."""
 
     def __init__(self, policy: Controller, scale: float) -> None:
-        if policy.observation_integral is not True:
+        prior = getattr(policy, "prior", None)
+        in_prior = isinstance(prior, PursuitIntegralController)
+        if policy.observation_integral is not True and not in_prior:
             raise NoIntegralError(
                 f"{type(policy).__name__} reads no integral term; an integral scale applies to "
                 "a policy with integral compensation"
@@ -41,15 +48,22 @@ class IntegralScaled(Controller):
         self.policy = policy
         self.scale = float(scale)
         self._version = int(policy.observation_version or 2)
-        # The integral sums follow the window's 2 n entries: as many as the window of 0 points
-        # leaves in the observation.
-        cfg = ObservationConfig(integral=True, version=self._version)
-        self._k = observation_size(cfg, 0)
+        self._k = 0  # integral entries of the observation to scale
+        if policy.observation_integral:
+            # The integral sums follow the window's 2 n entries: as many as the window of 0
+            # points leaves in the observation.
+            self._k = observation_size(ObservationConfig(integral=True, version=self._version), 0)
+        if in_prior:
+            gain = prior.cfg.integral_gain * self.scale
+            # The sum's bound is a curvature: keep it, so only the gain changes.
+            policy.prior = PursuitIntegralController(
+                replace(prior.cfg, integral_gain=gain), prior.limits
+            )
 
     @property
-    def observation_integral(self) -> bool:
-        """True: the wrapped policy reads the integral terms."""
-        return True
+    def observation_integral(self) -> bool | None:
+        """The wrapped policy's: whether it reads the integral terms."""
+        return self.policy.observation_integral
 
     @property
     def observation_version(self) -> int:
@@ -62,6 +76,8 @@ class IntegralScaled(Controller):
 
     def act(self, inp: ControlInput) -> LocomotionCommand:
         """The wrapped policy's command for the observation with its integral entries scaled."""
+        if not self._k:
+            return self.policy.act(inp)
         obs = np.array(inp.observation, dtype=np.float32)
         obs[-self._k :] *= np.float32(self.scale)
         return self.policy.act(replace(inp, observation=obs))

@@ -73,8 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also replay the run's own gait open loop (its mean command per gait phase) and "
         "report that gait's sway floor and the run's RMS over it, the straight-path bar of "
-        "docs/results.md (--json keys gait_floor_rms_m, gait_floor_speed_mps, speed_mps, "
-        "floor_ratio)",
+        "docs/results.md (--json keys gait_floor_rms_m, gait_floor_speed_mps, "
+        "gait_floor_heading_drift_rad, speed_mps, floor_ratio)",
     )
     add_robot_args(parser)
     add_json_arg(parser)
@@ -173,6 +173,9 @@ def _gait_floor(result: Any, control_period_s: float, robot: str) -> dict[str, f
     return {
         "gait_floor_rms_m": floor.rms_m,
         "gait_floor_speed_mps": floor.speed_mps,
+        # A replay that turns is not a straight walk: its distance from one line grows with the
+        # turn, and the floor with it.
+        "gait_floor_heading_drift_rad": floor.heading_drift_rad,
         "speed_mps": run_speed(result, robot),
         "floor_ratio": rms / floor.rms_m if floor.rms_m > 0.0 else float("inf"),
     }

@@ -63,9 +63,10 @@ def test_the_eval_summary_gives_the_cycle_averaged_rms_beside_the_raw_one():
 
 
 @pytest.mark.slow
-def test_the_shipped_sac_ic_gait_replayed_open_loop_walks_at_its_speed_along_a_line():
+def test_a_policys_gait_replayed_open_loop_walks_at_its_speed_along_a_line():
+    # The paper's SAC-IC: its mean gait is left-right balanced, so its replay walks a line.
     cfg = load_simulated_config()
-    res = evaluate("straight", "sac-ic", cfg)
+    res = evaluate("straight", "sac-ic-paper", cfg)
     own = sway_about_line(res.xy[800:], 0.005)
     floor = gait_floor(res, cfg.loop.control_period_s, seconds=20.0)
     # the per-phase mean of the commands loses their cycle-to-cycle variation: within 8 %

@@ -85,3 +85,25 @@ def test_a_controller_without_an_integral_term_is_refused():
 def test_a_scale_outside_zero_to_ten_is_refused(scale: float):
     with pytest.raises(ValueError, match="integral scale must be within"):
         IntegralScaled(Recording(), scale)
+
+
+def test_a_policy_over_pursuit_with_integral_gets_its_priors_gain_scaled():
+    from offboard.controllers.pursuit_integral import PursuitIntegralController
+
+    policy = Recording(integral=False)
+    policy.prior = PursuitIntegralController(None, CommandLimits())
+    inp = _input([0.1, 0.2, 0.3, 0.4])
+    scaled = IntegralScaled(policy, 0.25)
+    scaled.act(inp)
+    assert policy.prior.cfg.integral_gain == pytest.approx(0.25 * 20.0)
+    assert policy.seen[0].tolist() == pytest.approx([0.1, 0.2, 0.3, 0.4])  # no input scaled
+    assert scaled.observation_integral is False
+
+
+def test_a_policy_over_plain_pure_pursuit_has_no_integral_to_scale():
+    from offboard.controllers.pure_pursuit import PurePursuitController
+
+    policy = Recording(integral=False)
+    policy.prior = PurePursuitController(None, CommandLimits())
+    with pytest.raises(NoIntegralError):
+        IntegralScaled(policy, 0.5)

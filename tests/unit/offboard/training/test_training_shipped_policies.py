@@ -18,11 +18,22 @@ from offboard.controllers.onnx_policy import (
 from offboard.simulated_config import load_simulated_config
 from wire.command import CommandLimits
 
+# The shipped SAC-IC compensates with its prior's integral action (pure pursuit with integral,
+# policies/README.md); the paper's configuration reads the eq. 4-5 sums in its observation.
 SHIPPED = [
     ("sac", SacPolicy, False),
-    ("sac-ic", SacIcPolicy, True),
+    ("sac-ic", SacIcPolicy, False),
     ("sac-ic-paper", SacIcPaperPolicy, True),
 ]
+
+
+@pytest.mark.parametrize(
+    ("name", "prior"), [("sac", "pure-pursuit"), ("sac-ic", "pure-pursuit-integral")]
+)
+def test_the_shipped_sac_ic_differs_from_its_ablation_by_its_priors_integral(name, prior):
+    ctrl = controller_from_config(name, load_simulated_config(), CommandLimits())
+    assert ctrl.metadata["prior"] == prior
+    assert ctrl.metadata["observation_version"] == "3"
 
 
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
