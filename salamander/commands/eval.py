@@ -136,7 +136,13 @@ def run(args: argparse.Namespace) -> int:
     if args.integral_scale is not None:
         out["integral_scale"] = args.integral_scale
     if args.gait_floor:
-        out.update(_gait_floor(result, cfg.loop.control_period_s, args.robot))
+        try:
+            out.update(_gait_floor(result, cfg.loop.control_period_s, args.robot))
+        except ValueError as exc:
+            raise UsageError(
+                f"--gait-floor: the run's gait cannot be replayed: {exc} (the run lasted "
+                f"{result.metrics.duration_s:.1f} s)"
+            ) from None
     for h in getattr(hook, "hooks", ()):
         if hasattr(h, "summary"):
             out["video"] = h.summary()

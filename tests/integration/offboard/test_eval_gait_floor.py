@@ -38,3 +38,10 @@ def test_without_the_flag_there_is_no_floor(capsys):
     argv = ["eval", "--path", "straight", "--controller", "pure-pursuit", "--seconds-max", "1"]
     main([*argv, "--json"])
     assert "floor_ratio" not in json.loads(capsys.readouterr().out)
+
+
+def test_a_run_too_short_to_replay_its_gait_exits_2_naming_the_flag(capsys):
+    argv = ["eval", "--path", "straight", "--controller", "pi", "--seconds-max", "2"]
+    assert main([*argv, "--gait-floor", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "--gait-floor" in err and "the run lasted 2.0 s" in err
