@@ -75,10 +75,15 @@ class PurePursuitController(Controller):
             kappa = 2.0 * yl / d2
         return min(max(kappa, -c.curvature_max), c.curvature_max)
 
+    def steering(self, inp: ControlInput, proj: Projection) -> float:
+        """The curvature the command steers (1/m, + turns left); ``proj``: the robot's projection
+        onto the path. Pure pursuit's is :meth:`curvature`."""
+        return self.curvature(inp, proj)
+
     def act(self, inp: ControlInput) -> LocomotionCommand:
         """Command steering towards the look-ahead point."""
         c = self.cfg
-        kappa = self.curvature(inp)
+        kappa = self.steering(inp, local_projection(inp))
         base = c.base_stride / (1.0 + c.slowdown * abs(kappa))
         return differential_command(
             base, c.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits

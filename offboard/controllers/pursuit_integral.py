@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from offboard.controllers.base import ControlInput, differential_command, local_projection
+from offboard.controllers.base import ControlInput
 from offboard.controllers.pure_pursuit import PurePursuitConfig, PurePursuitController
 from offboard.paths import Path2D, Projection
 from typedconfig import bounded
-from wire.command import CommandLimits, LocomotionCommand
+from wire.command import CommandLimits
 
 # Progress along the path per control period above this (m) is a jump of the projection (a
 # shortcut, a pose glitch), not walking: the robot covers about 0.01 m a period.
@@ -26,15 +26,16 @@ STEP_MAX_M = 0.05
 class PursuitIntegralConfig(PurePursuitConfig):
     """Pure pursuit (see PurePursuitConfig) plus κ_I = -integral_gain ∫ e ds.
 
-    e is the cross-track error (m, left +) and s the arc length walked along the path (m), so the
-    gain is per m³ and the integral's effect does not depend on the speed. Linearised on a straight
-    path (look-ahead L) the error obeys e''' + (2/L) e'' + (2/L²) e' + integral_gain e = 0 in s;
-    the default 20 /m³ with L = 0.3 m keeps the fast pair's damping at 0.7 and settles the integral
-    over ~0.8 m. Anti-windup: the sum is bounded by integral_curvature_max, and taken only while
-    |e| <= integral_band (far off, the look-ahead already steers back) and while the path's
-    curvature is steady: over one look-ahead ahead of the robot and one behind it, it differs by
-    at most steady_curvature_change. Where the curvature changes, pure pursuit's error follows the path's
-    shape and reverses with it; summing it would carry one bend's error into the next.
+    e is the cross-track error (m, left +) and s the arc length walked along the path (m), so
+    the gain is per m³ and the integral's effect does not depend on the speed. Linearised on a
+    straight path (look-ahead L) the error obeys e''' + (2/L) e'' + (2/L²) e' + integral_gain e = 0
+    in s; the default 20 /m³ with L = 0.3 m keeps the fast pair's damping at 0.7 and settles the
+    integral over ~0.8 m. Anti-windup: the sum is bounded by integral_curvature_max, and taken
+    only while |e| <= integral_band (far off, the look-ahead already steers back) and while the
+    path's curvature is steady: over one look-ahead ahead of the robot and one behind it, it
+    differs by at most steady_curvature_change. Where the curvature changes, pure pursuit's error
+    follows the path's shape and reverses with it; summing it would carry one bend's error into
+    the next.
     """
 
     integral_gain: float = bounded(20.0, 0.0, 1000.0)  # 1/m³
@@ -99,13 +100,8 @@ class PursuitIntegralController(PurePursuitController):
             self._s = s
         return -c.integral_gain * self._integral
 
-    def act(self, inp: ControlInput) -> LocomotionCommand:
-        """Command steering towards the look-ahead point, corrected by the integral."""
+    def steering(self, inp: ControlInput, proj: Projection) -> float:
+        """Pure pursuit's curvature plus the integral's, clipped to ±curvature_max."""
         c = self.cfg
-        proj = local_projection(inp)
         kappa = self.curvature(inp, proj) + self.integral_curvature(inp.path, proj)
-        kappa = min(max(kappa, -c.curvature_max), c.curvature_max)
-        base = c.base_stride / (1.0 + c.slowdown * abs(kappa))
-        return differential_command(
-            base, c.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits
-        )
+        return min(max(kappa, -c.curvature_max), c.curvature_max)
