@@ -18,8 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from hal.calibration import TurningModel
 from offboard.arming import StopRecovery
-from offboard.controllers import ControllerConfigs
+from offboard.controllers import CONTROLLERS, ControllerConfigs, controller_names
+from offboard.controllers.pure_pursuit import PurePursuitConfig
 from offboard.fusion import FusionConfig
 from offboard.mocap.base import MocapConfig, TrunkOffset, source_class
 from offboard.observation import ObservationConfig
@@ -128,8 +130,14 @@ def _check_moved(data: dict[str, Any], source: str) -> None:
             )
 
 
-def load_offboard_config(path: str | Path | None = None, cls: type[T] = OffboardConfig) -> T:  # type: ignore[assignment]
-    """Load and validate the config tree ``cls`` (the shipped default file when ``path`` is None)."""
+def load_offboard_config(
+    path: str | Path | None = None,
+    cls: type[T] = OffboardConfig,  # type: ignore[assignment]
+    robot_id: str | None = "salamander",
+) -> T:
+    """Load and validate the config tree ``cls`` (the shipped default file when ``path`` is None);
+    with ``robot_id``, the robot's turning calibration fills the settings it calibrates
+    (:func:`with_turning_calibration`)."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     data = read_yaml(p)
     _check_moved(data, str(p))
@@ -142,11 +150,50 @@ def load_offboard_config(path: str | Path | None = None, cls: type[T] = Offboard
                 "a section of the simulated runs: load this file with "
                 "offboard.simulated_config.load_simulated_config",
             )
-    return load_section(data, cls, str(p))
+    cfg = load_section(data, cls, str(p))
+    return with_turning_calibration(cfg, robot_id) if robot_id is not None else cfg
+
+
+def stride_per_curvature(model: TurningModel, source: str) -> float:
+    """The stride difference (right - left, m) that turns at 1/m, from a fitted turning model."""
+    c1 = model.per_stride_difference
+    if not c1 <= -1.0:
+        raise ConfigError(
+            source,
+            "turning.model.per_stride_difference",
+            f"is {c1}: a longer left stride must turn right (negative, at most -1 /m per m); "
+            "re-run `salamander calibrate turning`",
+        )
+    return -1.0 / c1
+
+
+def with_turning_calibration(cfg: T, robot_id: str) -> T:
+    """``cfg`` with the unset ``stride_per_curvature`` of every pure-pursuit controller taken from
+    the robot's turning calibration (``cfg.calibration``, else calibration/robots/<robot_id>.yaml).
+
+    A value the file gives is kept. Without a turning section the controllers fall back on the
+    differential-drive model (offboard/controllers/pure_pursuit.py).
+    """
+    from hal.calibration import default_path, read_calibration
+
+    cal = read_calibration(robot_id, path=cfg.calibration)
+    if cal is None or cal.turning is None:
+        return cfg
+    gain = stride_per_curvature(cal.turning.model, cfg.calibration or str(default_path(robot_id)))
+    sections = dict(cfg.controllers.sections)
+    for name in controller_names():
+        config_cls = CONTROLLERS.config_class(name)
+        if config_cls is None or not issubclass(config_cls, PurePursuitConfig):
+            continue
+        section = cfg.controllers.section(name)
+        if section.stride_per_curvature is None:
+            sections[name] = dataclasses.replace(section, stride_per_curvature=gain)
+    return dataclasses.replace(cfg, controllers=ControllerConfigs(sections))
 
 
 def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> T:
-    """``cfg`` with its mocap source's trunk offset read from the robot's calibration file.
+    """``cfg`` with its mocap source's trunk offset and its turning settings
+    (:func:`with_turning_calibration`) read from the robot's calibration file.
 
     Applies to rigid-body sources (the simulator's stream is the trunk frame itself) when the
     calibration file has a ``mocap`` section; a file named by ``cfg.calibration`` is validated
@@ -155,6 +202,7 @@ def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> 
     """
     from hal.calibration import default_path, read_calibration
 
+    cfg = with_turning_calibration(cfg, robot_id)
     mocap = cfg.offboard.mocap
     rigid_body = getattr(source_class(mocap.source, source), "rigid_body", True)
     if not rigid_body and cfg.calibration is None:

@@ -36,6 +36,9 @@ class SimulatedOffboardConfig(OffboardConfig):
     sim_start: SimStartConfig = field(default_factory=SimStartConfig)
 
 
-def load_simulated_config(path: str | Path | None = None) -> SimulatedOffboardConfig:
-    """Load and validate the offboard config of a simulated run (default ``offboard/planner.yaml``)."""
-    return load_offboard_config(path, SimulatedOffboardConfig)
+def load_simulated_config(
+    path: str | Path | None = None, robot_id: str | None = "salamander"
+) -> SimulatedOffboardConfig:
+    """Load and validate the offboard config of a simulated run (default ``offboard/planner.yaml``)
+    for the robot ``robot_id`` (its turning calibration; None: none applied)."""
+    return load_offboard_config(path, SimulatedOffboardConfig, robot_id)

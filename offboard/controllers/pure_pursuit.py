@@ -16,22 +16,28 @@ from typedconfig import bounded
 from wire.command import CommandLimits, LocomotionCommand
 
 # Effective track width of the feet (m) and nominal stride (m): the differential-drive model that
-# turns a path curvature into a stride difference (see PurePursuitConfig.stride_per_curvature).
+# turns a path curvature into a stride difference when the robot has no turning calibration (see
+# PurePursuitConfig.stride_per_curvature).
 TRACK_WIDTH_M = 0.47
 NOMINAL_STRIDE_M = 0.06
+DIFFERENTIAL_DRIVE_STRIDE_PER_CURVATURE = TRACK_WIDTH_M * NOMINAL_STRIDE_M  # m per 1/m
 
 
 @dataclass(frozen=True)
 class PurePursuitConfig:
     """Pure pursuit: look-ahead ``lookahead`` (m) along the path; κ = 2 y_L / L²; gains per curvature.
 
-    Differential-drive approximation: strides l_l, l_r at step rate f give v = f (l_l + l_r)/2 and
-    ω = f (l_r - l_l)/W, so κ = ω/v = Δl / (W l) with l the mean stride: Δl = κ W l. The default
-    ``stride_per_curvature`` is W l = 0.47 * 0.06 m².
+    ``stride_per_curvature`` (m per 1/m): the stride difference (right - left) that turns the
+    robot at a curvature of 1/m. Unset, the offboard config's loader takes it from the robot's
+    turning calibration (-1 / turning.model.per_stride_difference, offboard/config.py
+    :func:`with_turning_calibration`). Without one, the differential-drive approximation: strides
+    l_l, l_r at step rate f give v = f (l_l + l_r)/2 and ω = f (l_r - l_l)/W, so κ = Δl / (W l)
+    with l the mean stride: Δl = κ W l = 0.47 * 0.06 m². The salamander's feet slip and its
+    spine swings, so it turns at about 0.55 of that model (calibration/robots/salamander.yaml).
     """
 
     lookahead: float = bounded(0.3, 0.01, 10.0)
-    stride_per_curvature: float = bounded(TRACK_WIDTH_M * NOMINAL_STRIDE_M, 0.0, 1.0)  # m per 1/m
+    stride_per_curvature: float | None = bounded(None, 0.0, 1.0)  # m per 1/m
     spine_per_curvature: float = bounded(0.0, -10.0, 10.0)  # rad per 1/m; off: see PIConfig
     curvature_max: float = bounded(4.0, 0.0, 100.0)  # 1/m
     base_stride: float = bounded(NOMINAL_STRIDE_M, -0.2, 0.2)
@@ -51,6 +57,10 @@ class PurePursuitController(Controller):
 
     def __init__(self, cfg: PurePursuitConfig | None, limits: CommandLimits) -> None:
         super().__init__(cfg if cfg is not None else PurePursuitConfig(), limits)
+        gain = self.cfg.stride_per_curvature
+        self.stride_per_curvature = (
+            gain if gain is not None else DIFFERENTIAL_DRIVE_STRIDE_PER_CURVATURE
+        )
 
     def curvature(self, inp: ControlInput, proj: Projection | None = None) -> float:
         """The commanded curvature (1/m, + turns left), clipped to ±curvature_max; ``proj``: the
@@ -86,5 +96,5 @@ class PurePursuitController(Controller):
         kappa = self.steering(inp, local_projection(inp))
         base = c.base_stride / (1.0 + c.slowdown * abs(kappa))
         return differential_command(
-            base, c.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits
+            base, self.stride_per_curvature * kappa, c.spine_per_curvature * kappa, self.limits
         )

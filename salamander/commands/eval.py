@@ -88,10 +88,11 @@ def run(args: argparse.Namespace) -> int:
     """Run one episode and print the metrics."""
     from dataclasses import replace
 
+    from hal.robot import load_robot
     from offboard.paths import make_path
     from offboard.simulated_config import load_simulated_config
 
-    cfg = load_simulated_config(args.config)
+    cfg = load_simulated_config(args.config, load_robot(args.robot).robot_id)
     hl = cfg.highlevel
     path = make_path(args.path, hl.path.spacing, hl.path)
     hook = view_hooks(args, path.points)

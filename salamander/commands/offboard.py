@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     from wire.link import Link
     from wire.protocol.keys import validate_name
 
-    cfg = load_simulated_config(args.config)
+    # The calibration (mocap offset, turning) is the robot's: applied once the file is known.
+    cfg = load_simulated_config(args.config, robot_id=None)
     if args.calibration is not None:
         cfg = dataclasses.replace(cfg, calibration=args.calibration)
     robot = load_robot(args.robot)

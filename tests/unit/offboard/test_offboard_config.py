@@ -88,8 +88,8 @@ def test_a_controller_section_is_validated_against_the_config_class_of_its_entry
     assert str(p) in str(err.value)
 
 
-def test_a_controller_the_file_does_not_name_runs_with_its_defaults():
-    cfg = load_offboard_config()
+def test_a_controller_the_file_does_not_name_runs_with_its_defaults(tmp_path):
+    cfg = load_offboard_config(_file(tmp_path, {}), robot_id=None)
     assert cfg.controllers.section("pure-pursuit") == PurePursuitConfig()
 
 

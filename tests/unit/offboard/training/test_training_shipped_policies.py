@@ -36,6 +36,24 @@ def test_the_shipped_sac_ic_differs_from_its_ablation_by_its_priors_integral(nam
     assert ctrl.metadata["observation_version"] == "3"
 
 
+@pytest.mark.parametrize("name", ["sac", "sac-ic"])
+def test_the_shipped_residual_policies_were_trained_over_the_calibrated_turn(name):
+    # Their priors steer by the robot's turning calibration, as the classical pure pursuit does.
+    cfg = load_simulated_config()
+    ctrl = controller_from_config(name, cfg, CommandLimits())
+    trained = json.loads(ctrl.metadata["prior_config"])["stride_per_curvature"]
+    assert trained == cfg.controllers.section("pure-pursuit").stride_per_curvature
+
+
+def test_sac_ic_and_its_ablation_share_every_pure_pursuit_setting():
+    cfg = load_simulated_config()
+    sac, sac_ic = (
+        json.loads(controller_from_config(n, cfg, CommandLimits()).metadata["prior_config"])
+        for n in ("sac", "sac-ic")
+    )
+    assert {k: sac_ic[k] for k in sac} == sac
+
+
 @pytest.mark.parametrize(("name", "cls", "integral"), SHIPPED)
 def test_shipped_policy_resolves_by_name_and_matches_the_default_config(name, cls, integral):
     assert (POLICY_DIR / f"{name}.onnx").is_file(), f"policies/{name}.onnx must be shipped"
