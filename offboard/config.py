@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from hal.calibration import TurningModel
+from hal.calibration import CalibrationFile, TurningModel, default_path, read_calibration
 from offboard.arming import StopRecovery
 from offboard.controllers import CONTROLLERS, ControllerConfigs, controller_names
 from offboard.controllers.pure_pursuit import PurePursuitConfig
@@ -174,9 +174,10 @@ def with_turning_calibration(cfg: T, robot_id: str) -> T:
     A value the file gives is kept. Without a turning section the controllers fall back on the
     differential-drive model (offboard/controllers/pure_pursuit.py).
     """
-    from hal.calibration import default_path, read_calibration
+    return _with_turning(cfg, read_calibration(robot_id, path=cfg.calibration), robot_id)
 
-    cal = read_calibration(robot_id, path=cfg.calibration)
+
+def _with_turning(cfg: T, cal: CalibrationFile | None, robot_id: str) -> T:
     if cal is None or cal.turning is None:
         return cfg
     gain = stride_per_curvature(cal.turning.model, cfg.calibration or str(default_path(robot_id)))
@@ -200,14 +201,10 @@ def with_calibration(cfg: T, robot_id: str, source: str = "offboard config") -> 
     whatever the source. An offset given in the mocap settings as well is
     refused: the calibration file is its one source.
     """
-    from hal.calibration import default_path, read_calibration
-
-    cfg = with_turning_calibration(cfg, robot_id)
+    cal = read_calibration(robot_id, path=cfg.calibration)  # a given file is always validated
+    cfg = _with_turning(cfg, cal, robot_id)
     mocap = cfg.offboard.mocap
     rigid_body = getattr(source_class(mocap.source, source), "rigid_body", True)
-    if not rigid_body and cfg.calibration is None:
-        return cfg
-    cal = read_calibration(robot_id, path=cfg.calibration)  # a given file is always validated
     if not rigid_body or cal is None or cal.mocap is None:
         return cfg
     settings = mocap.resolved()

@@ -72,13 +72,12 @@ class PursuitIntegralController(PurePursuitController):
 
     def __init__(self, cfg: PursuitIntegralConfig | None, limits: CommandLimits) -> None:
         super().__init__(cfg if cfg is not None else PursuitIntegralConfig(), limits)
-        self._integral = 0.0  # ∫ e ds (m²)
-        self._s: float | None = None  # the arc length of the last step's projection
+        self.reset()
 
     def reset(self) -> None:
         """Clear the integral."""
-        self._integral = 0.0
-        self._s = None
+        self._integral = 0.0  # ∫ e ds (m²)
+        self._s: float | None = None  # the arc length of the last step's projection
 
     @property
     def integral(self) -> float:
