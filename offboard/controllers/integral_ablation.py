@@ -3,7 +3,8 @@ a constant (0 removes it), the rest unchanged.
 
 The integral term is the integral input of the observation (SAC-IC as in the paper), or the
 integral action of a residual policy's prior (pure pursuit with integral,
-offboard/controllers/pursuit_integral.py), whose gain is then scaled. The paper's comparison of
+offboard/controllers/pursuit_integral.py), whose two integrals' gains are then scaled: the
+cross-track integral's and the turning gain's adaptation rate. The paper's comparison of
 SAC-IC with SAC trains two networks; scaling the integral of one trained network instead shows
 what its integral term does (`salamander eval --integral-scale K`, docs/comparison.md).
 """
@@ -31,7 +32,7 @@ class NoIntegralError(ValueError):
 
 class IntegralScaled(Controller):
     """``policy`` with the integral entries of its observation multiplied by ``scale``, and its
-    prior's integral gain too when its prior has integral action (the wrapped policy's prior is
+    prior's integral gains too when its prior has integral action (the wrapped policy's prior is
     replaced by that scaled one)."""
 
     def __init__(self, policy: Controller, scale: float) -> None:
@@ -54,11 +55,14 @@ class IntegralScaled(Controller):
             # points leaves in the observation.
             self._k = observation_size(ObservationConfig(integral=True, version=self._version), 0)
         if in_prior:
-            gain = prior.cfg.integral_gain * self.scale
-            # The sum's bound is a curvature: keep it, so only the gain changes.
-            policy.prior = PursuitIntegralController(
-                replace(prior.cfg, integral_gain=gain), prior.limits
+            c = prior.cfg
+            # The sums' bounds are a curvature and a gain: keep them, so only the rates change.
+            scaled = replace(
+                c,
+                integral_gain=c.integral_gain * self.scale,
+                adaptation_gain=c.adaptation_gain * self.scale,
             )
+            policy.prior = PursuitIntegralController(scaled, prior.limits)
 
     @property
     def observation_integral(self) -> bool | None:

@@ -36,12 +36,23 @@ class PursuitIntegralConfig(PurePursuitConfig):
     differs by at most steady_curvature_change. Where the curvature changes, pure pursuit's error
     follows the path's shape and reverses with it; summing it would carry one bend's error into
     the next.
+
+    Where the curvature changes, what an integral can still remove is a turn that falls short
+    (or overshoots) in proportion to the path's curvature κ_p, which shows as e ∝ -κ_p on every
+    bend. ``adaptation_gain`` (1/m) sums the error weighted by the curvature into a turning gain
+    g = -adaptation_gain ∫ e κ_p ds (bounded by ±adaptation_max) and adds g κ_p to the command:
+    its steady state is zero on a path followed exactly, it does not move on a straight line
+    (κ_p = 0), and it is kept across bends, so a sine's error is not carried from one bend into
+    the next with the wrong sign. The default 30 /m adapts g over about a metre of bends; 0
+    disables it.
     """
 
     integral_gain: float = bounded(20.0, 0.0, 1000.0)  # 1/m³
     integral_band: float = bounded(0.1, 0.0, 10.0)  # m
     integral_curvature_max: float = bounded(1.0, 0.0, 100.0)  # 1/m
     steady_curvature_change: float = bounded(0.3, 0.0, 100.0)  # 1/m
+    adaptation_gain: float = bounded(30.0, 0.0, 1000.0)  # 1/m
+    adaptation_max: float = bounded(0.5, 0.0, 10.0)  # bound of the turning gain g
 
 
 def menger_curvature(
@@ -75,9 +86,16 @@ class PursuitIntegralController(PurePursuitController):
         self.reset()
 
     def reset(self) -> None:
-        """Clear the integral."""
+        """Clear the integral and the turning gain."""
         self._integral = 0.0  # ∫ e ds (m²)
+        self._gain = 0.0  # g = -adaptation_gain ∫ e κ_p ds
+        self._ahead = 0.0  # the path's curvature over one look-ahead ahead (1/m)
         self._s: float | None = None  # the arc length of the last step's projection
+
+    @property
+    def turning_gain(self) -> float:
+        """The current adapted turning gain g (the command adds g κ_p)."""
+        return self._gain
 
     @property
     def integral(self) -> float:
@@ -85,19 +103,24 @@ class PursuitIntegralController(PurePursuitController):
         return self._integral
 
     def integral_curvature(self, path: Path2D, proj: Projection) -> float:
-        """Update the integral with this step's error and progress along ``path`` (``proj``: the
-        robot's projection onto it); the integral's curvature (1/m, + turns left)."""
+        """Update the integral and the turning gain with this step's error and progress along
+        ``path`` (``proj``: the robot's projection onto it); their curvature (1/m, + turns
+        left): the integral's plus g times the path's curvature one look-ahead ahead."""
         c = self.cfg
         e, s = proj.cross_track, proj.s
         if math.isfinite(e) and math.isfinite(s):
             ds = s - self._s if self._s is not None else 0.0
+            behind, ahead = chord_curvature(path, s, c.lookahead)
+            self._ahead = ahead
             if 0.0 < ds <= STEP_MAX_M and abs(e) <= c.integral_band:
-                behind, ahead = chord_curvature(path, s, c.lookahead)
                 if abs(ahead - behind) <= c.steady_curvature_change:
                     bound = c.integral_curvature_max / c.integral_gain if c.integral_gain else 0.0
                     self._integral = min(max(self._integral + e * ds, -bound), bound)
+                kappa_p = 0.5 * (behind + ahead)
+                g = self._gain - c.adaptation_gain * e * kappa_p * ds
+                self._gain = min(max(g, -c.adaptation_max), c.adaptation_max)
             self._s = s
-        return -c.integral_gain * self._integral
+        return -c.integral_gain * self._integral + self._gain * self._ahead
 
     def steering(self, inp: ControlInput, proj: Projection) -> float:
         """Pure pursuit's curvature plus the integral's, clipped to ±curvature_max."""

@@ -23,6 +23,12 @@ from wire.command import CommandLimits, LocomotionCommand
 NO_PRIOR = "none"
 #: The controllers a residual policy may be trained on top of.
 PRIORS = ("pure-pursuit", "pure-pursuit-integral")
+#: Prior settings added after policy files were first written, with the value the releases
+#: before them ran: a file that does not record one was trained without it.
+SETTINGS_BEFORE_THEY_EXISTED = {"pure-pursuit-integral": {"adaptation_gain": 0.0}}
+#: A correction entry beyond this many widths of its command range acts as that many: the box
+#: saturates it alike, and the sums below stay far from an overflow to inf (and inf - inf = NaN).
+RESIDUAL_RANGE_WIDTHS = 10.0
 
 
 def add_residual(
@@ -33,7 +39,10 @@ def add_residual(
 ) -> LocomotionCommand:
     """``prior`` plus ``residual`` (dl_left m, dl_right m, dphi rad), inside the command box
     ``low`` .. ``high`` (l_left, l_right, phi); a non-finite residual entry counts as 0."""
-    d = [float(v) if math.isfinite(float(v)) else 0.0 for v in residual]
+    d = []
+    for k, v in enumerate(residual):
+        m = RESIDUAL_RANGE_WIDTHS * (high[k] - low[k])
+        d.append(min(max(float(v), -m), m) if math.isfinite(float(v)) else 0.0)
     left, right = prior.left + d[0], prior.right + d[1]
     lo, hi = low[0], high[0]
     if not (lo <= left <= hi and lo <= right <= hi):
@@ -79,5 +88,6 @@ def prior_from_metadata(
         settings = None
     if not isinstance(settings, dict):
         raise ConfigError(source, "prior_config", "missing or not a JSON mapping; re-export it")
+    settings = {**SETTINGS_BEFORE_THEY_EXISTED.get(name, {}), **settings}
     cfg = load_section(settings, controller_config_class(name), source, "prior_config")
     return prior_controller(name, cfg, limits)

@@ -178,10 +178,11 @@ def test_differential_command_keeps_the_turn_by_shifting_both_strides():
 # --- sign conventions and closed loop on a kinematic model ---------------------------------------
 
 
-def _step_model(pose, cmd, dt):
-    """Differential-drive model of the walking robot: right > left turns left (spine ignored)."""
+def _step_model(pose, cmd, dt, turn_scale=1.0):
+    """Differential-drive model of the walking robot: right > left turns left (spine ignored);
+    it turns ``turn_scale`` times what the model says."""
     v = STEP_RATE * 0.5 * (cmd.left + cmd.right)
-    omega = STEP_RATE * (cmd.right - cmd.left) / TRACK_WIDTH
+    omega = turn_scale * STEP_RATE * (cmd.right - cmd.left) / TRACK_WIDTH
     x, y, yaw = pose.x, pose.y, pose.yaw
     sub = 10
     for _ in range(sub):
@@ -191,10 +192,12 @@ def _step_model(pose, cmd, dt):
     return Pose2D(x, y, yaw)
 
 
-def _closed_loop(name, path, start, seconds=150.0, dt=0.1, turn_bias=0.0):
+def _closed_loop(
+    name, path, start, seconds=150.0, dt=0.1, turn_bias=0.0, turn_scale=1.0, cfg=None, arcs=None
+):
     manager = PathManager(path)
     obs = ObservationBuilder()
-    ctrl = make_controller(name)
+    ctrl = make_controller(name, cfg)
     ctrl.reset()
     pose, t, errors = start, 0.0, []
     while t < seconds and not manager.completed:
@@ -204,8 +207,10 @@ def _closed_loop(name, path, start, seconds=150.0, dt=0.1, turn_bias=0.0):
         cmd = ctrl.act(inp)
         # A robot that turns left by itself: its right stride walks turn_bias (m) longer.
         cmd = LocomotionCommand(cmd.left, cmd.right + turn_bias, cmd.spine)
-        pose = _step_model(pose, cmd, dt)
+        pose = _step_model(pose, cmd, dt, turn_scale)
         errors.append(path.cross_track((pose.x, pose.y)))
+        if arcs is not None:
+            arcs.append(path.project(np.array((pose.x, pose.y))).s)
         t += dt
     return manager.completed, np.array(errors)
 
@@ -393,3 +398,79 @@ def test_pursuit_integral_sums_on_a_steady_curve_and_not_where_the_curvature_cha
         left = Pose2D(x - 0.02 * math.sin(proj.heading), y + 0.02 * math.cos(proj.heading), 0.0)
         ctrl.act(_input(path, Pose2D(left.x, left.y, proj.heading), proj.segment))
     assert (ctrl.integral != 0.0) is sums
+
+
+# --- the turning gain of pure pursuit with integral action ---------------------------------------
+
+
+def _beside(path, s, left_m):
+    """The pose ``left_m`` left of ``path`` at arc length ``s``, heading along it, and its index."""
+    proj = path.project(path.point_at(s))
+    x, y = proj.point
+    h = proj.heading
+    return Pose2D(x - left_m * math.sin(h), y + left_m * math.cos(h), h), proj.segment
+
+
+def _walk_beside(ctrl, path, s0, left_m, steps, ds=0.01):
+    cmd = None
+    for k in range(steps):
+        pose, index = _beside(path, s0 + ds * k, left_m)
+        cmd = ctrl.act(_input(path, pose, index))
+    return cmd
+
+
+def test_turning_gain_does_not_move_on_a_straight_line():
+    ctrl = make_controller("pure-pursuit-integral")
+    _walk_beside(ctrl, make_path("straight"), 0.5, 0.03, 10)
+    assert ctrl.integral != 0.0  # the integral sums the offset
+    assert ctrl.turning_gain == 0.0  # no curvature: nothing to adapt
+
+
+@pytest.mark.parametrize("spec", ["sine", "circle", "figure-8"])
+def test_turning_gain_stays_zero_on_a_path_followed_exactly(spec):
+    ctrl = make_controller("pure-pursuit-integral")
+    _walk_beside(ctrl, make_path(spec), 0.3, 0.0, 100)
+    assert ctrl.turning_gain == pytest.approx(0.0, abs=1e-12)
+
+
+def test_turning_gain_grows_outside_a_bend_and_turns_into_it():
+    path = make_path("circle", params=PathConfig(circle_radius=1.0))  # a left turn
+    ctrl = make_controller("pure-pursuit-integral")
+    fixed = make_controller("pure-pursuit-integral", PursuitIntegralConfig(adaptation_gain=0.0))
+    outside = -0.03  # right of a left bend: the turn fell short
+    cmd = _walk_beside(ctrl, path, 1.0, outside, 10)
+    ref = _walk_beside(fixed, path, 1.0, outside, 10)
+    assert ctrl.turning_gain > 0.0
+    assert cmd.right - cmd.left > ref.right - ref.left  # turns further left than without it
+
+
+def test_turning_gain_is_bounded_and_cleared_by_reset():
+    path = make_path("circle", params=PathConfig(circle_radius=1.0))
+    ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig(adaptation_max=0.2))
+    _walk_beside(ctrl, path, 0.5, -0.05, 300)
+    assert ctrl.turning_gain == pytest.approx(0.2)
+    ctrl.reset()
+    assert ctrl.turning_gain == 0.0
+
+
+def test_turning_gain_removes_the_part_of_the_error_that_follows_the_curvature():
+    # A robot that turns 0.7 of what it is told falls outside every bend of the sine: its error
+    # follows the path's curvature. The gain adapts until the error no longer does.
+    from offboard.controllers.pursuit_integral import chord_curvature
+
+    path = make_path("sine")
+    slope, rms = {}, {}
+    for gain in (0.0, 30.0):
+        cfg = PursuitIntegralConfig(adaptation_gain=gain)
+        arcs = []
+        completed, errors = _closed_loop(
+            "pure-pursuit-integral", path, path.start_pose, turn_scale=0.7, cfg=cfg, arcs=arcs
+        )
+        assert completed
+        half = len(errors) // 2  # once the gain has adapted
+        kappa = np.array([sum(chord_curvature(path, s, cfg.lookahead)) / 2 for s in arcs[half:]])
+        slope[gain] = np.polyfit(kappa, errors[half:], 1)[0]
+        rms[gain] = float(np.sqrt(np.mean(errors[half:] ** 2)))
+    assert slope[0.0] < -0.005  # m per 1/m: outside the bends
+    assert abs(slope[30.0]) < 0.2 * abs(slope[0.0])
+    assert rms[30.0] < rms[0.0]

@@ -87,7 +87,7 @@ def test_a_scale_outside_zero_to_ten_is_refused(scale: float):
         IntegralScaled(Recording(), scale)
 
 
-def test_a_policy_over_pursuit_with_integral_gets_its_priors_gain_scaled():
+def test_a_policy_over_pursuit_with_integral_gets_its_priors_gains_scaled():
     from offboard.controllers.pursuit_integral import PursuitIntegralController
 
     policy = Recording(integral=False)
@@ -96,6 +96,7 @@ def test_a_policy_over_pursuit_with_integral_gets_its_priors_gain_scaled():
     scaled = IntegralScaled(policy, 0.25)
     scaled.act(inp)
     assert policy.prior.cfg.integral_gain == pytest.approx(0.25 * 20.0)
+    assert policy.prior.cfg.adaptation_gain == pytest.approx(0.25 * 30.0)
     assert policy.seen[0].tolist() == pytest.approx([0.1, 0.2, 0.3, 0.4])  # no input scaled
     assert scaled.observation_integral is False
 

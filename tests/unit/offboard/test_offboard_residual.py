@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from offboard.controllers.pure_pursuit import PurePursuitConfig
+from offboard.controllers.pursuit_integral import PursuitIntegralConfig
 from offboard.controllers.residual import add_residual, prior_from_metadata, prior_metadata
 from typedconfig import ConfigError
 from wire.command import CommandLimits, LocomotionCommand
@@ -55,6 +56,20 @@ def test_the_prior_is_rebuilt_from_the_metadata_it_recorded():
     cfg = PurePursuitConfig(lookahead=0.25)
     prior = prior_from_metadata(prior_metadata("pure-pursuit", cfg), CommandLimits(), "p.onnx")
     assert prior is not None and prior.cfg == cfg
+
+
+def test_a_file_written_before_the_turning_gain_runs_its_prior_without_it():
+    old = {"lookahead": 0.3, "integral_gain": 20.0}  # what such a file records
+    meta = {"prior": "pure-pursuit-integral", "prior_config": json.dumps(old)}
+    prior = prior_from_metadata(meta, CommandLimits(), "p.onnx")
+    assert prior.cfg.adaptation_gain == 0.0
+    new = prior_metadata("pure-pursuit-integral", PursuitIntegralConfig())
+    assert prior_from_metadata(new, CommandLimits(), "p.onnx").cfg.adaptation_gain == 30.0
+
+
+def test_a_huge_correction_saturates_like_the_box_edge():
+    cmd = add_residual(LocomotionCommand(0.0, 0.0, 0.0), (9e307, 9e307, 0.0), LOW, HIGH)
+    assert (cmd.left, cmd.right) == pytest.approx((HIGH[0], HIGH[1]), abs=1e-12)
 
 
 def test_a_policy_without_a_prior_has_none():

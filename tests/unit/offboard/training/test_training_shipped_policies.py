@@ -45,6 +45,16 @@ def test_the_shipped_residual_policies_were_trained_over_the_calibrated_turn(nam
     assert trained == cfg.controllers.section("pure-pursuit").stride_per_curvature
 
 
+def test_the_shipped_sac_ic_was_trained_over_the_turning_gain_the_planner_runs():
+    # Its prior adapts the turn to the curvature (PursuitIntegralConfig.adaptation_gain); the
+    # file records the gain, so the robot runs the prior the network was trained over.
+    cfg = load_simulated_config()
+    ctrl = controller_from_config("sac-ic", cfg, CommandLimits())
+    trained = json.loads(ctrl.metadata["prior_config"])["adaptation_gain"]
+    assert trained == cfg.controllers.section("pure-pursuit-integral").adaptation_gain > 0.0
+    assert ctrl.prior.cfg.adaptation_gain == trained
+
+
 def test_sac_ic_and_its_ablation_share_every_pure_pursuit_setting():
     cfg = load_simulated_config()
     sac, sac_ic = (
