@@ -474,3 +474,18 @@ def test_turning_gain_removes_the_part_of_the_error_that_follows_the_curvature()
     assert slope[0.0] < -0.005  # m per 1/m: outside the bends
     assert abs(slope[30.0]) < 0.2 * abs(slope[0.0])
     assert rms[30.0] < rms[0.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    spec=st.sampled_from(["sine", "circle", "figure-8"]),
+    offsets=st.lists(st.floats(-0.2, 0.2), min_size=1, max_size=60),
+    bound=st.floats(0.0, 2.0),
+)
+def test_turning_gain_stays_within_its_bound_whatever_the_errors(spec, offsets, bound):
+    path = make_path(spec)
+    ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig(adaptation_max=bound))
+    for k, left in enumerate(offsets):
+        pose, index = _beside(path, 0.3 + 0.02 * k, left)
+        ctrl.act(_input(path, pose, index))
+        assert abs(ctrl.turning_gain) <= bound
