@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from offboard.controllers.base import ControlInput
 from offboard.controllers.pure_pursuit import PurePursuitConfig, PurePursuitController
@@ -53,6 +54,10 @@ class PursuitIntegralConfig(PurePursuitConfig):
     steady_curvature_change: float = bounded(0.3, 0.0, 100.0)  # 1/m
     adaptation_gain: float = bounded(30.0, 0.0, 1000.0)  # 1/m
     adaptation_max: float = bounded(0.5, 0.0, 10.0)  # bound of the turning gain g
+
+    #: Settings added after policy files first recorded this config, with the value the
+    #: releases before them ran: a file that does not record one was trained without it.
+    settings_before_they_existed: ClassVar[dict[str, float]] = {"adaptation_gain": 0.0}
 
 
 def menger_curvature(

@@ -23,9 +23,6 @@ from wire.command import CommandLimits, LocomotionCommand
 NO_PRIOR = "none"
 #: The controllers a residual policy may be trained on top of.
 PRIORS = ("pure-pursuit", "pure-pursuit-integral")
-#: Prior settings added after policy files were first written, with the value the releases
-#: before them ran: a file that does not record one was trained without it.
-SETTINGS_BEFORE_THEY_EXISTED = {"pure-pursuit-integral": {"adaptation_gain": 0.0}}
 #: A correction entry beyond this many widths of its command range acts as that many: the box
 #: saturates it alike, and the sums below stay far from an overflow to inf (and inf - inf = NaN).
 RESIDUAL_RANGE_WIDTHS = 10.0
@@ -41,8 +38,8 @@ def add_residual(
     ``low`` .. ``high`` (l_left, l_right, phi); a non-finite residual entry counts as 0."""
     d = []
     for k, v in enumerate(residual):
-        m = RESIDUAL_RANGE_WIDTHS * (high[k] - low[k])
-        d.append(min(max(float(v), -m), m) if math.isfinite(float(v)) else 0.0)
+        x, m = float(v), RESIDUAL_RANGE_WIDTHS * (high[k] - low[k])
+        d.append(min(max(x, -m), m) if math.isfinite(x) else 0.0)
     left, right = prior.left + d[0], prior.right + d[1]
     lo, hi = low[0], high[0]
     if not (lo <= left <= hi and lo <= right <= hi):
@@ -88,6 +85,8 @@ def prior_from_metadata(
         settings = None
     if not isinstance(settings, dict):
         raise ConfigError(source, "prior_config", "missing or not a JSON mapping; re-export it")
-    settings = {**SETTINGS_BEFORE_THEY_EXISTED.get(name, {}), **settings}
-    cfg = load_section(settings, controller_config_class(name), source, "prior_config")
+    cls = controller_config_class(name)
+    # A setting the file does not record takes the value of the release that wrote it.
+    settings = {**getattr(cls, "settings_before_they_existed", {}), **settings}
+    cfg = load_section(settings, cls, source, "prior_config")
     return prior_controller(name, cfg, limits)

@@ -390,13 +390,8 @@ def test_chord_curvature_is_the_curvature_of_a_circle_and_zero_on_a_line():
 
 @pytest.mark.parametrize(("spec", "s", "sums"), [("circle", 2.0, True), ("sine", 0.6, False)])
 def test_pursuit_integral_sums_on_a_steady_curve_and_not_where_the_curvature_changes(spec, s, sums):
-    path = make_path(spec)
     ctrl = make_controller("pure-pursuit-integral", PursuitIntegralConfig())
-    for k in range(3):
-        proj = path.project(path.point_at(s + 0.01 * k))
-        x, y = proj.point
-        left = Pose2D(x - 0.02 * math.sin(proj.heading), y + 0.02 * math.cos(proj.heading), 0.0)
-        ctrl.act(_input(path, Pose2D(left.x, left.y, proj.heading), proj.segment))
+    _walk_beside(ctrl, make_path(spec), s, 0.02, 3)
     assert (ctrl.integral != 0.0) is sums
 
 

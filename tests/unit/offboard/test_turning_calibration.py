@@ -83,9 +83,7 @@ def test_a_turning_model_that_cannot_steer_is_refused_naming_the_file_and_key(tm
     cal = _calibration(tmp_path, c1)
     with pytest.raises(
         ConfigError, match=r"turning\.model\.per_stride_difference.*calibrate turning"
-    ):
-        load_offboard_config(_planner(tmp_path, cal))
-    with pytest.raises(ConfigError) as err:
+    ) as err:
         load_offboard_config(_planner(tmp_path, cal))
     assert str(cal) in str(err.value)
 
