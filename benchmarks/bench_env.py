@@ -30,7 +30,7 @@ from offboard.training.env import SalamanderPathEnv
 from offboard.training.randomization import SHIPPED
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks.common import store
+from benchmarks.common import store, wall_on_threads
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 
@@ -159,7 +159,6 @@ def bench_vec_env(steps: int, n_envs: int, sim_seconds_bare: float) -> dict[str,
 def _bare_threads(threads: int, sim_seconds: float) -> float:
     """Simulated seconds per wall second of bare mj_step of the home keyframe, one MjData per
     thread stepping at the same time (mj_step releases the GIL): what those cores allow."""
-    import threading
 
     from hal.robot import load_robot
 
@@ -175,13 +174,7 @@ def _bare_threads(threads: int, sim_seconds: float) -> float:
         for _ in range(n // 2):
             mujoco.mj_step(model, d, 2)  # two substeps per call, as one lockstep tick
 
-    workers = [threading.Thread(target=run, args=(d,)) for d in datas]
-    t0 = time.perf_counter()
-    for w in workers:
-        w.start()
-    for w in workers:
-        w.join()
-    return threads * (n // 2) * 2 * float(model.opt.timestep) / (time.perf_counter() - t0)
+    return threads * (n // 2) * 2 * float(model.opt.timestep) / wall_on_threads(run, datas)
 
 
 def bench_batched(steps: int, n_envs: int, threads: int, chunks: int = 10) -> dict:

@@ -7,7 +7,9 @@ through the lockstep driver, then replayed on bare ``mj_step`` one physics step 
 counting the solver's iterations, the contacts and the constraint rows, beside the home
 keyframe stepped as long. Both are timed, interleaved chunk by chunk. The replay also runs at
 looser solver tolerances (a cheaper physics model): how many iterations they save and how far
-the trunk then ends from the model's own run.
+the trunk then ends from the model's own run. ``every_core`` replays the same walk on one thread
+per core beside the home keyframe on as many: the bound of the two-core figures of
+bench_env.py.
 
 Run: ``python benchmarks/bench_solver.py [--seconds S] [--no-save]``. Merges its result into
 benchmarks/results.json under ``"solver"``.
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,7 +28,7 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks.common import merge, record_walk_ctrls
+from benchmarks.common import merge, record_walk_ctrls, wall_on_threads
 from simulation.lockstep import LockstepRobot
 from wire.command import LocomotionCommand
 
@@ -49,6 +52,48 @@ def _counted(m: mujoco.MjModel, d: mujoco.MjData, ctrls: np.ndarray | None, step
         "solver_iterations_per_step": round(iters / steps, 2),
         "contacts_per_step": round(ncon / steps, 2),
         "constraint_rows_per_step": round(nefc / steps, 1),
+    }
+
+
+def _on_threads(m: mujoco.MjModel, datas: list, ctrls: np.ndarray | None, ticks: int) -> float:
+    """Wall time of every MjData in ``datas`` stepping ``ticks`` lockstep ticks at once, one
+    thread each (mj_step releases the GIL); ``ctrls``: the walk's per tick, None: held."""
+    per_tick = round(1.0 / RATE_HZ / m.opt.timestep)
+
+    def run(d: mujoco.MjData) -> None:
+        for k in range(ticks):
+            if ctrls is not None:
+                d.ctrl[:] = ctrls[k]
+            mujoco.mj_step(m, d, per_tick)
+
+    return wall_on_threads(run, datas)
+
+
+def every_core(
+    m: mujoco.MjModel, start: mujoco.MjData, ctrls: np.ndarray, key: int, chunks: int
+) -> dict:
+    """The same walk replayed on one thread per core beside the home keyframe held on as many,
+    chunk by chunk: the bound of the speed issue's figures over every core (bench_env's
+    ``all_cores``) before any cost but the physics."""
+    threads = max(1, len(os.sched_getaffinity(0)))
+    per_chunk = len(ctrls) // chunks
+    walks = [mujoco.MjData(m) for _ in range(threads)]
+    homes = [mujoco.MjData(m) for _ in range(threads)]
+    for d in walks:
+        mujoco.mj_copyData(d, m, start)
+    for d in homes:
+        mujoco.mj_resetDataKeyframe(m, d, key)
+    pairs = []
+    for c in range(chunks):
+        part = ctrls[c * per_chunk : (c + 1) * per_chunk]
+        walking = _on_threads(m, walks, part, per_chunk)
+        home = _on_threads(m, homes, None, per_chunk)
+        pairs.append(home / walking)
+    pairs_a = np.array(pairs)
+    return {
+        "threads": threads,
+        "home_over_walking_us_per_step": round(float(np.median(pairs_a)), 3),
+        "home_over_walking_range": [round(float(pairs_a.min()), 3), round(float(pairs_a.max()), 3)],
     }
 
 
@@ -97,6 +142,7 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
             )
         # Chunk by chunk, side by side: a change of the host's speed hits both of a pair alike.
         pairs = np.array(wall["home_keyframe"]) / np.array(wall["walking"])
+        cores = every_core(m, start, ctrls, m.key(sim.robot.spec.keyframe).id, chunks)
 
         model_tolerance = float(m.opt.tolerance)
         sweep = []
@@ -119,6 +165,7 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
         "walking_over_home_us_per_step": round(walking["us_per_step"] / standing["us_per_step"], 3),
         "home_over_walking_us_per_step": round(float(np.median(pairs)), 3),
         "home_over_walking_range": [round(float(pairs.min()), 3), round(float(pairs.max()), 3)],
+        "every_core": cores,
         "looser_tolerances": sweep,
         "what": "a walk's actuator commands (0.06/0.05 m strides) replayed on bare mj_step beside "
         "the home keyframe held, per physics step: Newton iterations, contacts, constraint rows "

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import os
 import platform
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,18 @@ def stats_us(samples_ns: list[int] | np.ndarray) -> dict[str, float]:
         "max_us": round(float(a.max()), 1),
         "n": int(a.size),
     }
+
+
+def wall_on_threads(run: Callable[[Any], None], items: list[Any]) -> float:
+    """Wall time of ``run(item)`` for every item at once, one thread each (for work that
+    releases the GIL, as mj_step does)."""
+    workers = [threading.Thread(target=run, args=(item,)) for item in items]
+    t0 = time.perf_counter()
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    return time.perf_counter() - t0
 
 
 def record_walk_ctrls(sim: Any, cmd: Any, ticks: int) -> np.ndarray:
