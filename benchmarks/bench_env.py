@@ -159,7 +159,6 @@ def bench_vec_env(steps: int, n_envs: int, sim_seconds_bare: float) -> dict[str,
 def _bare_threads(threads: int, sim_seconds: float) -> float:
     """Simulated seconds per wall second of bare mj_step of the home keyframe, one MjData per
     thread stepping at the same time (mj_step releases the GIL): what those cores allow."""
-
     from hal.robot import load_robot
 
     robot = load_robot()

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -75,7 +74,10 @@ def every_core(
     """The same walk replayed on one thread per core beside the home keyframe held on as many,
     chunk by chunk: the bound of the speed issue's figures over every core (bench_env's
     ``all_cores``) before any cost but the physics."""
-    threads = max(1, len(os.sched_getaffinity(0)))
+    # The thread count of the training's layout that these figures bound.
+    from offboard.training.vec_env import default_threads
+
+    threads = default_threads()
     per_chunk = len(ctrls) // chunks
     walks = [mujoco.MjData(m) for _ in range(threads)]
     homes = [mujoco.MjData(m) for _ in range(threads)]
@@ -108,8 +110,9 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
         m = sim.driver.model
         start = mujoco.MjData(m)
         mujoco.mj_copyData(start, m, sim.driver.data)
+        home_key = m.key(sim.robot.spec.keyframe).id
         home = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, home, m.key(sim.robot.spec.keyframe).id)
+        mujoco.mj_resetDataKeyframe(m, home, home_key)
         per_tick = round(1.0 / RATE_HZ / m.opt.timestep)
         steps = ticks * per_tick
 
@@ -123,7 +126,7 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
 
         # Timings, as a lockstep tick calls mj_step: one call per control period.
         mujoco.mj_copyData(walk, m, start)
-        mujoco.mj_resetDataKeyframe(m, home, m.key(sim.robot.spec.keyframe).id)
+        mujoco.mj_resetDataKeyframe(m, home, home_key)
         wall: dict[str, list[float]] = {"walking": [], "home_keyframe": []}
         per_chunk = ticks // chunks
         for c in range(chunks):
@@ -142,7 +145,7 @@ def solver_work(seconds: float, chunks: int = 20) -> dict:
             )
         # Chunk by chunk, side by side: a change of the host's speed hits both of a pair alike.
         pairs = np.array(wall["home_keyframe"]) / np.array(wall["walking"])
-        cores = every_core(m, start, ctrls, m.key(sim.robot.spec.keyframe).id, chunks)
+        cores = every_core(m, start, ctrls, home_key, chunks)
 
         model_tolerance = float(m.opt.tolerance)
         sweep = []
